@@ -1,0 +1,1 @@
+//! actuator_proxy (see README).

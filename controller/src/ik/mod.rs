@@ -1,0 +1,1 @@
+//! Inverse kinematics solvers (Moore-Penrose, weighted, task priority, pseudokinematic).

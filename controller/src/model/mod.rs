@@ -1,0 +1,1 @@
+//! The free-floating VGT structural model (MODEL.md).
