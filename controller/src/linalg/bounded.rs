@@ -17,6 +17,9 @@ pub struct BoundedMatrix<const R: usize, const C: usize> {
     cols: usize,
 }
 
+/// A column vector of run-time length inside capacity `R`.
+pub type BoundedVector<const R: usize> = BoundedMatrix<R, 1>;
+
 /// Read-only view of the used corner.
 pub type View<'a, const R: usize> = MatrixView<'a, f64, Dyn, Dyn, U1, nalgebra::Const<R>>;
 /// Mutable view of the used corner.
@@ -81,6 +84,53 @@ impl<const R: usize, const C: usize> BoundedMatrix<R, C> {
         self.data[(i, j)] = value;
     }
 
+    /// A matrix of the given used size with entries `f(i, j)`.
+    pub fn from_fn(rows: usize, cols: usize, mut f: impl FnMut(usize, usize) -> f64) -> Self {
+        let mut m = Self::zeros(rows, cols);
+        for j in 0..cols {
+            for i in 0..rows {
+                m.data[(i, j)] = f(i, j);
+            }
+        }
+        m
+    }
+
+    /// Changes the used size keeping the entries both sizes share; entries that leave the
+    /// used corner are zeroed so the zero-outside invariant holds. Cheaper than `reset`
+    /// when the caller overwrites the corner anyway (only the dropped band is touched).
+    ///
+    /// # Panics
+    /// When the size exceeds the capacity (a programming error, as in `zeros`).
+    pub fn resize(&mut self, rows: usize, cols: usize) {
+        assert!(
+            rows <= R && cols <= C,
+            "{rows}x{cols} exceeds capacity {R}x{C}"
+        );
+        for j in 0..self.cols {
+            let first_dropped = if j < cols { rows } else { 0 };
+            for i in first_dropped..self.rows {
+                self.data[(i, j)] = 0.0;
+            }
+        }
+        self.rows = rows;
+        self.cols = cols;
+    }
+
+    /// True when every used entry is finite (no NaN, no infinity).
+    pub fn is_finite(&self) -> bool {
+        self.view().iter().all(|x| x.is_finite())
+    }
+
+    /// Largest absolute used entry (0 for an empty matrix).
+    pub fn max_abs(&self) -> f64 {
+        self.view().iter().fold(0.0, |m, x| m.max(x.abs()))
+    }
+
+    /// The transpose, in transposed capacity.
+    pub fn transpose(&self) -> BoundedMatrix<C, R> {
+        BoundedMatrix::<C, R>::from_fn(self.cols, self.rows, |i, j| self.data[(j, i)])
+    }
+
     /// A view of the used corner.
     pub fn view(&self) -> View<'_, R> {
         self.data.view((0, 0), (self.rows, self.cols))
@@ -97,6 +147,43 @@ impl<const R: usize, const C: usize> BoundedMatrix<R, C> {
     }
 }
 
+impl<const R: usize> BoundedMatrix<R, 1> {
+    /// A column vector holding a copy of `values`.
+    ///
+    /// # Panics
+    /// When `values` is longer than the capacity (a programming error).
+    pub fn from_slice(values: &[f64]) -> Self {
+        let mut v = Self::zeros(values.len(), 1);
+        v.as_mut_slice().copy_from_slice(values);
+        v
+    }
+
+    /// Used length of the vector.
+    pub fn len(&self) -> usize {
+        self.rows
+    }
+
+    /// True when the vector has no used entries.
+    pub fn is_empty(&self) -> bool {
+        self.rows == 0
+    }
+
+    /// The used entries (a column is contiguous in column-major storage).
+    pub fn as_slice(&self) -> &[f64] {
+        &self.data.as_slice()[..self.rows]
+    }
+
+    /// The used entries, mutable.
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        &mut self.data.as_mut_slice()[..self.rows]
+    }
+
+    /// Euclidean norm of the used entries.
+    pub fn norm(&self) -> f64 {
+        self.view().norm()
+    }
+}
+
 impl<const R: usize, const C: usize> core::ops::Index<(usize, usize)> for BoundedMatrix<R, C> {
     type Output = f64;
     fn index(&self, (i, j): (usize, usize)) -> &f64 {
@@ -105,9 +192,7 @@ impl<const R: usize, const C: usize> core::ops::Index<(usize, usize)> for Bounde
     }
 }
 
-impl<const R: usize, const C: usize> core::ops::IndexMut<(usize, usize)>
-    for BoundedMatrix<R, C>
-{
+impl<const R: usize, const C: usize> core::ops::IndexMut<(usize, usize)> for BoundedMatrix<R, C> {
     fn index_mut(&mut self, (i, j): (usize, usize)) -> &mut f64 {
         debug_assert!(i < self.rows && j < self.cols);
         &mut self.data[(i, j)]

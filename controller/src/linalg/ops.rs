@@ -1,0 +1,117 @@
+//! Allocation-free products of bounded matrices.
+//!
+//! Why not nalgebra's `gemm`/`mul_to`: for `Dyn`-sized operands whose dimensions all
+//! exceed 5, nalgebra hands the product to `matrixmultiply::dgemm`, which allocates a
+//! packing buffer on every call (nalgebra 0.35 `blas_uninit.rs`, matrixmultiply 0.3
+//! `make_packing_buffer`). These helpers use the column-by-column `gemv`/`axpy`/`dot`
+//! paths instead, which never touch the heap; at our sizes (≤ 48) they are as fast.
+
+use super::{BoundedMatrix, LinalgError};
+
+fn check_capacity<const R: usize, const C: usize>(
+    what: &'static str,
+    rows: usize,
+    cols: usize,
+) -> Result<(), LinalgError> {
+    if rows > R || cols > C {
+        return Err(LinalgError::CapacityExceeded {
+            what,
+            needed: (rows, cols),
+            capacity: (R, C),
+        });
+    }
+    Ok(())
+}
+
+/// `out = a · b`; `out` is resized to `a.rows() × b.cols()`.
+pub fn mul_into<
+    const R1: usize,
+    const C1: usize,
+    const R2: usize,
+    const C2: usize,
+    const R3: usize,
+    const C3: usize,
+>(
+    out: &mut BoundedMatrix<R3, C3>,
+    a: &BoundedMatrix<R1, C1>,
+    b: &BoundedMatrix<R2, C2>,
+) -> Result<(), LinalgError> {
+    if a.cols() != b.rows() {
+        return Err(LinalgError::DimensionMismatch {
+            what: "mul_into: a.cols == b.rows",
+            expected: (a.cols(), b.cols()),
+            found: (b.rows(), b.cols()),
+        });
+    }
+    check_capacity::<R3, C3>("mul_into", a.rows(), b.cols())?;
+    out.resize(a.rows(), b.cols());
+    let (av, bv) = (a.view(), b.view());
+    let mut ov = out.view_mut();
+    for j in 0..b.cols() {
+        // gemv with beta = 0 never reads the old column, and handles a.cols() == 0.
+        ov.column_mut(j).gemv(1.0, &av, &bv.column(j), 0.0);
+    }
+    Ok(())
+}
+
+/// `out = aᵀ · b`; `out` is resized to `a.cols() × b.cols()`.
+pub fn tr_mul_into<
+    const R1: usize,
+    const C1: usize,
+    const R2: usize,
+    const C2: usize,
+    const R3: usize,
+    const C3: usize,
+>(
+    out: &mut BoundedMatrix<R3, C3>,
+    a: &BoundedMatrix<R1, C1>,
+    b: &BoundedMatrix<R2, C2>,
+) -> Result<(), LinalgError> {
+    if a.rows() != b.rows() {
+        return Err(LinalgError::DimensionMismatch {
+            what: "tr_mul_into: a.rows == b.rows",
+            expected: (a.rows(), b.cols()),
+            found: (b.rows(), b.cols()),
+        });
+    }
+    check_capacity::<R3, C3>("tr_mul_into", a.cols(), b.cols())?;
+    out.resize(a.cols(), b.cols());
+    // nalgebra's tr_mul_to is a loop of dot products (no matrixmultiply path).
+    a.view().tr_mul_to(&b.view(), &mut out.view_mut());
+    Ok(())
+}
+
+/// `out = a · bᵀ`; `out` is resized to `a.rows() × b.rows()`.
+pub fn mul_tr_into<
+    const R1: usize,
+    const C1: usize,
+    const R2: usize,
+    const C2: usize,
+    const R3: usize,
+    const C3: usize,
+>(
+    out: &mut BoundedMatrix<R3, C3>,
+    a: &BoundedMatrix<R1, C1>,
+    b: &BoundedMatrix<R2, C2>,
+) -> Result<(), LinalgError> {
+    if a.cols() != b.cols() {
+        return Err(LinalgError::DimensionMismatch {
+            what: "mul_tr_into: a.cols == b.cols",
+            expected: (b.rows(), a.cols()),
+            found: (b.rows(), b.cols()),
+        });
+    }
+    check_capacity::<R3, C3>("mul_tr_into", a.rows(), b.rows())?;
+    out.resize(a.rows(), b.rows());
+    let (av, bv) = (a.view(), b.view());
+    let mut ov = out.view_mut();
+    ov.fill(0.0);
+    // Column j of a·bᵀ is Σ_k b[j,k]·a[:,k]; `b.row(j).transpose()` would allocate.
+    for j in 0..b.rows() {
+        let mut col = ov.column_mut(j);
+        for k in 0..a.cols() {
+            col.axpy(bv[(j, k)], &av.column(k), 1.0);
+        }
+    }
+    Ok(())
+}
