@@ -8,6 +8,7 @@
 pub mod ik;
 pub mod linalg;
 pub mod model;
+pub mod rig;
 
 /// Largest number of bays a chain may have (chosen at run time, 1..=MAX_BAYS).
 pub const MAX_BAYS: usize = 16;

@@ -1,1 +1,78 @@
-//! The free-floating VGT structural model (MODEL.md).
+//! The free-floating VGT structural model of `shared/design/MODEL.md`.
+//!
+//! - [`bay`]: one double-octahedral bay in closed form from its governing vector d.
+//! - [`chain`]: N bays stacked from the free endplane's pose: every node and plane pose.
+//! - [`mass`]: the node-level mass model (rods, point masses, hinges).
+//! - [`momentum`]: mass properties, linear and angular momentum, the free-floating reaction.
+//! - [`jacobian`]: fixed-base and generalized Jacobians of planes, points and the docking task.
+//! - [`port`]: a docking port, the five-DOF docking control vector (Eqs. 24-25).
+//! - [`plant`]: the integrator that advances the true free-floating motion.
+
+pub mod bay;
+pub mod chain;
+pub mod error;
+pub mod jacobian;
+pub mod mass;
+pub mod momentum;
+pub mod plant;
+pub mod port;
+
+pub use error::ModelError;
+
+use bay::BayGeometry;
+use chain::ChainPose;
+use mass::{ComponentMasses, MassModel};
+use nalgebra::{Matrix3, Vector3};
+
+/// The structure a rig describes: bay shape and mass model for N bays.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VgtModel {
+    pub geometry: BayGeometry,
+    pub mass: MassModel,
+}
+
+impl VgtModel {
+    /// The model of N bays with the given shape and masses.
+    pub fn new(
+        bays: usize,
+        geometry: BayGeometry,
+        masses: &ComponentMasses,
+    ) -> Result<Self, ModelError> {
+        if !(1..=crate::MAX_BAYS).contains(&bays) {
+            return Err(ModelError::BayCount(bays));
+        }
+        Ok(Self {
+            geometry,
+            mass: MassModel::new(bays, masses),
+        })
+    }
+
+    /// Number of bays N.
+    pub fn bays(&self) -> usize {
+        self.mass.bays()
+    }
+
+    /// The straight chain with every actuator at `length`, free endplane at the identity.
+    pub fn straight(&self, length: f64) -> Result<ChainPose, ModelError> {
+        let d = self.geometry.straight(length, 1)?.d;
+        let ds = [d; crate::MAX_BAYS];
+        ChainPose::from_governing_vectors(
+            &self.geometry,
+            &Matrix3::identity(),
+            &Vector3::zeros(),
+            &ds[..self.bays()],
+        )
+    }
+
+    /// The chain for actuator lengths (bay-major) from a free endplane pose, by Newton from
+    /// `warm`.
+    pub fn chain_from_lengths(
+        &self,
+        base_rotation: &Matrix3<f64>,
+        base_origin: &Vector3<f64>,
+        lengths: &[f64],
+        warm: &ChainPose,
+    ) -> Result<ChainPose, ModelError> {
+        ChainPose::from_lengths(&self.geometry, base_rotation, base_origin, lengths, warm)
+    }
+}

@@ -1,0 +1,258 @@
+//! One double-octahedral bay in closed form from its governing vector d (MODEL.md, "One bay").
+//!
+//! All diagonals are equal, so the top triangle is the bottom one mirrored through the
+//! active plane, which is the perpendicular bisector plane of d. Everything here is in the
+//! bay's bottom passive-plane frame.
+
+use super::ModelError;
+use nalgebra::{Matrix3, Vector3};
+
+/// Newton stops when every length residual is below this (MODEL.md asks for 1e-12 m).
+pub const NEWTON_TOLERANCE_M: f64 = 1e-12;
+const NEWTON_MAX_ITERATIONS: usize = 60;
+
+/// The fixed shape of a bay: passive triangle and diagonals.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BayGeometry {
+    /// s_p.
+    pub passive_batten_m: f64,
+    /// L_d.
+    pub diagonal_m: f64,
+    /// ρ = sqrt(L_d² − s_p²/4): radius of the circle an active node moves on.
+    pub rho: f64,
+    /// Passive-plane node j in its plane's frame.
+    pub passive_nodes: [Vector3<f64>; 3],
+    /// e_j: midpoint of passive edge (j, j+1).
+    edge_mid: [Vector3<f64>; 3],
+    /// w_j = e_j / |e_j|.
+    edge_dir: [Vector3<f64>; 3],
+}
+
+/// Everything one bay's shape gives for one governing vector d.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BayPose {
+    /// The governing vector d (top-plane origin in the bottom frame).
+    pub d: Vector3<f64>,
+    /// Active node j (m_j), bottom frame.
+    pub active_nodes: [Vector3<f64>; 3],
+    /// Actuator lengths l_j = |m_j − m_{j+1}|.
+    pub lengths: Vector3<f64>,
+    /// Top frame's rotation R(d) = (I − 2 n nᵀ) · diag(1, 1, −1).
+    pub top_rotation: Matrix3<f64>,
+    /// ∂m_j/∂d.
+    pub active_node_jacobians: [Matrix3<f64>; 3],
+    /// ∂l/∂d (row j: actuator j).
+    pub length_jacobian: Matrix3<f64>,
+    /// Ω(d): relative angular velocity of the top frame = Ω ḋ, bottom-frame coordinates.
+    /// From Ṙ Rᵀ = 2(ṅ nᵀ − n ṅᵀ) follows ω = 2 n × ṅ = 2 n × ḋ / |d|, so Ω = 2 [n]× / |d|.
+    pub angular_map: Matrix3<f64>,
+}
+
+impl BayGeometry {
+    /// The bay shape for passive batten s_p and diagonal L_d.
+    pub fn new(passive_batten_m: f64, diagonal_m: f64) -> Result<Self, ModelError> {
+        if !(passive_batten_m.is_finite() && diagonal_m.is_finite()) {
+            return Err(ModelError::NonFinite {
+                what: "bay geometry",
+            });
+        }
+        if passive_batten_m <= 0.0 || diagonal_m <= passive_batten_m / 2.0 {
+            return Err(ModelError::Geometry {
+                diagonal_m,
+                batten_m: passive_batten_m,
+            });
+        }
+        let rc = passive_batten_m / 3f64.sqrt();
+        let passive_nodes = core::array::from_fn(|j| {
+            let a = core::f64::consts::TAU * j as f64 / 3.0;
+            Vector3::new(rc * a.cos(), rc * a.sin(), 0.0)
+        });
+        let edge_mid: [Vector3<f64>; 3] =
+            core::array::from_fn(|j| (passive_nodes[j] + passive_nodes[(j + 1) % 3]) / 2.0);
+        let edge_dir = core::array::from_fn(|j| edge_mid[j].normalize());
+        Ok(Self {
+            passive_batten_m,
+            diagonal_m,
+            rho: (diagonal_m * diagonal_m - passive_batten_m * passive_batten_m / 4.0).sqrt(),
+            passive_nodes,
+            edge_mid,
+            edge_dir,
+        })
+    }
+
+    /// Closed-form bay pose for governing vector d. `bay` only labels errors.
+    pub fn pose(&self, d: &Vector3<f64>, bay: usize) -> Result<BayPose, ModelError> {
+        let norm_d = d.norm();
+        if !norm_d.is_finite() {
+            return Err(ModelError::NonFinite {
+                what: "governing vector",
+            });
+        }
+        if norm_d == 0.0 {
+            return Err(ModelError::OutsideWorkspace { bay, node: 0 });
+        }
+        let z = Vector3::z();
+        let mut active_nodes = [Vector3::zeros(); 3];
+        let mut active_node_jacobians = [Matrix3::zeros(); 3];
+        for j in 0..3 {
+            let (e, w) = (self.edge_mid[j], self.edge_dir[j]);
+            // (e + ρ(cosψ w + sinψ z))·d = |d|²/2  <=>  A cosψ + B sinψ = C.
+            let a = self.rho * w.dot(d);
+            let b = self.rho * d.z;
+            let c = norm_d * norm_d / 2.0 - e.dot(d);
+            let r = a.hypot(b);
+            if r == 0.0 || c.abs() > r {
+                return Err(ModelError::OutsideWorkspace { bay, node: j });
+            }
+            let base = b.atan2(a);
+            let spread = (c / r).acos();
+            let psi = [base + spread, base - spread]
+                .into_iter()
+                .filter(|p| p.sin() > 0.0)
+                .max_by(|p, q| p.cos().total_cmp(&q.cos()))
+                .ok_or(ModelError::OutsideWorkspace { bay, node: j })?;
+            let (s, co) = psi.sin_cos();
+            let m = e + self.rho * (co * w + s * z);
+            // Implicit differentiation of m·d = |d|²/2 along the circle's tangent t.
+            let t = self.rho * (-s * w + co * z);
+            let td = t.dot(d);
+            if td.abs() < 1e-12 * self.rho * norm_d {
+                return Err(ModelError::BaySingular { bay });
+            }
+            active_nodes[j] = m;
+            active_node_jacobians[j] = t * (d - m).transpose() / td;
+        }
+        let mut lengths = Vector3::zeros();
+        let mut length_jacobian = Matrix3::zeros();
+        for j in 0..3 {
+            let k = (j + 1) % 3;
+            let edge = active_nodes[j] - active_nodes[k];
+            lengths[j] = edge.norm();
+            let u = edge / lengths[j];
+            let row = u.transpose() * (active_node_jacobians[j] - active_node_jacobians[k]);
+            length_jacobian.set_row(j, &row);
+        }
+        let n = d / norm_d;
+        let reflection = Matrix3::identity() - 2.0 * n * n.transpose();
+        let top_rotation = reflection * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+        Ok(BayPose {
+            d: *d,
+            active_nodes,
+            lengths,
+            top_rotation,
+            active_node_jacobians,
+            length_jacobian,
+            angular_map: 2.0 * n.cross_matrix() / norm_d,
+        })
+    }
+
+    /// Lengths -> d by Newton's method from `start`, to [`NEWTON_TOLERANCE_M`].
+    ///
+    /// Steps that leave the workspace are halved, so a start anywhere inside the workspace
+    /// reaches any reachable lengths along a continuous path.
+    pub fn solve_lengths(
+        &self,
+        lengths: &Vector3<f64>,
+        start: &Vector3<f64>,
+        bay: usize,
+    ) -> Result<BayPose, ModelError> {
+        if !lengths.iter().all(|l| l.is_finite()) {
+            return Err(ModelError::NonFinite {
+                what: "actuator lengths",
+            });
+        }
+        let mut pose = self.pose(start, bay)?;
+        let mut residual = pose.lengths - lengths;
+        for iteration in 0..NEWTON_MAX_ITERATIONS {
+            let err = residual.amax();
+            if err <= NEWTON_TOLERANCE_M {
+                return Ok(pose);
+            }
+            let Some(step) = pose.length_jacobian.lu().solve(&residual) else {
+                return Err(ModelError::BaySingular { bay });
+            };
+            let mut scale = 1.0;
+            loop {
+                let trial = pose.d - scale * step;
+                match self.pose(&trial, bay) {
+                    Ok(p) if (p.lengths - lengths).amax() < err || scale < 1e-3 => {
+                        residual = p.lengths - lengths;
+                        pose = p;
+                        break;
+                    }
+                    _ if scale < 1e-3 => {
+                        return Err(ModelError::LengthsUnreachable {
+                            bay,
+                            residual_m: err,
+                            iterations: iteration,
+                        })
+                    }
+                    _ => scale /= 2.0,
+                }
+            }
+        }
+        // Newton converges quadratically to a regular root; creeping up to one (a residual
+        // this small after this many iterations) means the root is singular.
+        let sv = pose.length_jacobian.singular_values();
+        if residual.amax() < 1e-6 || sv.min() < 1e-3 * sv.max() {
+            return Err(ModelError::BaySingular { bay });
+        }
+        Err(ModelError::LengthsUnreachable {
+            bay,
+            residual_m: residual.amax(),
+            iterations: NEWTON_MAX_ITERATIONS,
+        })
+    }
+
+    /// The straight configuration (d along z) with all three lengths equal to `length`.
+    pub fn straight(&self, length: f64, bay: usize) -> Result<BayPose, ModelError> {
+        // Active nodes at radius l/√3 on the edge-midpoint directions, at height |d|/2.
+        let outward = length / 3f64.sqrt() - self.edge_mid[0].norm();
+        let half_height_sq = self.rho * self.rho - outward * outward;
+        if half_height_sq.is_nan() || half_height_sq <= 0.0 {
+            return Err(ModelError::OutsideWorkspace { bay, node: 0 });
+        }
+        self.pose(&Vector3::new(0.0, 0.0, 2.0 * half_height_sq.sqrt()), bay)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> BayGeometry {
+        BayGeometry::new(0.4, 0.4).unwrap()
+    }
+
+    #[test]
+    fn model_md_check_values() {
+        let g = paper();
+        for (l, expect) in [(0.4, 0.653197), (0.51, 0.593184)] {
+            let p = g.straight(l, 1).unwrap();
+            assert!((p.d.norm() - expect).abs() < 5e-7, "{l}: {}", p.d.norm());
+            assert!((p.lengths - Vector3::repeat(l)).amax() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn top_rotation_is_proper_and_mirrors_the_bottom() {
+        let g = paper();
+        let p = g.pose(&Vector3::new(0.05, -0.03, 0.6), 1).unwrap();
+        assert!((p.top_rotation.determinant() - 1.0).abs() < 1e-12);
+        for j in 0..3 {
+            let top = p.d + p.top_rotation * g.passive_nodes[j];
+            for node in [p.active_nodes[j], p.active_nodes[(j + 2) % 3]] {
+                assert!(((top - node).norm() - 0.4).abs() < 1e-12);
+                assert!(((g.passive_nodes[j] - node).norm() - 0.4).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn zero_vector_is_outside() {
+        assert!(matches!(
+            paper().pose(&Vector3::zeros(), 3),
+            Err(ModelError::OutsideWorkspace { bay: 3, .. })
+        ));
+    }
+}

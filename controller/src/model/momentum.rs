@@ -1,0 +1,154 @@
+//! Mass properties and momentum of the whole structure from its nodes.
+//!
+//! Every member's linear and angular momentum is bilinear in its end nodes (MODEL.md's rod
+//! formula; a midpoint mass c = (a+b)/2 gives M c×ċ = M/4 (a+b)×(ȧ+ḃ)). So the structure has
+//! a symmetric node weight matrix W with `P = Σ μ_n ẋ_n` (μ_n = Σ_n' W_nn') and
+//! `L = Σ_nn' W_nn' x_n × ẋ_n'`. Writing the lever `g_n = Σ_n' W_nn' ρ_n'` (ρ = x − c) gives
+//! `L_c = Σ_n g_n × ẋ_n` and the inertia `I_c = −Σ_n [g_n]× [ρ_n]×`, which the Jacobians use.
+//!
+//! [`member_momentum`] evaluates MODEL.md's formulas member by member instead: it is the
+//! independent audit of everything built on W.
+
+use super::mass::MassModel;
+use crate::MAX_NODES;
+use nalgebra::{Matrix3, Vector3};
+
+/// Total mass, centre of mass, inertia about it, and the per-node weights the Jacobians need.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MassProperties {
+    pub total_kg: f64,
+    /// Centre of mass c, same frame as the nodes.
+    pub centre: Vector3<f64>,
+    /// Inertia tensor about c.
+    pub inertia: Matrix3<f64>,
+    /// μ_n, see the module doc.
+    pub node_mass: [f64; MAX_NODES],
+    /// g_n, see the module doc.
+    pub lever: [Vector3<f64>; MAX_NODES],
+}
+
+impl MassProperties {
+    /// Mass properties of the structure whose nodes are `nodes` (chain order).
+    pub fn new(model: &MassModel, nodes: &[Vector3<f64>]) -> Self {
+        let count = model.node_count();
+        debug_assert_eq!(nodes.len(), count);
+        let node_mass = model.node_masses();
+        let total_kg = model.total_kg();
+        let centre = nodes
+            .iter()
+            .zip(&node_mass)
+            .fold(Vector3::zeros(), |acc, (x, m)| acc + *m * x)
+            / total_kg;
+        let mut lever = [Vector3::zeros(); MAX_NODES];
+        for (n, g) in lever.iter_mut().enumerate().take(count) {
+            *g = model.hinge_kg() * (nodes[n] - centre);
+        }
+        for m in model.members() {
+            let (ra, rb) = (nodes[m.a] - centre, nodes[m.b] - centre);
+            let point = m.midpoint_kg / 4.0 * (ra + rb);
+            lever[m.a] += m.rod_kg * (ra / 3.0 + rb / 6.0) + point;
+            lever[m.b] += m.rod_kg * (rb / 3.0 + ra / 6.0) + point;
+        }
+        let mut inertia = Matrix3::zeros();
+        for n in 0..count {
+            inertia -= lever[n].cross_matrix() * (nodes[n] - centre).cross_matrix();
+        }
+        Self {
+            total_kg,
+            centre,
+            inertia,
+            node_mass,
+            lever,
+        }
+    }
+}
+
+/// Linear momentum P and angular momentum L about the origin, member by member from
+/// MODEL.md's formulas (rods, midpoint masses, hinges).
+pub fn member_momentum(
+    model: &MassModel,
+    nodes: &[Vector3<f64>],
+    velocities: &[Vector3<f64>],
+) -> (Vector3<f64>, Vector3<f64>) {
+    let mut p = Vector3::zeros();
+    let mut l = Vector3::zeros();
+    for (x, v) in nodes.iter().zip(velocities).take(model.node_count()) {
+        p += model.hinge_kg() * v;
+        l += model.hinge_kg() * x.cross(v);
+    }
+    for m in model.members() {
+        let (a, b, va, vb) = (nodes[m.a], nodes[m.b], velocities[m.a], velocities[m.b]);
+        p += m.rod_kg * (va + vb) / 2.0;
+        l += m.rod_kg * ((a.cross(&va) + b.cross(&vb)) / 3.0 + (a.cross(&vb) + b.cross(&va)) / 6.0);
+        let (c, vc) = ((a + b) / 2.0, (va + vb) / 2.0);
+        p += m.midpoint_kg * vc;
+        l += m.midpoint_kg * c.cross(&vc);
+    }
+    (p, l)
+}
+
+/// The scale against which momentum residuals are judged: Σ m|v| and Σ m|ρ||v| over the
+/// nodes (ρ from the centre of mass), i.e. the momentum the structure would have if every
+/// node's motion added up instead of cancelling.
+pub fn momentum_scale(
+    props: &MassProperties,
+    nodes: &[Vector3<f64>],
+    velocities: &[Vector3<f64>],
+) -> (f64, f64) {
+    nodes
+        .iter()
+        .zip(velocities)
+        .zip(&props.node_mass)
+        .fold((0.0, 0.0), |(p, l), ((x, v), m)| {
+            (
+                p + m * v.norm(),
+                l + m * (x - props.centre).norm() * v.norm(),
+            )
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::bay::BayGeometry;
+    use crate::model::chain::ChainPose;
+    use crate::model::mass::ComponentMasses;
+
+    fn masses() -> ComponentMasses {
+        ComponentMasses {
+            batten_kg: 0.530,
+            active_actuator_unit_kg: 0.200,
+            passive_actuator_unit_kg: 0.210,
+            diagonal_kg: 0.040,
+            hinge_kg: 0.050,
+        }
+    }
+
+    /// Rigid motion: the lever form must give exactly the member formulas, and I ω.
+    #[test]
+    fn lever_form_matches_member_formulas_for_rigid_motion() {
+        let g = BayGeometry::new(0.4, 0.4).unwrap();
+        let d = [
+            Vector3::new(0.02, 0.01, 0.62),
+            Vector3::new(-0.03, 0.02, 0.6),
+            Vector3::new(0.0, -0.04, 0.63),
+        ];
+        let rot = nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.7).into_inner();
+        let chain =
+            ChainPose::from_governing_vectors(&g, &rot, &Vector3::new(0.1, 0.2, -0.3), &d).unwrap();
+        let model = MassModel::new(3, &masses());
+        let props = MassProperties::new(&model, chain.nodes());
+        let (v, w) = (Vector3::new(0.3, -0.1, 0.2), Vector3::new(-0.4, 0.5, 0.25));
+        let vel: Vec<_> = chain
+            .nodes()
+            .iter()
+            .map(|x| v + w.cross(&(x - props.centre)))
+            .collect();
+        let (p, l) = member_momentum(&model, chain.nodes(), &vel);
+        assert!((p - props.total_kg * v).norm() < 1e-12);
+        let l_expect = props.inertia * w + props.centre.cross(&(props.total_kg * v));
+        assert!((l - l_expect).norm() < 1e-12, "{l} vs {l_expect}");
+        assert!((props.inertia - props.inertia.transpose()).amax() < 1e-14);
+        assert!(props.inertia.symmetric_eigenvalues().min() > 0.0);
+    }
+}

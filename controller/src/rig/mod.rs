@@ -1,0 +1,169 @@
+//! The rig description: geometry, actuators, masses, motors, drives and control period,
+//! read from TOML (every key carries its unit) and validated before anything uses it.
+//!
+//! The paper's rig (`config/rig.toml`) is embedded, so no file is needed to run.
+
+mod validate;
+
+use serde::Deserialize;
+use std::path::Path;
+
+pub use validate::RigError;
+
+/// The embedded default: the paper's 4-bay rig.
+pub const PAPER_RIG_TOML: &str = include_str!("../../../config/rig.toml");
+
+/// A validated rig description. Construct it only through [`Rig::from_toml_str`],
+/// [`Rig::load`] or [`Rig::paper_default`], which validate.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rig {
+    /// Number of bays N (1..=16).
+    pub bays: usize,
+    pub geometry: Geometry,
+    pub actuator: Actuator,
+    pub mass: Mass,
+    pub motor: Motor,
+    pub drive: Drive,
+    pub control: Control,
+}
+
+/// Fixed member lengths.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Geometry {
+    /// s_p: battens of the passive planes.
+    pub passive_batten_length_m: f64,
+    /// L_d: every diagonal.
+    pub diagonal_length_m: f64,
+}
+
+/// The active battens (ball-screw actuators).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Actuator {
+    pub min_length_m: f64,
+    pub stroke_m: f64,
+    pub soft_min_length_m: f64,
+    pub soft_max_length_m: f64,
+    pub mechanical_max_length_m: f64,
+}
+
+/// Component masses (Table 2) at node level.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mass {
+    pub batten_kg: f64,
+    pub active_actuator_unit_kg: f64,
+    pub passive_actuator_unit_kg: f64,
+    pub diagonal_kg: f64,
+    pub hinge_kg: f64,
+}
+
+/// The DC servo, encoder, gear and ball screw (Table 3).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Motor {
+    pub rated_power_w: f64,
+    pub rated_torque_n_m: f64,
+    pub rated_current_a: f64,
+    pub rated_speed_rad_per_s: f64,
+    pub encoder_pulses_per_rev: u32,
+    pub screw_turns_per_motor_turn: f64,
+    pub screw_pitch_m: f64,
+}
+
+/// Drive-chain settings (PMC-2(98)H, HS-330-05).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Drive {
+    pub acceleration_m_per_s2: f64,
+    pub following_error_limit_m: f64,
+    pub watchdog_s: f64,
+}
+
+/// Control timing.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Control {
+    pub period_s: f64,
+}
+
+impl Rig {
+    /// Parses and validates a rig description.
+    pub fn from_toml_str(text: &str) -> Result<Rig, RigError> {
+        let rig: Rig = toml::from_str(text).map_err(|e| RigError::Parse(e.to_string()))?;
+        rig.validate()?;
+        Ok(rig)
+    }
+
+    /// Reads, parses and validates a rig file.
+    pub fn load(path: &Path) -> Result<Rig, RigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| RigError::Read {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Rig::from_toml_str(&text)
+    }
+
+    /// The paper's 4-bay rig, embedded in the binary.
+    pub fn paper_default() -> Rig {
+        // The embedded file is validated by a unit test, so this cannot fail at run time.
+        Rig::from_toml_str(PAPER_RIG_TOML).expect("embedded rig file is valid")
+    }
+
+    /// Number of actuators: three per bay.
+    pub fn actuator_count(&self) -> usize {
+        3 * self.bays
+    }
+
+    /// Actuator travel per encoder pulse (the screw turns `screw_turns_per_motor_turn`
+    /// times per motor turn; MODEL.md reads the gear "step-up 1:3" that way).
+    pub fn metres_per_pulse(&self) -> f64 {
+        self.motor.screw_pitch_m * self.motor.screw_turns_per_motor_turn
+            / f64::from(self.motor.encoder_pulses_per_rev)
+    }
+
+    /// The structural model this rig describes.
+    pub fn model(&self) -> crate::model::VgtModel {
+        let g = &self.geometry;
+        let m = &self.mass;
+        let geometry =
+            crate::model::bay::BayGeometry::new(g.passive_batten_length_m, g.diagonal_length_m)
+                .expect("validated geometry");
+        let masses = crate::model::mass::ComponentMasses {
+            batten_kg: m.batten_kg,
+            active_actuator_unit_kg: m.active_actuator_unit_kg,
+            passive_actuator_unit_kg: m.passive_actuator_unit_kg,
+            diagonal_kg: m.diagonal_kg,
+            hinge_kg: m.hinge_kg,
+        };
+        crate::model::VgtModel::new(self.bays, geometry, &masses).expect("validated bay count")
+    }
+
+    /// Mid-stroke length: the paper's straight start configuration.
+    pub fn mid_stroke_m(&self) -> f64 {
+        (self.actuator.soft_min_length_m + self.actuator.soft_max_length_m) / 2.0
+    }
+
+    /// Actuator speed at the motor's rated speed.
+    pub fn rated_actuator_speed_m_per_s(&self) -> f64 {
+        self.motor.rated_speed_rad_per_s / std::f64::consts::TAU
+            * self.motor.screw_turns_per_motor_turn
+            * self.motor.screw_pitch_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_rig_derived_values() {
+        let rig = Rig::paper_default();
+        assert_eq!(rig.bays, 4);
+        assert_eq!(rig.actuator_count(), 12);
+        assert!((rig.metres_per_pulse() - 1.2e-5).abs() < 1e-15);
+        assert!((rig.rated_actuator_speed_m_per_s() - 1.1e-3).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,116 @@
+//! The rig file: the embedded default, and a clear error naming the key for every bad input.
+
+use controller::rig::{Rig, RigError, PAPER_RIG_TOML};
+
+fn edited(from: &str, to: &str) -> String {
+    assert!(PAPER_RIG_TOML.contains(from), "fixture: {from}");
+    PAPER_RIG_TOML.replacen(from, to, 1)
+}
+
+fn refused(text: &str) -> String {
+    match Rig::from_toml_str(text) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("accepted:\n{text}"),
+    }
+}
+
+#[test]
+fn the_embedded_paper_rig_is_valid_and_weighs_23_13_kg() {
+    let rig = Rig::paper_default();
+    assert_eq!(rig.bays, 4);
+    assert!((rig.model().mass.total_kg() - 23.13).abs() < 1e-12);
+    assert_eq!(
+        Rig::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../config/rig.toml"
+        )))
+        .unwrap(),
+        rig
+    );
+}
+
+#[test]
+fn unknown_and_missing_keys_are_named() {
+    let e = refused(&edited(
+        "stroke_m = 0.220",
+        "stroke_m = 0.220\nstroke_mm = 220",
+    ));
+    assert!(e.contains("stroke_mm"), "{e}");
+    let e = refused(&edited("hinge_kg = 0.050", ""));
+    assert!(e.contains("hinge_kg"), "{e}");
+    assert!(matches!(
+        Rig::from_toml_str("bays = ["),
+        Err(RigError::Parse(_))
+    ));
+}
+
+#[test]
+fn bad_values_are_named_with_the_reason() {
+    let cases = [
+        ("bays = 4", "bays = 0", "bays"),
+        ("bays = 4", "bays = 17", "bays"),
+        (
+            "diagonal_length_m = 0.400",
+            "diagonal_length_m = -0.4",
+            "geometry.diagonal_length_m",
+        ),
+        (
+            "passive_batten_length_m = 0.400",
+            "passive_batten_length_m = 0.0",
+            "geometry.passive_batten_length_m",
+        ),
+        ("batten_kg = 0.530", "batten_kg = nan", "mass.batten_kg"),
+        ("hinge_kg = 0.050", "hinge_kg = -0.05", "mass.hinge_kg"),
+        ("period_s = 0.1", "period_s = inf", "control.period_s"),
+        (
+            "encoder_pulses_per_rev = 100",
+            "encoder_pulses_per_rev = 0",
+            "motor.encoder_pulses_per_rev",
+        ),
+        // Stroke range outside the member's limits.
+        (
+            "soft_max_length_m = 0.620",
+            "soft_max_length_m = 0.630",
+            "actuator.soft_max_length_m",
+        ),
+        (
+            "soft_min_length_m = 0.400",
+            "soft_min_length_m = 0.390",
+            "actuator.soft_min_length_m",
+        ),
+        ("stroke_m = 0.220", "stroke_m = 0.260", "actuator.stroke_m"),
+        // Diagonals that cannot even span half a batten.
+        (
+            "diagonal_length_m = 0.400",
+            "diagonal_length_m = 0.19",
+            "geometry.diagonal_length_m",
+        ),
+    ];
+    for (from, to, key) in cases {
+        let e = refused(&edited(from, to));
+        assert!(e.contains(&format!("`{key}`")), "{to}: {e}");
+    }
+}
+
+#[test]
+fn a_geometry_whose_diagonals_cannot_close_inside_the_stroke_is_refused() {
+    // 0.3 m diagonals close the mid-stroke bay but not the long end of the stroke.
+    let e = refused(&edited(
+        "diagonal_length_m = 0.400",
+        "diagonal_length_m = 0.300",
+    ));
+    assert!(e.contains("cannot close"), "{e}");
+}
+
+#[test]
+fn a_bay_singularity_inside_the_stroke_is_refused() {
+    // With s_p = L_d = 0.4 m the straight bay is singular at l = 0.2 m (the active nodes
+    // stand right above the edge midpoints, where the node circle's tangent is normal to d).
+    let text = PAPER_RIG_TOML
+        .replacen("min_length_m = 0.400", "min_length_m = 0.200", 1)
+        .replacen("soft_min_length_m = 0.400", "soft_min_length_m = 0.200", 1)
+        .replacen("soft_max_length_m = 0.620", "soft_max_length_m = 0.380", 1);
+    let e = refused(&text);
+    assert!(e.contains("singular"), "{e}");
+    assert!(e.contains("soft_min_length_m"), "{e}");
+}
