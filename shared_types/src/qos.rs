@@ -1,0 +1,141 @@
+//! The services' static configuration (QoS).
+//!
+//! iceoryx2 stores a service's static configuration when the first process creates it and
+//! checks it when another process opens it: a smaller capacity (publishers, subscribers,
+//! nodes, buffer, history), another overflow behaviour, other notifier events or another
+//! deadline make the open fail. These values are therefore part of the contract; change them
+//! only together with [`crate::CONTRACT_VERSION`].
+
+use core::time::Duration;
+
+use crate::{Notification, ServiceId};
+
+/// How many control periods a periodic peer may stay silent before its listeners see a missed
+/// deadline (ARCHITECTURE.md: a silent peer means hold within two periods).
+pub const DEADLINE_PERIODS: u32 = 2;
+
+/// A publish-subscribe service's static configuration (plus the publisher port's loan limit).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PubSubQos {
+    /// `max_publishers`
+    pub max_publishers: usize,
+    /// `max_subscribers`
+    pub max_subscribers: usize,
+    /// `max_nodes`
+    pub max_nodes: usize,
+    /// `history_size`: samples a late subscriber receives on connecting.
+    pub history_size: usize,
+    /// `subscriber_max_buffer_size`: samples queued per subscriber.
+    pub subscriber_max_buffer_size: usize,
+    /// `subscriber_max_borrowed_samples`: samples a subscriber may hold at once.
+    pub subscriber_max_borrowed_samples: usize,
+    /// `enable_safe_overflow`: a full subscriber buffer drops its oldest sample; a publisher
+    /// never blocks on a slow subscriber.
+    pub enable_safe_overflow: bool,
+    /// The publisher port's `max_loaned_samples` (not part of the static configuration).
+    pub publisher_max_loaned_samples: usize,
+}
+
+/// An event service's deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Deadline {
+    /// No deadline (sporadic events).
+    None,
+    /// A notification at least every this many control periods.
+    Periods(u32),
+}
+
+impl Deadline {
+    /// The deadline for a control period, `None` when there is none (or the period is zero).
+    pub const fn duration(self, period: Duration) -> Option<Duration> {
+        match self {
+            Deadline::None => None,
+            Deadline::Periods(n) => match period.checked_mul(n) {
+                Some(d) if !d.is_zero() => Some(d),
+                _ => None,
+            },
+        }
+    }
+}
+
+/// An event service's static configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventQos {
+    /// `max_notifiers`
+    pub max_notifiers: usize,
+    /// `max_listeners`
+    pub max_listeners: usize,
+    /// `max_nodes`
+    pub max_nodes: usize,
+    /// `event_id_max_value`
+    pub event_id_max_value: usize,
+    /// `deadline`, relative to the control period.
+    pub deadline: Deadline,
+    /// `notifier_created_event`
+    pub notifier_created_event: Notification,
+    /// `notifier_dropped_event`
+    pub notifier_dropped_event: Notification,
+    /// `notifier_dead_event`
+    pub notifier_dead_event: Notification,
+}
+
+const MAX_NODES: usize = 16;
+
+const fn periodic(history_size: usize, subscriber_max_buffer_size: usize) -> PubSubQos {
+    PubSubQos {
+        max_publishers: 2,
+        max_subscribers: 8,
+        max_nodes: MAX_NODES,
+        history_size,
+        subscriber_max_buffer_size,
+        subscriber_max_borrowed_samples: 2,
+        enable_safe_overflow: true,
+        publisher_max_loaned_samples: 2,
+    }
+}
+
+pub(crate) const fn pubsub(service: ServiceId) -> Option<PubSubQos> {
+    match service {
+        // Late joiners (a restarted simulator, `vgt status`) get the latest state at once.
+        ServiceId::ActuatorState => Some(periodic(1, 16)),
+        // Commands are never replayed to a restarted peer: no history.
+        ServiceId::JointRates => Some(periodic(0, 16)),
+        ServiceId::Verdict => Some(periodic(0, 16)),
+        ServiceId::SupervisorStatus => Some(periodic(1, 4)),
+        ServiceId::GroundTruth => Some(periodic(1, 16)),
+        // Any tool may send a request: more publishers; a reset is never replayed.
+        ServiceId::Control => Some(PubSubQos {
+            max_publishers: 8,
+            max_subscribers: 4,
+            max_nodes: MAX_NODES,
+            history_size: 0,
+            subscriber_max_buffer_size: 8,
+            subscriber_max_borrowed_samples: 2,
+            enable_safe_overflow: true,
+            publisher_max_loaned_samples: 2,
+        }),
+        ServiceId::EmergencyStop => None,
+    }
+}
+
+pub(crate) const fn event(service: ServiceId) -> EventQos {
+    let (max_notifiers, max_listeners, deadline) = match service {
+        ServiceId::ActuatorState
+        | ServiceId::JointRates
+        | ServiceId::Verdict
+        | ServiceId::SupervisorStatus => (2, 8, Deadline::Periods(DEADLINE_PERIODS)),
+        ServiceId::GroundTruth => (2, 8, Deadline::None),
+        ServiceId::Control => (8, 4, Deadline::None),
+        ServiceId::EmergencyStop => (8, 8, Deadline::None),
+    };
+    EventQos {
+        max_notifiers,
+        max_listeners,
+        max_nodes: MAX_NODES,
+        event_id_max_value: Notification::MAX_ID,
+        deadline,
+        notifier_created_event: Notification::PortCreated,
+        notifier_dropped_event: Notification::PortDropped,
+        notifier_dead_event: Notification::PeerDied,
+    }
+}
