@@ -1,1 +1,22 @@
-//! actuator_proxy (see README).
+//! The motor processor bus of the VGT rig: Modbus RTU over a serial line between the
+//! actuator proxy (the bus master) and six PMC-2(98)H control processors with two axes each,
+//! or the rig emulator that stands in for them. The register map is documented in
+//! `docs/bus.md`; [`registers`] is its single source in code.
+//!
+//! - [`registers`]: the map (addresses, codes, flags, block encodings).
+//! - [`line`]: line settings, Modbus RTU timing, opening ports and pseudo-terminal pairs.
+//! - [`rtu`]: frame delimiting and CRC checks on top of `rmodbus`.
+//! - [`motor`]: one emulated axis (generator, servo, encoder, limits, alarms).
+//! - [`slave`]: one emulated control processor (register file, watchdog).
+//! - [`faults`]: injectable faults and their command language.
+//! - [`emulator`]: the processors on one line with honest timing, and the structure's truth.
+//! - [`master`]: the bus master (identify, load, release, read back, retries).
+//! - [`proxy`]: lengths and rates to pulses, fault detection, hold.
+//! - [`config`], [`profile`]: TOML configuration and length profiles.
+
+pub mod error;
+pub mod line;
+pub mod motor;
+pub mod registers;
+pub mod rtu;
+pub mod slave;
