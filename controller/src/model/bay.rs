@@ -100,18 +100,23 @@ impl BayGeometry {
             let a = self.rho * w.dot(d);
             let b = self.rho * d.z;
             let c = norm_d * norm_d / 2.0 - e.dot(d);
-            let r = a.hypot(b);
-            if r == 0.0 || c.abs() > r {
+            // The two roots in closed form, (cos ψ, sin ψ) = (A C ± B q, B C ∓ A q) / R²
+            // with q = sqrt(R² − C²): no trigonometry in the control step's hot path.
+            let r2 = a * a + b * b;
+            let disc = r2 - c * c;
+            if r2 == 0.0 || disc < 0.0 {
                 return Err(ModelError::OutsideWorkspace { bay, node: j });
             }
-            let base = b.atan2(a);
-            let spread = (c / r).acos();
-            let psi = [base + spread, base - spread]
+            let q = disc.sqrt();
+            let roots = [
+                ((a * c + b * q) / r2, (b * c - a * q) / r2),
+                ((a * c - b * q) / r2, (b * c + a * q) / r2),
+            ];
+            let (co, s) = roots
                 .into_iter()
-                .filter(|p| p.sin() > 0.0)
-                .max_by(|p, q| p.cos().total_cmp(&q.cos()))
+                .filter(|&(_, s)| s > 0.0)
+                .max_by(|p, q| p.0.total_cmp(&q.0))
                 .ok_or(ModelError::OutsideWorkspace { bay, node: j })?;
-            let (s, co) = psi.sin_cos();
             let m = e + self.rho * (co * w + s * z);
             // Implicit differentiation of m·d = |d|²/2 along the circle's tangent t.
             let t = self.rho * (-s * w + co * z);
