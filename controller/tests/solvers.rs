@@ -161,3 +161,702 @@ fn svd_converges_quickly() {
     let svd = Svd::new(&a).unwrap();
     assert!(svd.sweeps() <= 15, "{} sweeps", svd.sweeps());
 }
+
+// ---------------------------------------------------------------------------------------
+// Shared helpers for the solver tests.
+
+use controller::ik::limits::{
+    check_predicted_lengths, scale_to_rated_speed, stroke_limit_rate, to_joint_rates,
+    LengthCheck, StrokeAvoidance, StrokeRange,
+};
+use controller::ik::pinv::{
+    apply_damped_pinv, damped_pinv, null_space_projector, pinv, solve_eq9, DampingConfig,
+};
+use controller::ik::priority::{
+    self_motion, solve_priority, PriorityConfig, ProjectorForm, Task, TaskList,
+};
+use controller::ik::pseudokinematic::{solve_pseudokinematic, PseudokinematicProblem};
+use controller::ik::singularity::{classify_singularity, SingularityClass};
+use controller::ik::weighted::{solve_eq12, weighted_pinv};
+use controller::ik::IkError;
+use controller::linalg::{BoundedVector, JointVector, TaskMatrix, TaskVector};
+use nalgebra::DVector;
+
+fn from_dmatrix<const R: usize, const C: usize>(a: &DMatrix<f64>) -> M<R, C> {
+    M::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)])
+}
+
+fn vec_of<const R: usize>(v: &DVector<f64>) -> BoundedVector<R> {
+    BoundedVector::from_slice(v.as_slice())
+}
+
+fn dvec<const R: usize>(v: &BoundedVector<R>) -> DVector<f64> {
+    DVector::from_column_slice(v.as_slice())
+}
+
+fn rand_dvec(rng: &mut StdRng, n: usize) -> DVector<f64> {
+    DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0))
+}
+
+fn random_spd(rng: &mut StdRng, m: usize) -> DMatrix<f64> {
+    let a = DMatrix::from_fn(m, m, |_, _| rng.random_range(-1.0..1.0));
+    // Widely spread eigenvalues, like mixed length/angle units.
+    let d = DMatrix::from_fn(m, m, |i, j| if i == j { 10f64.powi(i as i32 % 4 - 1) } else { 0.0 });
+    let q = a.qr().q();
+    &q * d * q.transpose()
+}
+
+/// Reference Moore–Penrose inverse from nalgebra's (allocating) SVD. nalgebra 0.35's SVD
+/// can be inaccurate on rank-deficient input (seen here on a 12×5 rank-2 matrix,
+/// reconstruction error 6e-2; cf. dimforge/nalgebra#1172), so the reference checks its
+/// own reconstruction and is used only on full-rank matrices.
+fn ref_pinv(a: &DMatrix<f64>) -> DMatrix<f64> {
+    let svd = a.clone().svd(true, true);
+    let rec = (svd.clone().recompose().unwrap() - a).amax();
+    assert!(rec < 1e-12 * a.amax().max(1.0), "reference SVD inaccurate: {rec:e}");
+    let eps = a.nrows().max(a.ncols()) as f64 * f64::EPSILON * a.norm();
+    svd.pseudo_inverse(eps).unwrap()
+}
+
+/// A random rank-r matrix `F G` (F m×r, G r×n) and its exact pseudo-inverse from the
+/// full-rank factorisation, `G⁺F⁺ = Gᵀ(GGᵀ)⁻¹(FᵀF)⁻¹Fᵀ` — independent of any SVD.
+fn random_factored(rng: &mut StdRng, m: usize, n: usize, r: usize) -> (M<24, 48>, DMatrix<f64>) {
+    let f = DMatrix::from_fn(m, r, |_, _| rng.random_range(-1.0..1.0));
+    let g = DMatrix::from_fn(r, n, |_, _| rng.random_range(-1.0..1.0));
+    let gp = g.transpose() * (&g * g.transpose()).try_inverse().unwrap();
+    let fp = (f.transpose() * &f).try_inverse().unwrap() * f.transpose();
+    (from_dmatrix(&(&f * &g)), gp * fp)
+}
+
+fn assert_close(a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64, what: &str) {
+    assert_eq!(a.shape(), b.shape(), "{what}: shape");
+    let e = (a - b).amax();
+    assert!(e <= tol, "{what}: max error {e:e} > {tol:e}");
+}
+
+fn assert_vclose(a: &DVector<f64>, b: &DVector<f64>, tol: f64, what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: length");
+    let e = (a - b).amax();
+    assert!(e <= tol, "{what}: max error {e:e} > {tol:e}");
+}
+
+fn check_penrose(a: &DMatrix<f64>, x: &DMatrix<f64>, tol: f64, what: &str) {
+    assert_close(&(a * x * a), a, tol, &format!("{what}: A X A = A"));
+    assert_close(&(x * a * x), x, tol, &format!("{what}: X A X = X"));
+    let ax = a * x;
+    let xa = x * a;
+    assert_close(&ax.transpose(), &ax, tol, &format!("{what}: (AX)ᵀ = AX"));
+    assert_close(&xa.transpose(), &xa, tol, &format!("{what}: (XA)ᵀ = XA"));
+}
+
+const SHAPES: &[(usize, usize, usize)] = &[
+    // (m, n, rank): full row rank, rank-deficient, tall.
+    (5, 12, 5),
+    (6, 24, 6),
+    (11, 48, 11),
+    (24, 48, 24),
+    (5, 12, 3),
+    (11, 48, 6),
+    (24, 48, 13),
+    (12, 5, 5),
+    (12, 5, 2),
+];
+
+// ---------------------------------------------------------------------------------------
+// Moore–Penrose inverse, projector, Eq. 9.
+
+#[test]
+fn pinv_satisfies_penrose_and_matches_nalgebra() {
+    let mut rng = StdRng::seed_from_u64(10);
+    for &(m, n, r) in SHAPES {
+        let (a, reference) = random_factored(&mut rng, m, n, r);
+        let x = to_dmatrix(&pinv(&a, Tolerance::Default).unwrap());
+        let ad = to_dmatrix(&a);
+        check_penrose(&ad, &x, 1e-11, &format!("pinv {m}x{n} rank {r}"));
+        assert_close(&x, &reference, 1e-9, "pinv vs full-rank factorisation");
+        if r == m.min(n) {
+            assert_close(&x, &ref_pinv(&ad), 1e-9, "pinv vs nalgebra");
+        }
+    }
+}
+
+#[test]
+fn projector_is_orthogonal_onto_null_space() {
+    let mut rng = StdRng::seed_from_u64(11);
+    for &(m, n, r) in SHAPES {
+        let (a, reference) = random_factored(&mut rng, m, n, r);
+        let p = to_dmatrix(&null_space_projector(&a, Tolerance::Default).unwrap());
+        let ad = to_dmatrix(&a);
+        assert_close(&(&p * &p), &p, 1e-13, "P² = P");
+        assert_eq!(p, p.transpose(), "P symmetric (exactly)");
+        assert_close(&(&ad * &p), &DMatrix::zeros(m, n), 1e-13, "J P = 0");
+        assert!((p.trace() - (n - r) as f64).abs() < 1e-12, "rank P = n − r");
+        let explicit = DMatrix::identity(n, n) - reference * &ad;
+        assert_close(&p, &explicit, 1e-10, "P = I − J⁺J");
+    }
+}
+
+#[test]
+fn eq9_tracks_task_and_adds_only_null_motion() {
+    let mut rng = StdRng::seed_from_u64(12);
+    let a: TaskMatrix = random(&mut rng, 5, 12);
+    let x = rand_dvec(&mut rng, 5);
+    let d_r = rand_dvec(&mut rng, 12);
+    let d0 = dvec(&solve_eq9(&a, &vec_of(&x), None, Tolerance::Default).unwrap());
+    let d1 = dvec(&solve_eq9(&a, &vec_of(&x), Some(&vec_of(&d_r)), Tolerance::Default).unwrap());
+    let ad = to_dmatrix(&a);
+    assert_vclose(&(&ad * &d0), &x, 1e-13, "J ḋ = ẋ");
+    assert_vclose(&(&ad * &d1), &x, 1e-13, "J ḋ = ẋ with ḋ_r");
+    let p = DMatrix::identity(12, 12) - ref_pinv(&ad) * &ad;
+    assert_vclose(&(&d1 - &d0), &(p * &d_r), 1e-12, "added term is (I − J⁺J) ḋ_r");
+    assert!(d1.norm() > d0.norm(), "minimum norm without ḋ_r");
+}
+
+#[test]
+fn damped_inverse_is_pinv_away_and_bounded_near_singularity() {
+    let mut rng = StdRng::seed_from_u64(13);
+    let u = DMatrix::<f64>::from_fn(5, 5, |_, _| rng.random_range(-1.0..1.0)).qr().q();
+    let v = DMatrix::<f64>::from_fn(12, 5, |_, _| rng.random_range(-1.0..1.0)).qr().q();
+    let with_sigma = |s_min: f64| {
+        let s = DMatrix::from_diagonal(&DVector::from_vec(vec![3.0, 2.0, 1.0, 0.5, s_min]));
+        from_dmatrix::<24, 48>(&(&u * s * v.transpose()))
+    };
+    let cfg = DampingConfig::new(0.1, 0.05).unwrap();
+    // Far from singular: exactly the pseudo-inverse, no damping.
+    let far = with_sigma(0.2);
+    let dp = damped_pinv(&far, &cfg).unwrap();
+    assert_eq!(dp.lambda_sq, 0.0);
+    assert_close(
+        &to_dmatrix(&dp.inverse),
+        &to_dmatrix(&pinv(&far, Tolerance::Default).unwrap()),
+        1e-14,
+        "damped = pinv far from singular",
+    );
+    // Near singular: damping on, norm bounded by max(√2/ε, 1/(√2 λ_max)).
+    let bound = (2f64.sqrt() / cfg.epsilon).max(1.0 / (2f64.sqrt() * cfg.lambda_max));
+    for &s in &[0.099, 0.05, 1e-3, 1e-6, 1e-12] {
+        let near = with_sigma(s);
+        let dp = damped_pinv(&near, &cfg).unwrap();
+        let expect = (1.0 - (s / 0.1f64).powi(2)) * 0.05 * 0.05;
+        assert!((dp.lambda_sq - expect).abs() < 1e-15, "λ² at σ_min = {s}");
+        let norm = to_dmatrix(&dp.inverse).singular_values().max();
+        assert!(norm <= bound * (1.0 + 1e-12), "‖J^λ‖ = {norm} > {bound} at {s}");
+        let raw = to_dmatrix(&pinv(&near, Tolerance::Default).unwrap())
+            .singular_values()
+            .max();
+        // (σ_min is exact to ~ε·σ_max only, hence the loose relative check at 1e-12.)
+        assert!((raw * s - 1.0).abs() < 1e-2, "undamped norm is 1/σ_min");
+        // Vector form agrees with the matrix form.
+        let x = rand_dvec(&mut rng, 5);
+        let (dx, l2) = apply_damped_pinv(&Svd::new(&near).unwrap(), &vec_of(&x), &cfg).unwrap();
+        assert_eq!(l2, dp.lambda_sq);
+        assert_vclose(&dvec(&dx), &(to_dmatrix(&dp.inverse) * &x), 1e-12, "J^λ x");
+    }
+    assert!(DampingConfig::new(0.0, 0.1).is_err());
+    assert!(DampingConfig::new(0.1, f64::NAN).is_err());
+}
+
+// ---------------------------------------------------------------------------------------
+// Weighted generalised inverse (Eqs. 11, 12).
+
+#[test]
+fn weighted_inverse_generalised_identities() {
+    let mut rng = StdRng::seed_from_u64(20);
+    for &(m, n, r) in SHAPES {
+        let a: M<24, 48> = random_rank(&mut rng, m, n, r);
+        let w = random_spd(&mut rng, m);
+        let x = to_dmatrix(&weighted_pinv(&a, &from_dmatrix::<24, 24>(&w), Tolerance::Default).unwrap());
+        let ad = to_dmatrix(&a);
+        let what = format!("J# {m}x{n} rank {r}");
+        assert_close(&(&ad * &x * &ad), &ad, 1e-10, &format!("{what}: J J# J = J"));
+        assert_close(&(&x * &ad * &x), &x, 1e-9, &format!("{what}: J# J J# = J#"));
+        let mjx = &w * &ad * &x;
+        assert_close(&mjx.transpose(), &mjx, 1e-9, &format!("{what}: (M J J#)ᵀ = M J J#"));
+        let xj = &x * &ad;
+        assert_close(&xj.transpose(), &xj, 1e-10, &format!("{what}: (J# J)ᵀ = J# J"));
+        // M-least squares: normal equations Jᵀ M (J d − x) = 0 for any x.
+        let b = rand_dvec(&mut rng, m);
+        let d = &x * &b;
+        let g = ad.transpose() * &w * (&ad * &d - &b);
+        assert!(g.amax() < 1e-9, "{what}: Jᵀ M (J J# x − x) = {:e}", g.amax());
+    }
+}
+
+#[test]
+fn weighted_equals_moore_penrose_for_full_row_rank() {
+    let mut rng = StdRng::seed_from_u64(21);
+    for &(m, n) in &[(5, 12), (6, 24), (11, 48), (24, 48)] {
+        let a: M<24, 48> = random(&mut rng, m, n);
+        let p = to_dmatrix(&pinv(&a, Tolerance::Default).unwrap());
+        for _ in 0..3 {
+            let w = random_spd(&mut rng, m);
+            let x = to_dmatrix(&weighted_pinv(&a, &from_dmatrix(&w), Tolerance::Default).unwrap());
+            assert_close(&x, &p, 1e-10, "J# = J⁺ (full row rank)");
+        }
+    }
+}
+
+#[test]
+fn weighted_claim_holds_in_range_and_fails_outside_when_rank_deficient() {
+    let mut rng = StdRng::seed_from_u64(22);
+    let (m, n) = (6, 12);
+    let a: M<24, 48> = random_rank(&mut rng, m, n, 4);
+    let ad = to_dmatrix(&a);
+    let p = to_dmatrix(&pinv(&a, Tolerance::Default).unwrap());
+    let w = random_spd(&mut rng, m);
+    let x = to_dmatrix(&weighted_pinv(&a, &from_dmatrix(&w), Tolerance::Default).unwrap());
+    // In range(J): J# ẋ = J⁺ ẋ whatever M_x.
+    let in_range = &ad * rand_dvec(&mut rng, n);
+    assert_vclose(&(&x * &in_range), &(&p * &in_range), 1e-10, "J#ẋ = J⁺ẋ in range");
+    // Outside range(J): they differ (the claim's boundary), and J# ≠ J⁺ as matrices.
+    let out_of_range = rand_dvec(&mut rng, m);
+    let diff = (&x * &out_of_range - &p * &out_of_range).norm();
+    assert!(diff > 1e-3, "J#ẋ should differ from J⁺ẋ outside range: {diff:e}");
+    assert!((&x - &p).amax() > 1e-3);
+    // Eq. 12 on vectors agrees with the matrix form and adds the same null motion as Eq. 9.
+    let d_r = rand_dvec(&mut rng, n);
+    let d12 = dvec(
+        &solve_eq12(&a, &from_dmatrix(&w), &vec_of(&out_of_range), Some(&vec_of(&d_r)), Tolerance::Default)
+            .unwrap(),
+    );
+    let proj = DMatrix::identity(n, n) - &x * &ad;
+    assert_vclose(&d12, &(&x * &out_of_range + proj * &d_r), 1e-10, "Eq. 12");
+}
+
+#[test]
+fn weighted_rejects_bad_weights() {
+    let mut rng = StdRng::seed_from_u64(23);
+    let a: M<24, 48> = random(&mut rng, 5, 12);
+    let mut w = from_dmatrix::<24, 24>(&random_spd(&mut rng, 5));
+    w[(0, 1)] += 0.1; // asymmetric
+    assert!(weighted_pinv(&a, &w, Tolerance::Default).is_err());
+    let neg = from_dmatrix::<24, 24>(&(-random_spd(&mut rng, 5)));
+    assert!(weighted_pinv(&a, &neg, Tolerance::Default).is_err());
+    let wrong = M::<24, 24>::identity(4);
+    assert!(matches!(
+        weighted_pinv(&a, &wrong, Tolerance::Default),
+        Err(IkError::DimensionMismatch { .. })
+    ));
+    let mut nan = M::<24, 24>::identity(5);
+    nan[(2, 2)] = f64::NAN;
+    assert!(weighted_pinv(&a, &nan, Tolerance::Default).is_err());
+}
+
+// ---------------------------------------------------------------------------------------
+// Task priority (Eqs. 16–18, 20).
+
+struct Level {
+    j: TaskMatrix,
+    c: TaskVector,
+}
+
+fn level(rng: &mut StdRng, m: usize, n: usize) -> Level {
+    Level {
+        j: random(rng, m, n),
+        c: vec_of(&rand_dvec(rng, m)),
+    }
+}
+
+fn solve(levels: &[&Level], d_r: Option<&JointVector>, form: ProjectorForm) -> controller::ik::priority::PrioritySolution<48> {
+    let mut tasks: TaskList<'_, 24, 48> = TaskList::new();
+    for l in levels {
+        tasks.push(Task::new(&l.j, &l.c)).unwrap();
+    }
+    let cfg = PriorityConfig {
+        form,
+        ..PriorityConfig::default()
+    };
+    solve_priority(&tasks, d_r, &cfg).unwrap()
+}
+
+#[test]
+fn priority_meets_feasible_tasks_exactly() {
+    let mut rng = StdRng::seed_from_u64(30);
+    let n = 12;
+    let (e, c1, c2) = (level(&mut rng, 5, n), level(&mut rng, 3, n), level(&mut rng, 2, n));
+    let d_r = vec_of::<48>(&rand_dvec(&mut rng, n));
+    for form in [ProjectorForm::Sum, ProjectorForm::Product] {
+        let s = solve(&[&e, &c1, &c2], Some(&d_r), form);
+        let d = dvec(&s.rates);
+        for (l, what) in [(&e, "main"), (&c1, "first"), (&c2, "second")] {
+            assert_vclose(&(to_dmatrix(&l.j) * &d), &dvec(&l.c), 1e-12, what);
+        }
+        assert_eq!(&s.level_ranks[..3], &[5, 3, 2]);
+        // The final projector annihilates every level and is a projector of rank 12 − 10.
+        let p = to_dmatrix(&s.projector);
+        for l in [&e, &c1, &c2] {
+            assert!((to_dmatrix(&l.j) * &p).amax() < 1e-12, "J_ci P = 0");
+        }
+        assert_close(&(&p * &p), &p, 1e-12, "P² = P");
+        assert_close(&p.transpose(), &p, 1e-12, "P symmetric");
+        assert!((p.trace() - 2.0).abs() < 1e-10);
+    }
+}
+
+#[test]
+fn lower_tasks_never_change_higher_ones() {
+    let mut rng = StdRng::seed_from_u64(31);
+    for &n in &[12, 24, 48] {
+        // Levels that over-constrain the chain: 5 + 6 + 6 + 24 rows, lower ones conflicting.
+        let e = level(&mut rng, 5, n);
+        let c1 = level(&mut rng, 6, n);
+        let c2 = level(&mut rng, 6, n);
+        let c3 = level(&mut rng, 24, n);
+        let s1 = dvec(&solve(&[&e], None, ProjectorForm::Sum).rates);
+        let s2 = dvec(&solve(&[&e, &c1], None, ProjectorForm::Sum).rates);
+        let s3 = dvec(&solve(&[&e, &c1, &c2], None, ProjectorForm::Sum).rates);
+        let s4 = dvec(&solve(&[&e, &c1, &c2, &c3], None, ProjectorForm::Sum).rates);
+        let je = to_dmatrix(&e.j);
+        let xe = je.clone() * &s1;
+        for s in [&s2, &s3, &s4] {
+            assert_vclose(&(&je * s), &xe, 1e-12, "J_e ḋ unchanged by lower levels");
+        }
+        let j1 = to_dmatrix(&c1.j);
+        assert_vclose(&(&j1 * &s3), &(&j1 * &s2), 1e-11, "J_c1 ḋ unchanged by level 2");
+        assert_vclose(&(&j1 * &s4), &(&j1 * &s2), 1e-11, "J_c1 ḋ unchanged by level 3");
+        let j2 = to_dmatrix(&c2.j);
+        assert_vclose(&(&j2 * &s4), &(&j2 * &s3), 1e-10, "J_c2 ḋ unchanged by level 3");
+        if n >= 17 {
+            // Room for 5 + 6 + 6 rows: the second constraint is met.
+            assert_vclose(&(&j2 * &s3), &dvec(&c2.c), 1e-11, "level 2 met");
+        } else {
+            assert!((&j2 * &s3 - dvec(&c2.c)).norm() > 1e-3, "level 2 cannot be met on 12");
+        }
+    }
+}
+
+/// The printed equations, evaluated literally with nalgebra's allocating pseudo-inverse.
+#[test]
+fn recursion_matches_printed_eq16_and_eq18() {
+    let mut rng = StdRng::seed_from_u64(32);
+    let n = 16;
+    let (e, c1, c2) = (level(&mut rng, 5, n), level(&mut rng, 4, n), level(&mut rng, 3, n));
+    let d_r = rand_dvec(&mut rng, n);
+    let (je, j1c, j2c) = (to_dmatrix(&e.j), to_dmatrix(&c1.j), to_dmatrix(&c2.j));
+    let (xe, c1d, c2d) = (dvec(&e.c), dvec(&c1.c), dvec(&c2.c));
+    let id = DMatrix::<f64>::identity(n, n);
+    let je_p = ref_pinv(&je);
+    let p0 = &id - &je_p * &je;
+    let j1 = &j1c * &p0; // Eq. 16a
+    let x1 = &c1d - &j1c * &je_p * &xe;
+    let j1_p = ref_pinv(&j1);
+    let eq16 = &je_p * &xe + &j1_p * &x1 + &p0 * (&id - &j1_p * &j1) * &d_r;
+    let eq17 = &je_p * &xe + &j1_p * &x1 + (&id - &je_p * &je - &j1_p * &j1) * &d_r;
+    let two = [&e, &c1];
+    for form in [ProjectorForm::Product, ProjectorForm::Sum] {
+        let s = dvec(&solve(&two, Some(&vec_of(&d_r)), form).rates);
+        assert_vclose(&s, &eq16, 1e-11, "Eq. 16");
+        assert_vclose(&s, &eq17, 1e-11, "Eq. 17");
+    }
+    // Eq. 18/18a, the second order.
+    let p1 = &id - &je_p * &je - &j1_p * &j1;
+    let j2 = &j2c * &p1;
+    let x2 = &c2d - &j2c * (&je_p * &xe + &j1_p * &x1);
+    let j2_p = ref_pinv(&j2);
+    let eq18 = &je_p * &xe + &j1_p * &x1 + &j2_p * &x2 + (&p1 - &j2_p * &j2) * &d_r;
+    let three = [&e, &c1, &c2];
+    let sp = solve(&three, Some(&vec_of(&d_r)), ProjectorForm::Product);
+    let ss = solve(&three, Some(&vec_of(&d_r)), ProjectorForm::Sum);
+    assert_vclose(&dvec(&ss.rates), &eq18, 1e-10, "Eq. 18");
+    assert_vclose(&dvec(&sp.rates), &dvec(&ss.rates), 1e-12, "Eq. 16 form = Eq. 17/18 form");
+    assert_close(&to_dmatrix(&sp.projector), &to_dmatrix(&ss.projector), 1e-12, "projectors agree");
+}
+
+#[test]
+fn blocked_lower_task_adds_nothing() {
+    let mut rng = StdRng::seed_from_u64(33);
+    let n = 12;
+    let e = level(&mut rng, 5, n);
+    // A constraint whose rows lie in the main task's row space: no freedom is left for it.
+    let mix = DMatrix::<f64>::from_fn(3, 5, |_, _| rng.random_range(-1.0..1.0));
+    let blocked = Level {
+        j: from_dmatrix(&(mix * to_dmatrix(&e.j))),
+        c: vec_of(&rand_dvec(&mut rng, 3)),
+    };
+    let s1 = solve(&[&e], None, ProjectorForm::Sum);
+    let s2 = solve(&[&e, &blocked], None, ProjectorForm::Sum);
+    assert_eq!(s2.level_ranks[1], 0, "rounding residue must not count as rank");
+    assert_vclose(&dvec(&s2.rates), &dvec(&s1.rates), 1e-12, "blocked level adds nothing");
+}
+
+#[test]
+fn damping_a_lower_level_keeps_higher_levels() {
+    let mut rng = StdRng::seed_from_u64(34);
+    let n = 12;
+    let e = level(&mut rng, 5, n);
+    let c1 = level(&mut rng, 6, n);
+    let cfg = DampingConfig::new(10.0, 0.5).unwrap(); // always active
+    let tasks = [Task::new(&e.j, &e.c), Task::new(&c1.j, &c1.c).damped(cfg)];
+    let s = solve_priority(&tasks, None, &PriorityConfig::default()).unwrap();
+    assert!(s.lambda_sq[1] > 0.0 && s.lambda_sq[0] == 0.0);
+    assert_vclose(&(to_dmatrix(&e.j) * dvec(&s.rates)), &dvec(&e.c), 1e-12, "main task exact");
+    let undamped = dvec(&solve(&[&e, &c1], None, ProjectorForm::Sum).rates);
+    assert!(dvec(&s.rates).norm() < undamped.norm(), "damping shortens the step");
+}
+
+#[test]
+fn self_motion_keeps_both_endplanes_still() {
+    let mut rng = StdRng::seed_from_u64(35);
+    let n = 24;
+    let (e, c1, c2) = (level(&mut rng, 5, n), level(&mut rng, 5, n), level(&mut rng, 6, n));
+    let s = self_motion(&e.j, &c1.j, &c2.j, &c2.c, None, &PriorityConfig::default()).unwrap();
+    let d = dvec(&s.rates);
+    assert!((to_dmatrix(&e.j) * &d).amax() < 1e-12, "J_e ḋ = 0");
+    assert!((to_dmatrix(&c1.j) * &d).amax() < 1e-12, "J_c1 ḋ = 0");
+    assert_vclose(&(to_dmatrix(&c2.j) * &d), &dvec(&c2.c), 1e-11, "ċ_2 met (room: 24 − 10 ≥ 6)");
+    // The corrected Eq. 20 evaluated literally.
+    let (je, j1c, j2c) = (to_dmatrix(&e.j), to_dmatrix(&c1.j), to_dmatrix(&c2.j));
+    let id = DMatrix::<f64>::identity(n, n);
+    let je_p = ref_pinv(&je);
+    let j1 = &j1c * (&id - &je_p * &je);
+    let p1 = &id - &je_p * &je - ref_pinv(&j1) * &j1;
+    let eq20 = ref_pinv(&(&j2c * p1)) * dvec(&c2.c);
+    assert_vclose(&d, &eq20, 1e-11, "[J_c2 (I − J_e⁺J_e − J_1⁺J_1)]⁺ ċ_2");
+}
+
+#[test]
+fn priority_rejects_bad_input() {
+    let mut rng = StdRng::seed_from_u64(36);
+    let e = level(&mut rng, 5, 12);
+    let other = level(&mut rng, 3, 10);
+    let cfg = PriorityConfig::default();
+    assert!(solve_priority::<24, 48>(&[], None, &cfg).is_err());
+    let mixed = [Task::new(&e.j, &e.c), Task::new(&other.j, &other.c)];
+    assert!(matches!(solve_priority(&mixed, None, &cfg), Err(IkError::DimensionMismatch { .. })));
+    let mut nan = e.c;
+    nan[(1, 0)] = f64::NAN;
+    assert!(matches!(
+        solve_priority(&[Task::new(&e.j, &nan)], None, &cfg),
+        Err(IkError::NonFinite { .. })
+    ));
+    let mut nan_j = e.j;
+    nan_j[(0, 0)] = f64::INFINITY;
+    assert!(solve_priority(&[Task::new(&nan_j, &e.c)], None, &cfg).is_err());
+    let many = [Task::new(&e.j, &e.c); 9];
+    assert!(solve_priority(&many, None, &cfg).is_err());
+}
+
+// ---------------------------------------------------------------------------------------
+// Pseudokinematic solution (Eqs. 21–23).
+
+struct Pk {
+    j0: TaskMatrix,
+    jd: TaskMatrix,
+    h0: TaskMatrix,
+    hd: TaskMatrix,
+    phi: JointVector,
+    xe: TaskVector,
+}
+
+fn pk(rng: &mut StdRng, n: usize) -> Pk {
+    Pk {
+        j0: random(rng, 5, 3),
+        jd: random(rng, 5, n),
+        h0: random(rng, 3, 3),
+        hd: random(rng, 3, n),
+        phi: vec_of(&rand_dvec(rng, 3)),
+        xe: vec_of(&rand_dvec(rng, 5)),
+    }
+}
+
+#[test]
+fn pseudokinematic_tracks_and_conserves_momentum() {
+    let mut rng = StdRng::seed_from_u64(40);
+    for &n in &[12, 24, 48] {
+        let p = pk(&mut rng, n);
+        let d_r2 = vec_of::<48>(&rand_dvec(&mut rng, n));
+        let pb = PseudokinematicProblem {
+            j_0: &p.j0,
+            j_d: &p.jd,
+            h_0: &p.h0,
+            h_d: &p.hd,
+            phi0_dot: &p.phi,
+            xe_dot: &p.xe,
+            d_r2: Some(&d_r2),
+        };
+        let s = solve_pseudokinematic(&pb, Tolerance::Default).unwrap();
+        let d = dvec(&s.rates);
+        let (j0, jd, h0, hd) = (to_dmatrix(&p.j0), to_dmatrix(&p.jd), to_dmatrix(&p.h0), to_dmatrix(&p.hd));
+        let phi = dvec(&p.phi);
+        assert_vclose(&(&jd * &d), &(dvec(&p.xe) - &j0 * &phi), 1e-12, "J_d ḋ = ẋ_e − J_0Φ̇_0");
+        assert!((&hd * &d + &h0 * &phi).amax() < 1e-12, "H_d ḋ + H_0 Φ̇_0 = 0");
+        assert_eq!((s.rank_j_d, s.rank_j_hd), (5, 3));
+        // Same as the two-level priority solve (J_d first, H_d second).
+        let rhs = vec_of::<24>(&(dvec(&p.xe) - &j0 * &phi));
+        let mom = vec_of::<24>(&(-(&h0 * &phi)));
+        let tasks = [Task::new(&p.jd, &rhs), Task::new(&p.hd, &mom)];
+        let pr = solve_priority(&tasks, Some(&d_r2), &PriorityConfig::default()).unwrap();
+        assert_vclose(&d, &dvec(&pr.rates), 1e-11, "Eq. 23 = two-level priority");
+        // ḋ_r2 only moves inside N(J_d) ∩ N(H_d).
+        let no_r2 = PseudokinematicProblem { d_r2: None, ..pb };
+        let d0 = dvec(&solve_pseudokinematic(&no_r2, Tolerance::Default).unwrap().rates);
+        assert!((&jd * (&d - &d0)).amax() < 1e-12 && (&hd * (&d - &d0)).amax() < 1e-12);
+    }
+}
+
+#[test]
+fn pseudokinematic_without_room_reports_momentum_rank() {
+    // n = 7: N(J_d) has dimension 2 < 3 momentum rows, although H_d has full rank.
+    let mut rng = StdRng::seed_from_u64(41);
+    let p = pk(&mut rng, 7);
+    let pb = PseudokinematicProblem {
+        j_0: &p.j0,
+        j_d: &p.jd,
+        h_0: &p.h0,
+        h_d: &p.hd,
+        phi0_dot: &p.phi,
+        xe_dot: &p.xe,
+        d_r2: None,
+    };
+    let s = solve_pseudokinematic(&pb, Tolerance::Default).unwrap();
+    assert_eq!((s.rank_j_d, s.rank_j_hd), (5, 2));
+    let d = dvec(&s.rates);
+    let residual = to_dmatrix(&p.hd) * &d + to_dmatrix(&p.h0) * dvec(&p.phi);
+    assert!(residual.norm() > 1e-6, "momentum cannot be conserved exactly");
+    // Tracking still has priority.
+    let track = to_dmatrix(&p.jd) * &d + to_dmatrix(&p.j0) * dvec(&p.phi);
+    assert_vclose(&track, &dvec(&p.xe), 1e-12, "docking rate met");
+    let mut bad = p.phi;
+    bad[(0, 0)] = f64::NAN;
+    assert!(solve_pseudokinematic(&PseudokinematicProblem { phi0_dot: &bad, ..pb }, Tolerance::Default).is_err());
+    let short = BoundedVector::<48>::zeros(2, 1);
+    assert!(matches!(
+        solve_pseudokinematic(&PseudokinematicProblem { phi0_dot: &short, ..pb }, Tolerance::Default),
+        Err(IkError::DimensionMismatch { .. })
+    ));
+}
+
+// ---------------------------------------------------------------------------------------
+// Limits.
+
+#[test]
+fn speed_scaling_keeps_direction_and_caps_at_rated() {
+    let mut rng = StdRng::seed_from_u64(50);
+    for _ in 0..20 {
+        let r0 = rand_dvec(&mut rng, 12) * rng.random_range(0.1..10.0);
+        let mut r = vec_of::<48>(&r0);
+        let rated = 0.9;
+        let s = scale_to_rated_speed(&mut r, rated).unwrap();
+        let peak = r0.amax();
+        if peak <= rated {
+            assert_eq!(s, 1.0);
+            assert_eq!(dvec(&r), r0);
+        } else {
+            assert!((s - rated / peak).abs() < 1e-15);
+            assert!(r.max_abs() <= rated && (r.max_abs() - rated).abs() < 1e-15);
+            assert_vclose(&dvec(&r), &(&r0 * s), 1e-15, "same direction");
+        }
+    }
+    let mut r = vec_of::<48>(&DVector::from_vec(vec![1.0, f64::NAN]));
+    assert!(scale_to_rated_speed(&mut r, 1.0).is_err());
+    let mut ok = vec_of::<48>(&DVector::from_vec(vec![1.0]));
+    assert!(scale_to_rated_speed(&mut ok, 0.0).is_err());
+}
+
+#[test]
+fn limit_push_points_away_from_nearer_limit() {
+    let mut rng = StdRng::seed_from_u64(51);
+    let n = 40;
+    // Table 1: 400..651 mm members; soft range a little inside.
+    let range = StrokeRange { lo: 0.41, hi: 0.64 };
+    let ranges = [range; 40];
+    let params = StrokeAvoidance { margin: 0.03, gain: 0.002 };
+    let lengths = DVector::from_fn(n, |_, _| rng.random_range(0.39..0.66));
+    let push = stroke_limit_rate(&vec_of::<48>(&lengths), &ranges, &params).unwrap();
+    for (l, p) in lengths.iter().zip(push.as_slice()) {
+        let (to_lo, to_hi) = (l - range.lo, range.hi - l);
+        if to_lo.min(to_hi) >= params.margin {
+            assert_eq!(*p, 0.0, "inactive away from the limits at {l}");
+        } else if to_lo < to_hi {
+            assert!(*p > 0.0, "pushes up near lo at {l}");
+        } else {
+            assert!(*p < 0.0, "pushes down near hi at {l}");
+        }
+    }
+    // Equal to the gain at a soft limit; −dB/dl by finite differences.
+    let at = |l: f64| stroke_limit_rate(&vec_of::<48>(&DVector::from_vec(vec![l])), &ranges[..1], &params).unwrap()[(0, 0)];
+    assert!((at(range.lo) - params.gain).abs() < 1e-15);
+    assert!((at(range.hi) + params.gain).abs() < 1e-15);
+    let barrier = |l: f64| {
+        let s_lo = ((range.lo + params.margin - l) / params.margin).max(0.0);
+        let s_hi = ((l - range.hi + params.margin) / params.margin).max(0.0);
+        params.gain * params.margin / 3.0 * (s_lo.powi(3) + s_hi.powi(3))
+    };
+    for &l in &[0.40, 0.415, 0.43, 0.5, 0.625, 0.65] {
+        let h = 1e-6;
+        let fd = -(barrier(l + h) - barrier(l - h)) / (2.0 * h);
+        assert!((fd - at(l)).abs() < 1e-9, "gradient at {l}: {fd} vs {}", at(l));
+    }
+    // Narrow range (overlapping margins): still away from the nearer limit.
+    let narrow = [StrokeRange { lo: 0.5, hi: 0.54 }];
+    let p = |l: f64| stroke_limit_rate(&vec_of::<48>(&DVector::from_vec(vec![l])), &narrow, &params).unwrap()[(0, 0)];
+    assert!(p(0.51) > 0.0 && p(0.53) < 0.0 && p(0.52).abs() < 1e-15);
+    assert!(stroke_limit_rate(&vec_of::<48>(&lengths), &ranges[..3], &params).is_err());
+    let bad = StrokeAvoidance { margin: 0.0, gain: 1.0 };
+    assert!(stroke_limit_rate(&vec_of::<48>(&lengths), &ranges, &bad).is_err());
+}
+
+#[test]
+fn predicted_length_check_finds_worst_violation() {
+    let range = StrokeRange { lo: 0.4, hi: 0.65 };
+    let ranges = [range; 3];
+    let l = vec_of::<48>(&DVector::from_vec(vec![0.5, 0.6, 0.45]));
+    let v = vec_of::<48>(&DVector::from_vec(vec![0.01, 0.04, -0.1]));
+    assert_eq!(check_predicted_lengths(&l, &v, 0.1, &ranges).unwrap(), LengthCheck::InRange);
+    match check_predicted_lengths(&l, &v, 1.0, &ranges).unwrap() {
+        LengthCheck::OutOfRange { index, predicted, .. } => {
+            assert_eq!(index, 2, "0.45 − 0.1 leaves by 0.05, 0.6 + 0.04 stays");
+            assert!((predicted - 0.35).abs() < 1e-15);
+        }
+        LengthCheck::InRange => panic!("violation missed"),
+    }
+    assert!(check_predicted_lengths(&l, &v, -1.0, &ranges).is_err());
+    assert!(check_predicted_lengths(&l, &v, 0.1, &ranges[..2]).is_err());
+}
+
+#[test]
+fn actuator_push_maps_by_chain_rule() {
+    let mut rng = StdRng::seed_from_u64(52);
+    let l: M<48, 48> = random(&mut rng, 12, 12);
+    let r = rand_dvec(&mut rng, 12);
+    let d = to_joint_rates(&l, &vec_of::<48>(&r)).unwrap();
+    assert_vclose(&dvec(&d), &(to_dmatrix(&l).transpose() * &r), 1e-14, "Lᵀ r");
+}
+
+// ---------------------------------------------------------------------------------------
+// Singularity classification.
+
+#[test]
+fn classifies_constructed_configurations() {
+    let mut rng = StdRng::seed_from_u64(60);
+    let full: TaskMatrix = random(&mut rng, 5, 12);
+    let deficient: TaskMatrix = random_rank(&mut rng, 5, 12, 4);
+    let tol = 1e-8;
+    let r = classify_singularity(&full, &full, tol).unwrap();
+    assert_eq!(r.class, SingularityClass::Regular);
+    assert_eq!((r.generalized.rank, r.pseudokinematic.rank), (5, 5));
+    let r = classify_singularity(&deficient, &full, tol).unwrap();
+    assert_eq!(r.class, SingularityClass::DynamicallySingular);
+    assert!(r.generalized.inverse_condition < tol && r.pseudokinematic.inverse_condition > tol);
+    assert_eq!(r.generalized.rank, 4);
+    for j_gen in [&full, &deficient] {
+        let r = classify_singularity(j_gen, &deficient, tol).unwrap();
+        assert_eq!(r.class, SingularityClass::KinematicallySingular);
+    }
+    // Near-singular but above the tolerance is regular; the tolerance decides.
+    let u = DMatrix::<f64>::from_fn(5, 5, |_, _| rng.random_range(-1.0..1.0)).qr().q();
+    let v = DMatrix::<f64>::from_fn(12, 5, |_, _| rng.random_range(-1.0..1.0)).qr().q();
+    let s = DMatrix::from_diagonal(&DVector::from_vec(vec![1.0, 1.0, 1.0, 1.0, 1e-6]));
+    let near: TaskMatrix = from_dmatrix(&(&u * s * v.transpose()));
+    let r = classify_singularity(&near, &full, 1e-8).unwrap();
+    assert_eq!(r.class, SingularityClass::Regular);
+    assert!((r.generalized.sigma_min - 1e-6).abs() < 1e-15);
+    let r = classify_singularity(&near, &full, 1e-4).unwrap();
+    assert_eq!(r.class, SingularityClass::DynamicallySingular);
+    let zero = TaskMatrix::zeros(5, 12);
+    assert_eq!(classify_singularity(&full, &zero, tol).unwrap().class, SingularityClass::KinematicallySingular);
+    assert!(classify_singularity(&full, &full, -1.0).is_err());
+    let mut nan = full;
+    nan[(0, 0)] = f64::NAN;
+    assert!(classify_singularity(&nan, &full, tol).is_err());
+}

@@ -182,6 +182,17 @@ impl<const R: usize> BoundedMatrix<R, 1> {
     pub fn norm(&self) -> f64 {
         self.view().norm()
     }
+
+    /// `self ← self + a·x` over the used entries.
+    ///
+    /// # Panics
+    /// When the lengths differ (a programming error).
+    pub fn axpy(&mut self, a: f64, x: &Self) {
+        assert_eq!(self.rows, x.rows, "axpy: length mismatch");
+        for (y, &x) in self.as_mut_slice().iter_mut().zip(x.as_slice()) {
+            *y += a * x;
+        }
+    }
 }
 
 impl<const R: usize, const C: usize> core::ops::Index<(usize, usize)> for BoundedMatrix<R, C> {

@@ -115,3 +115,29 @@ pub fn mul_tr_into<
     }
     Ok(())
 }
+
+/// `y ← α·a·x + β·y` for a vector `y` of length `a.rows()` (β = 0: `y` is not read and
+/// is resized).
+pub fn gemv_into<const R1: usize, const C1: usize, const R2: usize, const R3: usize>(
+    y: &mut BoundedMatrix<R3, 1>,
+    alpha: f64,
+    a: &BoundedMatrix<R1, C1>,
+    x: &BoundedMatrix<R2, 1>,
+    beta: f64,
+) -> Result<(), LinalgError> {
+    if a.cols() != x.rows() || (beta != 0.0 && y.rows() != a.rows()) {
+        return Err(LinalgError::DimensionMismatch {
+            what: "gemv_into: a.cols == x.rows, y.rows == a.rows",
+            expected: (a.cols(), a.rows()),
+            found: (x.rows(), y.rows()),
+        });
+    }
+    check_capacity::<R3, 1>("gemv_into", a.rows(), 1)?;
+    if beta == 0.0 {
+        y.resize(a.rows(), 1);
+    }
+    y.view_mut()
+        .column_mut(0)
+        .gemv(alpha, &a.view(), &x.view().column(0), beta);
+    Ok(())
+}
