@@ -166,8 +166,8 @@ fn svd_converges_quickly() {
 // Shared helpers for the solver tests.
 
 use controller::ik::limits::{
-    check_predicted_lengths, scale_to_rated_speed, stroke_limit_rate, to_joint_rates,
-    LengthCheck, StrokeAvoidance, StrokeRange,
+    check_predicted_lengths, scale_to_rated_speed, stroke_limit_rate, to_joint_rates, LengthCheck,
+    StrokeAvoidance, StrokeRange,
 };
 use controller::ik::pinv::{
     apply_damped_pinv, damped_pinv, null_space_projector, pinv, solve_eq9, DampingConfig,
@@ -201,7 +201,13 @@ fn rand_dvec(rng: &mut StdRng, n: usize) -> DVector<f64> {
 fn random_spd(rng: &mut StdRng, m: usize) -> DMatrix<f64> {
     let a = DMatrix::from_fn(m, m, |_, _| rng.random_range(-1.0..1.0));
     // Widely spread eigenvalues, like mixed length/angle units.
-    let d = DMatrix::from_fn(m, m, |i, j| if i == j { 10f64.powi(i as i32 % 4 - 1) } else { 0.0 });
+    let d = DMatrix::from_fn(m, m, |i, j| {
+        if i == j {
+            10f64.powi(i as i32 % 4 - 1)
+        } else {
+            0.0
+        }
+    });
     let q = a.qr().q();
     &q * d * q.transpose()
 }
@@ -213,7 +219,10 @@ fn random_spd(rng: &mut StdRng, m: usize) -> DMatrix<f64> {
 fn ref_pinv(a: &DMatrix<f64>) -> DMatrix<f64> {
     let svd = a.clone().svd(true, true);
     let rec = (svd.clone().recompose().unwrap() - a).amax();
-    assert!(rec < 1e-12 * a.amax().max(1.0), "reference SVD inaccurate: {rec:e}");
+    assert!(
+        rec < 1e-12 * a.amax().max(1.0),
+        "reference SVD inaccurate: {rec:e}"
+    );
     let eps = a.nrows().max(a.ncols()) as f64 * f64::EPSILON * a.norm();
     svd.pseudo_inverse(eps).unwrap()
 }
@@ -308,15 +317,24 @@ fn eq9_tracks_task_and_adds_only_null_motion() {
     assert_vclose(&(&ad * &d0), &x, 1e-13, "J ḋ = ẋ");
     assert_vclose(&(&ad * &d1), &x, 1e-13, "J ḋ = ẋ with ḋ_r");
     let p = DMatrix::identity(12, 12) - ref_pinv(&ad) * &ad;
-    assert_vclose(&(&d1 - &d0), &(p * &d_r), 1e-12, "added term is (I − J⁺J) ḋ_r");
+    assert_vclose(
+        &(&d1 - &d0),
+        &(p * &d_r),
+        1e-12,
+        "added term is (I − J⁺J) ḋ_r",
+    );
     assert!(d1.norm() > d0.norm(), "minimum norm without ḋ_r");
 }
 
 #[test]
 fn damped_inverse_is_pinv_away_and_bounded_near_singularity() {
     let mut rng = StdRng::seed_from_u64(13);
-    let u = DMatrix::<f64>::from_fn(5, 5, |_, _| rng.random_range(-1.0..1.0)).qr().q();
-    let v = DMatrix::<f64>::from_fn(12, 5, |_, _| rng.random_range(-1.0..1.0)).qr().q();
+    let u = DMatrix::<f64>::from_fn(5, 5, |_, _| rng.random_range(-1.0..1.0))
+        .qr()
+        .q();
+    let v = DMatrix::<f64>::from_fn(12, 5, |_, _| rng.random_range(-1.0..1.0))
+        .qr()
+        .q();
     let with_sigma = |s_min: f64| {
         let s = DMatrix::from_diagonal(&DVector::from_vec(vec![3.0, 2.0, 1.0, 0.5, s_min]));
         from_dmatrix::<24, 48>(&(&u * s * v.transpose()))
@@ -340,7 +358,10 @@ fn damped_inverse_is_pinv_away_and_bounded_near_singularity() {
         let expect = (1.0 - (s / 0.1f64).powi(2)) * 0.05 * 0.05;
         assert!((dp.lambda_sq - expect).abs() < 1e-15, "λ² at σ_min = {s}");
         let norm = to_dmatrix(&dp.inverse).singular_values().max();
-        assert!(norm <= bound * (1.0 + 1e-12), "‖J^λ‖ = {norm} > {bound} at {s}");
+        assert!(
+            norm <= bound * (1.0 + 1e-12),
+            "‖J^λ‖ = {norm} > {bound} at {s}"
+        );
         let raw = to_dmatrix(&pinv(&near, Tolerance::Default).unwrap())
             .singular_values()
             .max();
@@ -365,20 +386,41 @@ fn weighted_inverse_generalised_identities() {
     for &(m, n, r) in SHAPES {
         let a: M<24, 48> = random_rank(&mut rng, m, n, r);
         let w = random_spd(&mut rng, m);
-        let x = to_dmatrix(&weighted_pinv(&a, &from_dmatrix::<24, 24>(&w), Tolerance::Default).unwrap());
+        let x = to_dmatrix(
+            &weighted_pinv(&a, &from_dmatrix::<24, 24>(&w), Tolerance::Default).unwrap(),
+        );
         let ad = to_dmatrix(&a);
         let what = format!("J# {m}x{n} rank {r}");
-        assert_close(&(&ad * &x * &ad), &ad, 1e-10, &format!("{what}: J J# J = J"));
+        assert_close(
+            &(&ad * &x * &ad),
+            &ad,
+            1e-10,
+            &format!("{what}: J J# J = J"),
+        );
         assert_close(&(&x * &ad * &x), &x, 1e-9, &format!("{what}: J# J J# = J#"));
         let mjx = &w * &ad * &x;
-        assert_close(&mjx.transpose(), &mjx, 1e-9, &format!("{what}: (M J J#)ᵀ = M J J#"));
+        assert_close(
+            &mjx.transpose(),
+            &mjx,
+            1e-9,
+            &format!("{what}: (M J J#)ᵀ = M J J#"),
+        );
         let xj = &x * &ad;
-        assert_close(&xj.transpose(), &xj, 1e-10, &format!("{what}: (J# J)ᵀ = J# J"));
+        assert_close(
+            &xj.transpose(),
+            &xj,
+            1e-10,
+            &format!("{what}: (J# J)ᵀ = J# J"),
+        );
         // M-least squares: normal equations Jᵀ M (J d − x) = 0 for any x.
         let b = rand_dvec(&mut rng, m);
         let d = &x * &b;
         let g = ad.transpose() * &w * (&ad * &d - &b);
-        assert!(g.amax() < 1e-9, "{what}: Jᵀ M (J J# x − x) = {:e}", g.amax());
+        assert!(
+            g.amax() < 1e-9,
+            "{what}: Jᵀ M (J J# x − x) = {:e}",
+            g.amax()
+        );
     }
 }
 
@@ -407,17 +449,31 @@ fn weighted_claim_holds_in_range_and_fails_outside_when_rank_deficient() {
     let x = to_dmatrix(&weighted_pinv(&a, &from_dmatrix(&w), Tolerance::Default).unwrap());
     // In range(J): J# ẋ = J⁺ ẋ whatever M_x.
     let in_range = &ad * rand_dvec(&mut rng, n);
-    assert_vclose(&(&x * &in_range), &(&p * &in_range), 1e-10, "J#ẋ = J⁺ẋ in range");
+    assert_vclose(
+        &(&x * &in_range),
+        &(&p * &in_range),
+        1e-10,
+        "J#ẋ = J⁺ẋ in range",
+    );
     // Outside range(J): they differ (the claim's boundary), and J# ≠ J⁺ as matrices.
     let out_of_range = rand_dvec(&mut rng, m);
     let diff = (&x * &out_of_range - &p * &out_of_range).norm();
-    assert!(diff > 1e-3, "J#ẋ should differ from J⁺ẋ outside range: {diff:e}");
+    assert!(
+        diff > 1e-3,
+        "J#ẋ should differ from J⁺ẋ outside range: {diff:e}"
+    );
     assert!((&x - &p).amax() > 1e-3);
     // Eq. 12 on vectors agrees with the matrix form and adds the same null motion as Eq. 9.
     let d_r = rand_dvec(&mut rng, n);
     let d12 = dvec(
-        &solve_eq12(&a, &from_dmatrix(&w), &vec_of(&out_of_range), Some(&vec_of(&d_r)), Tolerance::Default)
-            .unwrap(),
+        &solve_eq12(
+            &a,
+            &from_dmatrix(&w),
+            &vec_of(&out_of_range),
+            Some(&vec_of(&d_r)),
+            Tolerance::Default,
+        )
+        .unwrap(),
     );
     let proj = DMatrix::identity(n, n) - &x * &ad;
     assert_vclose(&d12, &(&x * &out_of_range + proj * &d_r), 1e-10, "Eq. 12");
@@ -457,7 +513,11 @@ fn level(rng: &mut StdRng, m: usize, n: usize) -> Level {
     }
 }
 
-fn solve(levels: &[&Level], d_r: Option<&JointVector>, form: ProjectorForm) -> controller::ik::priority::PrioritySolution<48> {
+fn solve(
+    levels: &[&Level],
+    d_r: Option<&JointVector>,
+    form: ProjectorForm,
+) -> controller::ik::priority::PrioritySolution<48> {
     let mut tasks: TaskList<'_, 24, 48> = TaskList::new();
     for l in levels {
         tasks.push(Task::new(&l.j, &l.c)).unwrap();
@@ -473,7 +533,11 @@ fn solve(levels: &[&Level], d_r: Option<&JointVector>, form: ProjectorForm) -> c
 fn priority_meets_feasible_tasks_exactly() {
     let mut rng = StdRng::seed_from_u64(30);
     let n = 12;
-    let (e, c1, c2) = (level(&mut rng, 5, n), level(&mut rng, 3, n), level(&mut rng, 2, n));
+    let (e, c1, c2) = (
+        level(&mut rng, 5, n),
+        level(&mut rng, 3, n),
+        level(&mut rng, 2, n),
+    );
     let d_r = vec_of::<48>(&rand_dvec(&mut rng, n));
     for form in [ProjectorForm::Sum, ProjectorForm::Product] {
         let s = solve(&[&e, &c1, &c2], Some(&d_r), form);
@@ -512,15 +576,33 @@ fn lower_tasks_never_change_higher_ones() {
             assert_vclose(&(&je * s), &xe, 1e-12, "J_e ḋ unchanged by lower levels");
         }
         let j1 = to_dmatrix(&c1.j);
-        assert_vclose(&(&j1 * &s3), &(&j1 * &s2), 1e-11, "J_c1 ḋ unchanged by level 2");
-        assert_vclose(&(&j1 * &s4), &(&j1 * &s2), 1e-11, "J_c1 ḋ unchanged by level 3");
+        assert_vclose(
+            &(&j1 * &s3),
+            &(&j1 * &s2),
+            1e-11,
+            "J_c1 ḋ unchanged by level 2",
+        );
+        assert_vclose(
+            &(&j1 * &s4),
+            &(&j1 * &s2),
+            1e-11,
+            "J_c1 ḋ unchanged by level 3",
+        );
         let j2 = to_dmatrix(&c2.j);
-        assert_vclose(&(&j2 * &s4), &(&j2 * &s3), 1e-10, "J_c2 ḋ unchanged by level 3");
+        assert_vclose(
+            &(&j2 * &s4),
+            &(&j2 * &s3),
+            1e-10,
+            "J_c2 ḋ unchanged by level 3",
+        );
         if n >= 17 {
             // Room for 5 + 6 + 6 rows: the second constraint is met.
             assert_vclose(&(&j2 * &s3), &dvec(&c2.c), 1e-11, "level 2 met");
         } else {
-            assert!((&j2 * &s3 - dvec(&c2.c)).norm() > 1e-3, "level 2 cannot be met on 12");
+            assert!(
+                (&j2 * &s3 - dvec(&c2.c)).norm() > 1e-3,
+                "level 2 cannot be met on 12"
+            );
         }
     }
 }
@@ -530,7 +612,11 @@ fn lower_tasks_never_change_higher_ones() {
 fn recursion_matches_printed_eq16_and_eq18() {
     let mut rng = StdRng::seed_from_u64(32);
     let n = 16;
-    let (e, c1, c2) = (level(&mut rng, 5, n), level(&mut rng, 4, n), level(&mut rng, 3, n));
+    let (e, c1, c2) = (
+        level(&mut rng, 5, n),
+        level(&mut rng, 4, n),
+        level(&mut rng, 3, n),
+    );
     let d_r = rand_dvec(&mut rng, n);
     let (je, j1c, j2c) = (to_dmatrix(&e.j), to_dmatrix(&c1.j), to_dmatrix(&c2.j));
     let (xe, c1d, c2d) = (dvec(&e.c), dvec(&c1.c), dvec(&c2.c));
@@ -558,8 +644,18 @@ fn recursion_matches_printed_eq16_and_eq18() {
     let sp = solve(&three, Some(&vec_of(&d_r)), ProjectorForm::Product);
     let ss = solve(&three, Some(&vec_of(&d_r)), ProjectorForm::Sum);
     assert_vclose(&dvec(&ss.rates), &eq18, 1e-10, "Eq. 18");
-    assert_vclose(&dvec(&sp.rates), &dvec(&ss.rates), 1e-12, "Eq. 16 form = Eq. 17/18 form");
-    assert_close(&to_dmatrix(&sp.projector), &to_dmatrix(&ss.projector), 1e-12, "projectors agree");
+    assert_vclose(
+        &dvec(&sp.rates),
+        &dvec(&ss.rates),
+        1e-12,
+        "Eq. 16 form = Eq. 17/18 form",
+    );
+    assert_close(
+        &to_dmatrix(&sp.projector),
+        &to_dmatrix(&ss.projector),
+        1e-12,
+        "projectors agree",
+    );
 }
 
 #[test]
@@ -575,8 +671,16 @@ fn blocked_lower_task_adds_nothing() {
     };
     let s1 = solve(&[&e], None, ProjectorForm::Sum);
     let s2 = solve(&[&e, &blocked], None, ProjectorForm::Sum);
-    assert_eq!(s2.level_ranks[1], 0, "rounding residue must not count as rank");
-    assert_vclose(&dvec(&s2.rates), &dvec(&s1.rates), 1e-12, "blocked level adds nothing");
+    assert_eq!(
+        s2.level_ranks[1], 0,
+        "rounding residue must not count as rank"
+    );
+    assert_vclose(
+        &dvec(&s2.rates),
+        &dvec(&s1.rates),
+        1e-12,
+        "blocked level adds nothing",
+    );
 }
 
 #[test]
@@ -589,21 +693,38 @@ fn damping_a_lower_level_keeps_higher_levels() {
     let tasks = [Task::new(&e.j, &e.c), Task::new(&c1.j, &c1.c).damped(cfg)];
     let s = solve_priority(&tasks, None, &PriorityConfig::default()).unwrap();
     assert!(s.lambda_sq[1] > 0.0 && s.lambda_sq[0] == 0.0);
-    assert_vclose(&(to_dmatrix(&e.j) * dvec(&s.rates)), &dvec(&e.c), 1e-12, "main task exact");
+    assert_vclose(
+        &(to_dmatrix(&e.j) * dvec(&s.rates)),
+        &dvec(&e.c),
+        1e-12,
+        "main task exact",
+    );
     let undamped = dvec(&solve(&[&e, &c1], None, ProjectorForm::Sum).rates);
-    assert!(dvec(&s.rates).norm() < undamped.norm(), "damping shortens the step");
+    assert!(
+        dvec(&s.rates).norm() < undamped.norm(),
+        "damping shortens the step"
+    );
 }
 
 #[test]
 fn self_motion_keeps_both_endplanes_still() {
     let mut rng = StdRng::seed_from_u64(35);
     let n = 24;
-    let (e, c1, c2) = (level(&mut rng, 5, n), level(&mut rng, 5, n), level(&mut rng, 6, n));
+    let (e, c1, c2) = (
+        level(&mut rng, 5, n),
+        level(&mut rng, 5, n),
+        level(&mut rng, 6, n),
+    );
     let s = self_motion(&e.j, &c1.j, &c2.j, &c2.c, None, &PriorityConfig::default()).unwrap();
     let d = dvec(&s.rates);
     assert!((to_dmatrix(&e.j) * &d).amax() < 1e-12, "J_e ḋ = 0");
     assert!((to_dmatrix(&c1.j) * &d).amax() < 1e-12, "J_c1 ḋ = 0");
-    assert_vclose(&(to_dmatrix(&c2.j) * &d), &dvec(&c2.c), 1e-11, "ċ_2 met (room: 24 − 10 ≥ 6)");
+    assert_vclose(
+        &(to_dmatrix(&c2.j) * &d),
+        &dvec(&c2.c),
+        1e-11,
+        "ċ_2 met (room: 24 − 10 ≥ 6)",
+    );
     // The corrected Eq. 20 evaluated literally.
     let (je, j1c, j2c) = (to_dmatrix(&e.j), to_dmatrix(&c1.j), to_dmatrix(&c2.j));
     let id = DMatrix::<f64>::identity(n, n);
@@ -622,7 +743,10 @@ fn priority_rejects_bad_input() {
     let cfg = PriorityConfig::default();
     assert!(solve_priority::<24, 48>(&[], None, &cfg).is_err());
     let mixed = [Task::new(&e.j, &e.c), Task::new(&other.j, &other.c)];
-    assert!(matches!(solve_priority(&mixed, None, &cfg), Err(IkError::DimensionMismatch { .. })));
+    assert!(matches!(
+        solve_priority(&mixed, None, &cfg),
+        Err(IkError::DimensionMismatch { .. })
+    ));
     let mut nan = e.c;
     nan[(1, 0)] = f64::NAN;
     assert!(matches!(
@@ -676,10 +800,23 @@ fn pseudokinematic_tracks_and_conserves_momentum() {
         };
         let s = solve_pseudokinematic(&pb, Tolerance::Default).unwrap();
         let d = dvec(&s.rates);
-        let (j0, jd, h0, hd) = (to_dmatrix(&p.j0), to_dmatrix(&p.jd), to_dmatrix(&p.h0), to_dmatrix(&p.hd));
+        let (j0, jd, h0, hd) = (
+            to_dmatrix(&p.j0),
+            to_dmatrix(&p.jd),
+            to_dmatrix(&p.h0),
+            to_dmatrix(&p.hd),
+        );
         let phi = dvec(&p.phi);
-        assert_vclose(&(&jd * &d), &(dvec(&p.xe) - &j0 * &phi), 1e-12, "J_d ḋ = ẋ_e − J_0Φ̇_0");
-        assert!((&hd * &d + &h0 * &phi).amax() < 1e-12, "H_d ḋ + H_0 Φ̇_0 = 0");
+        assert_vclose(
+            &(&jd * &d),
+            &(dvec(&p.xe) - &j0 * &phi),
+            1e-12,
+            "J_d ḋ = ẋ_e − J_0Φ̇_0",
+        );
+        assert!(
+            (&hd * &d + &h0 * &phi).amax() < 1e-12,
+            "H_d ḋ + H_0 Φ̇_0 = 0"
+        );
         assert_eq!((s.rank_j_d, s.rank_j_hd), (5, 3));
         // Same as the two-level priority solve (J_d first, H_d second).
         let rhs = vec_of::<24>(&(dvec(&p.xe) - &j0 * &phi));
@@ -689,7 +826,11 @@ fn pseudokinematic_tracks_and_conserves_momentum() {
         assert_vclose(&d, &dvec(&pr.rates), 1e-11, "Eq. 23 = two-level priority");
         // ḋ_r2 only moves inside N(J_d) ∩ N(H_d).
         let no_r2 = PseudokinematicProblem { d_r2: None, ..pb };
-        let d0 = dvec(&solve_pseudokinematic(&no_r2, Tolerance::Default).unwrap().rates);
+        let d0 = dvec(
+            &solve_pseudokinematic(&no_r2, Tolerance::Default)
+                .unwrap()
+                .rates,
+        );
         assert!((&jd * (&d - &d0)).amax() < 1e-12 && (&hd * (&d - &d0)).amax() < 1e-12);
     }
 }
@@ -712,16 +853,32 @@ fn pseudokinematic_without_room_reports_momentum_rank() {
     assert_eq!((s.rank_j_d, s.rank_j_hd), (5, 2));
     let d = dvec(&s.rates);
     let residual = to_dmatrix(&p.hd) * &d + to_dmatrix(&p.h0) * dvec(&p.phi);
-    assert!(residual.norm() > 1e-6, "momentum cannot be conserved exactly");
+    assert!(
+        residual.norm() > 1e-6,
+        "momentum cannot be conserved exactly"
+    );
     // Tracking still has priority.
     let track = to_dmatrix(&p.jd) * &d + to_dmatrix(&p.j0) * dvec(&p.phi);
     assert_vclose(&track, &dvec(&p.xe), 1e-12, "docking rate met");
     let mut bad = p.phi;
     bad[(0, 0)] = f64::NAN;
-    assert!(solve_pseudokinematic(&PseudokinematicProblem { phi0_dot: &bad, ..pb }, Tolerance::Default).is_err());
+    assert!(solve_pseudokinematic(
+        &PseudokinematicProblem {
+            phi0_dot: &bad,
+            ..pb
+        },
+        Tolerance::Default
+    )
+    .is_err());
     let short = BoundedVector::<48>::zeros(2, 1);
     assert!(matches!(
-        solve_pseudokinematic(&PseudokinematicProblem { phi0_dot: &short, ..pb }, Tolerance::Default),
+        solve_pseudokinematic(
+            &PseudokinematicProblem {
+                phi0_dot: &short,
+                ..pb
+            },
+            Tolerance::Default
+        ),
         Err(IkError::DimensionMismatch { .. })
     ));
 }
@@ -760,7 +917,10 @@ fn limit_push_points_away_from_nearer_limit() {
     // Table 1: 400..651 mm members; soft range a little inside.
     let range = StrokeRange { lo: 0.41, hi: 0.64 };
     let ranges = [range; 40];
-    let params = StrokeAvoidance { margin: 0.03, gain: 0.002 };
+    let params = StrokeAvoidance {
+        margin: 0.03,
+        gain: 0.002,
+    };
     let lengths = DVector::from_fn(n, |_, _| rng.random_range(0.39..0.66));
     let push = stroke_limit_rate(&vec_of::<48>(&lengths), &ranges, &params).unwrap();
     for (l, p) in lengths.iter().zip(push.as_slice()) {
@@ -774,7 +934,14 @@ fn limit_push_points_away_from_nearer_limit() {
         }
     }
     // Equal to the gain at a soft limit; −dB/dl by finite differences.
-    let at = |l: f64| stroke_limit_rate(&vec_of::<48>(&DVector::from_vec(vec![l])), &ranges[..1], &params).unwrap()[(0, 0)];
+    let at = |l: f64| {
+        stroke_limit_rate(
+            &vec_of::<48>(&DVector::from_vec(vec![l])),
+            &ranges[..1],
+            &params,
+        )
+        .unwrap()[(0, 0)]
+    };
     assert!((at(range.lo) - params.gain).abs() < 1e-15);
     assert!((at(range.hi) + params.gain).abs() < 1e-15);
     let barrier = |l: f64| {
@@ -785,14 +952,24 @@ fn limit_push_points_away_from_nearer_limit() {
     for &l in &[0.40, 0.415, 0.43, 0.5, 0.625, 0.65] {
         let h = 1e-6;
         let fd = -(barrier(l + h) - barrier(l - h)) / (2.0 * h);
-        assert!((fd - at(l)).abs() < 1e-9, "gradient at {l}: {fd} vs {}", at(l));
+        assert!(
+            (fd - at(l)).abs() < 1e-9,
+            "gradient at {l}: {fd} vs {}",
+            at(l)
+        );
     }
     // Narrow range (overlapping margins): still away from the nearer limit.
     let narrow = [StrokeRange { lo: 0.5, hi: 0.54 }];
-    let p = |l: f64| stroke_limit_rate(&vec_of::<48>(&DVector::from_vec(vec![l])), &narrow, &params).unwrap()[(0, 0)];
+    let p = |l: f64| {
+        stroke_limit_rate(&vec_of::<48>(&DVector::from_vec(vec![l])), &narrow, &params).unwrap()
+            [(0, 0)]
+    };
     assert!(p(0.51) > 0.0 && p(0.53) < 0.0 && p(0.52).abs() < 1e-15);
     assert!(stroke_limit_rate(&vec_of::<48>(&lengths), &ranges[..3], &params).is_err());
-    let bad = StrokeAvoidance { margin: 0.0, gain: 1.0 };
+    let bad = StrokeAvoidance {
+        margin: 0.0,
+        gain: 1.0,
+    };
     assert!(stroke_limit_rate(&vec_of::<48>(&lengths), &ranges, &bad).is_err());
 }
 
@@ -802,9 +979,14 @@ fn predicted_length_check_finds_worst_violation() {
     let ranges = [range; 3];
     let l = vec_of::<48>(&DVector::from_vec(vec![0.5, 0.6, 0.45]));
     let v = vec_of::<48>(&DVector::from_vec(vec![0.01, 0.04, -0.1]));
-    assert_eq!(check_predicted_lengths(&l, &v, 0.1, &ranges).unwrap(), LengthCheck::InRange);
+    assert_eq!(
+        check_predicted_lengths(&l, &v, 0.1, &ranges).unwrap(),
+        LengthCheck::InRange
+    );
     match check_predicted_lengths(&l, &v, 1.0, &ranges).unwrap() {
-        LengthCheck::OutOfRange { index, predicted, .. } => {
+        LengthCheck::OutOfRange {
+            index, predicted, ..
+        } => {
             assert_eq!(index, 2, "0.45 − 0.1 leaves by 0.05, 0.6 + 0.04 stays");
             assert!((predicted - 0.35).abs() < 1e-15);
         }
@@ -844,8 +1026,12 @@ fn classifies_constructed_configurations() {
         assert_eq!(r.class, SingularityClass::KinematicallySingular);
     }
     // Near-singular but above the tolerance is regular; the tolerance decides.
-    let u = DMatrix::<f64>::from_fn(5, 5, |_, _| rng.random_range(-1.0..1.0)).qr().q();
-    let v = DMatrix::<f64>::from_fn(12, 5, |_, _| rng.random_range(-1.0..1.0)).qr().q();
+    let u = DMatrix::<f64>::from_fn(5, 5, |_, _| rng.random_range(-1.0..1.0))
+        .qr()
+        .q();
+    let v = DMatrix::<f64>::from_fn(12, 5, |_, _| rng.random_range(-1.0..1.0))
+        .qr()
+        .q();
     let s = DMatrix::from_diagonal(&DVector::from_vec(vec![1.0, 1.0, 1.0, 1.0, 1e-6]));
     let near: TaskMatrix = from_dmatrix(&(&u * s * v.transpose()));
     let r = classify_singularity(&near, &full, 1e-8).unwrap();
@@ -854,7 +1040,10 @@ fn classifies_constructed_configurations() {
     let r = classify_singularity(&near, &full, 1e-4).unwrap();
     assert_eq!(r.class, SingularityClass::DynamicallySingular);
     let zero = TaskMatrix::zeros(5, 12);
-    assert_eq!(classify_singularity(&full, &zero, tol).unwrap().class, SingularityClass::KinematicallySingular);
+    assert_eq!(
+        classify_singularity(&full, &zero, tol).unwrap().class,
+        SingularityClass::KinematicallySingular
+    );
     assert!(classify_singularity(&full, &full, -1.0).is_err());
     let mut nan = full;
     nan[(0, 0)] = f64::NAN;

@@ -37,7 +37,9 @@ fn check_ranges(ranges: &[StrokeRange], n: usize) -> Result<(), IkError> {
         .iter()
         .any(|r| !(r.lo.is_finite() && r.hi.is_finite() && r.lo < r.hi))
     {
-        return Err(IkError::InvalidParameter { what: "stroke range" });
+        return Err(IkError::InvalidParameter {
+            what: "stroke range",
+        });
     }
     Ok(())
 }
@@ -52,13 +54,22 @@ pub fn stroke_limit_rate<const C: usize>(
     expect_finite("lengths", lengths)?;
     let (mu, g) = (params.margin, params.gain);
     if !(mu.is_finite() && mu > 0.0) {
-        return Err(IkError::InvalidParameter { what: "stroke margin" });
+        return Err(IkError::InvalidParameter {
+            what: "stroke margin",
+        });
     }
     if !(g.is_finite() && g >= 0.0) {
-        return Err(IkError::InvalidParameter { what: "stroke gain" });
+        return Err(IkError::InvalidParameter {
+            what: "stroke gain",
+        });
     }
     let mut out = BoundedVector::<C>::zeros(lengths.len(), 1);
-    for ((o, &l), r) in out.as_mut_slice().iter_mut().zip(lengths.as_slice()).zip(ranges) {
+    for ((o, &l), r) in out
+        .as_mut_slice()
+        .iter_mut()
+        .zip(lengths.as_slice())
+        .zip(ranges)
+    {
         let s_lo = ((r.lo + mu - l) / mu).max(0.0);
         let s_hi = ((l - r.hi + mu) / mu).max(0.0);
         *o = g * (s_lo * s_lo - s_hi * s_hi);
@@ -86,7 +97,9 @@ pub fn scale_to_rated_speed<const C: usize>(
     rated: f64,
 ) -> Result<f64, IkError> {
     if !(rated.is_finite() && rated > 0.0) {
-        return Err(IkError::InvalidParameter { what: "rated speed" });
+        return Err(IkError::InvalidParameter {
+            what: "rated speed",
+        });
     }
     expect_finite("rates", rates)?;
     let peak = rates.max_abs();

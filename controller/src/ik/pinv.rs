@@ -184,10 +184,14 @@ impl DampingConfig {
 
     pub(crate) fn validate(&self) -> Result<(), IkError> {
         if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
-            return Err(IkError::InvalidParameter { what: "damping epsilon" });
+            return Err(IkError::InvalidParameter {
+                what: "damping epsilon",
+            });
         }
         if !(self.lambda_max.is_finite() && self.lambda_max >= 0.0) {
-            return Err(IkError::InvalidParameter { what: "damping lambda_max" });
+            return Err(IkError::InvalidParameter {
+                what: "damping lambda_max",
+            });
         }
         Ok(())
     }
@@ -251,5 +255,8 @@ pub fn apply_damped_pinv<const R: usize, const C: usize>(
     expect_finite("damped pinv rhs", x)?;
     let lambda_sq = cfg.lambda_sq(svd)?;
     let r = svd.rank(cfg.tolerance)?;
-    Ok((apply_filter(svd, x, r, |s| s / (s * s + lambda_sq)), lambda_sq))
+    Ok((
+        apply_filter(svd, x, r, |s| s / (s * s + lambda_sq)),
+        lambda_sq,
+    ))
 }

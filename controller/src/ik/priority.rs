@@ -118,10 +118,14 @@ pub fn solve_priority<const R: usize, const C: usize>(
     cfg: &PriorityConfig,
 ) -> Result<PrioritySolution<C>, IkError> {
     let Some(first) = tasks.first() else {
-        return Err(IkError::InvalidParameter { what: "task list is empty" });
+        return Err(IkError::InvalidParameter {
+            what: "task list is empty",
+        });
     };
     if tasks.len() > MAX_PRIORITY_LEVELS {
-        return Err(IkError::InvalidParameter { what: "more than MAX_PRIORITY_LEVELS tasks" });
+        return Err(IkError::InvalidParameter {
+            what: "more than MAX_PRIORITY_LEVELS tasks",
+        });
     }
     let n = first.jacobian.cols();
     for t in tasks {
@@ -160,7 +164,11 @@ pub fn solve_priority<const R: usize, const C: usize>(
         let step = match &t.damping {
             None => apply_filter(&svd, &res, r, |s| 1.0 / s),
             Some(c) => {
-                let l2 = if r > 0 { c.lambda_sq_for(svd.singular_values()[r - 1]) } else { 0.0 };
+                let l2 = if r > 0 {
+                    c.lambda_sq_for(svd.singular_values()[r - 1])
+                } else {
+                    0.0
+                };
                 sol.lambda_sq[i] = l2;
                 apply_filter(&svd, &res, r, |s| s / (s * s + l2))
             }
@@ -203,7 +211,8 @@ fn multiply_complement<const R: usize, const C: usize>(
 ) {
     let n = svd.cols();
     let v = svd.v();
-    let pv = BoundedMatrix::<C, R>::from_fn(n, r, |i, k| (0..n).map(|l| p[(i, l)] * v[(l, k)]).sum());
+    let pv =
+        BoundedMatrix::<C, R>::from_fn(n, r, |i, k| (0..n).map(|l| p[(i, l)] * v[(l, k)]).sum());
     for j in 0..n {
         for i in 0..n {
             p[(i, j)] -= (0..r).map(|k| pv[(i, k)] * v[(j, k)]).sum::<f64>();

@@ -80,7 +80,9 @@ pub fn classify_singularity<const R: usize, const C: usize>(
     relative_tolerance: f64,
 ) -> Result<SingularityReport, IkError> {
     if !(relative_tolerance.is_finite() && (0.0..1.0).contains(&relative_tolerance)) {
-        return Err(IkError::InvalidParameter { what: "relative_tolerance" });
+        return Err(IkError::InvalidParameter {
+            what: "relative_tolerance",
+        });
     }
     let generalized = RankSummary::of(j_gen, relative_tolerance)?;
     let pseudokinematic = RankSummary::of(j_d, relative_tolerance)?;

@@ -46,7 +46,10 @@ fn factor<const R: usize, const C: usize>(
     for i in 0..m {
         for j in 0..i {
             if (m_x[(i, j)] - m_x[(j, i)]).abs() > sym_tol {
-                return Err(LinalgError::NotPositiveDefinite { what: "M_x (not symmetric)" }.into());
+                return Err(LinalgError::NotPositiveDefinite {
+                    what: "M_x (not symmetric)",
+                }
+                .into());
             }
         }
     }
@@ -55,7 +58,8 @@ fn factor<const R: usize, const C: usize>(
     Cholesky::new(m_x).map_err(|_| LinalgError::NotPositiveDefinite { what: "M_x" })?;
     let r = svd.rank(tol)?;
     let u = svd.u();
-    let w = BoundedMatrix::<R, R>::from_fn(r, m, |k, i| (0..m).map(|l| u[(l, k)] * m_x[(l, i)]).sum());
+    let w =
+        BoundedMatrix::<R, R>::from_fn(r, m, |k, i| (0..m).map(|l| u[(l, k)] * m_x[(l, i)]).sum());
     let mut g = BoundedMatrix::<R, R>::zeros(r, r);
     for a in 0..r {
         for b in 0..=a {
@@ -64,7 +68,9 @@ fn factor<const R: usize, const C: usize>(
             g[(b, a)] = s;
         }
     }
-    let chol = Cholesky::new(&g).map_err(|_| LinalgError::NotPositiveDefinite { what: "U_r' M_x U_r" })?;
+    let chol = Cholesky::new(&g).map_err(|_| LinalgError::NotPositiveDefinite {
+        what: "U_r' M_x U_r",
+    })?;
     Ok(WeightedFactor { w, chol, rank: r })
 }
 

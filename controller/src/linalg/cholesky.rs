@@ -30,8 +30,8 @@ impl<const N: usize> Cholesky<N> {
         let mut l = BoundedMatrix::<N, N>::zeros(n, n);
         for j in 0..n {
             let d = a[(j, j)] - (0..j).map(|k| l[(j, k)] * l[(j, k)]).sum::<f64>();
-            // `!(d > 0)` also catches a NaN pivot.
-            if !(d > 0.0) {
+            // A NaN pivot (overflow of inf − inf) is as bad as a non-positive one.
+            if d.is_nan() || d <= 0.0 {
                 return Err(LinalgError::NotPositiveDefinite {
                     what: "cholesky input",
                 });
@@ -76,5 +76,40 @@ impl<const N: usize> Cholesky<N> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solves_spd_and_rejects_indefinite() {
+        let n = 6;
+        let a = BoundedMatrix::<24, 24>::from_fn(n, n, |i, j| {
+            if i == j {
+                4.0 + i as f64
+            } else {
+                1.0 / (1.0 + (i + j) as f64)
+            }
+        });
+        let chol = Cholesky::new(&a).unwrap();
+        let mut x = BoundedMatrix::<24, 2>::from_fn(n, 2, |i, j| (i + 3 * j) as f64);
+        let b = x;
+        chol.solve_in_place(&mut x).unwrap();
+        for c in 0..2 {
+            for i in 0..n {
+                let ax: f64 = (0..n).map(|k| a[(i, k)] * x[(k, c)]).sum();
+                assert!((ax - b[(i, c)]).abs() < 1e-13);
+            }
+        }
+        let mut bad = a;
+        bad[(3, 3)] = -1.0;
+        assert!(Cholesky::new(&bad).is_err());
+        bad[(3, 3)] = f64::NAN;
+        assert!(matches!(
+            Cholesky::new(&bad),
+            Err(LinalgError::NonFinite { .. })
+        ));
     }
 }

@@ -141,3 +141,61 @@ pub fn gemv_into<const R1: usize, const C1: usize, const R2: usize, const R3: us
         .gemv(alpha, &a.view(), &x.view().column(0), beta);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn m<const R: usize, const C: usize>(
+        rows: usize,
+        cols: usize,
+        seed: f64,
+    ) -> BoundedMatrix<R, C> {
+        BoundedMatrix::from_fn(rows, cols, |i, j| ((i * 7 + j * 13) as f64 * seed).sin())
+    }
+
+    fn dense<const R: usize, const C: usize>(a: &BoundedMatrix<R, C>) -> nalgebra::DMatrix<f64> {
+        nalgebra::DMatrix::from_fn(a.rows(), a.cols(), |i, j| a[(i, j)])
+    }
+
+    #[test]
+    fn products_match_nalgebra_and_keep_zero_padding() {
+        let a: BoundedMatrix<24, 48> = m(11, 30, 0.3);
+        let b: BoundedMatrix<48, 48> = m(30, 17, 0.7);
+        let bt: BoundedMatrix<48, 48> = m(17, 30, 0.9);
+        let c: BoundedMatrix<24, 48> = m(11, 9, 1.1);
+        // Start from a larger used size so that resize must clear the dropped band.
+        let mut out = BoundedMatrix::<48, 48>::from_fn(40, 40, |_, _| 5.0);
+        mul_into(&mut out, &a, &b).unwrap();
+        assert!((dense(&out) - dense(&a) * dense(&b)).amax() < 1e-13);
+        let s = out.storage();
+        assert!(s
+            .iter()
+            .enumerate()
+            .all(|(k, &x)| (k % 48 < 11 && k / 48 < 17) || x == 0.0));
+        mul_tr_into(&mut out, &a, &bt).unwrap();
+        assert!((dense(&out) - dense(&a) * dense(&bt).transpose()).amax() < 1e-13);
+        tr_mul_into(&mut out, &a, &c).unwrap();
+        assert!((dense(&out) - dense(&a).transpose() * dense(&c)).amax() < 1e-13);
+        let x: BoundedMatrix<48, 1> = m(30, 1, 0.2);
+        let mut y = BoundedMatrix::<24, 1>::from_fn(11, 1, |_, _| 1.0);
+        gemv_into(&mut y, 2.0, &a, &x, -1.0).unwrap();
+        let expect = dense(&a) * dense(&x) * 2.0 - nalgebra::DMatrix::from_element(11, 1, 1.0);
+        assert!((dense(&y) - expect).amax() < 1e-13);
+    }
+
+    #[test]
+    fn size_errors_are_reported() {
+        let a: BoundedMatrix<24, 48> = m(11, 30, 0.3);
+        let mut small = BoundedMatrix::<8, 8>::zeros(0, 0);
+        assert!(matches!(
+            mul_into(&mut small, &a, &a),
+            Err(LinalgError::DimensionMismatch { .. })
+        ));
+        let b: BoundedMatrix<48, 48> = m(30, 17, 0.7);
+        assert!(matches!(
+            mul_into(&mut small, &a, &b),
+            Err(LinalgError::CapacityExceeded { .. })
+        ));
+    }
+}

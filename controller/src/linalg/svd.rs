@@ -260,8 +260,7 @@ fn finish<const R1: usize, const C1: usize, const R2: usize, const C2: usize>(
     // reliably (or is exactly zero); σ itself is kept, the error is ≤ σ ≤ ε²·σ_max.
     let floor = sigma.first().copied().unwrap_or(0.0) * f64::EPSILON * f64::EPSILON;
     let defined = sigma.iter().take_while(|&&s| s > floor && s > 0.0).count();
-    for j in 0..defined {
-        let s = sigma[j];
+    for (j, &s) in sigma[..defined].iter().enumerate() {
         wv.column_mut(j).scale_mut(1.0 / s);
     }
     for j in defined..k {
