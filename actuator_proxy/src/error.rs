@@ -98,7 +98,9 @@ pub enum ProxyError {
         min_m: f64,
         max_m: f64,
     },
-    #[error("actuator {actuator}: speed {speed_m_per_s:.6} m/s exceeds the rated {max_m_per_s:.6} m/s")]
+    #[error(
+        "actuator {actuator}: speed {speed_m_per_s:.6} m/s exceeds the rated {max_m_per_s:.6} m/s"
+    )]
     TooFast {
         actuator: usize,
         speed_m_per_s: f64,

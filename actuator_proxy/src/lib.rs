@@ -14,9 +14,15 @@
 //! - [`proxy`]: lengths and rates to pulses, fault detection, hold.
 //! - [`config`], [`profile`]: TOML configuration and length profiles.
 
+pub mod config;
+pub mod emulator;
 pub mod error;
+pub mod faults;
 pub mod line;
+pub mod master;
 pub mod motor;
+pub mod profile;
+pub mod proxy;
 pub mod registers;
 pub mod rtu;
 pub mod slave;

@@ -109,8 +109,10 @@ impl LineSettings {
         let map = |e: serialport::Error| LineError::Configure(e.to_string());
         port.set_baud_rate(self.baud).map_err(map)?;
         port.set_parity(self.serialport_parity()).map_err(map)?;
-        port.set_stop_bits(self.serialport_stop_bits()).map_err(map)?;
-        port.set_data_bits(serialport::DataBits::Eight).map_err(map)?;
+        port.set_stop_bits(self.serialport_stop_bits())
+            .map_err(map)?;
+        port.set_data_bits(serialport::DataBits::Eight)
+            .map_err(map)?;
         port.set_flow_control(serialport::FlowControl::None)
             .map_err(map)?;
         Ok(())

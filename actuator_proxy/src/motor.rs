@@ -48,7 +48,11 @@ pub struct AxisParams {
 
 impl AxisParams {
     /// Parameters from the rig description.
-    pub fn from_rig(rig: &controller::rig::Rig, servo_time_constant_s: f64, lower_margin_m: f64) -> Self {
+    pub fn from_rig(
+        rig: &controller::rig::Rig,
+        servo_time_constant_s: f64,
+        lower_margin_m: f64,
+    ) -> Self {
         let mpp = rig.metres_per_pulse();
         Self {
             metres_per_pulse: mpp,
@@ -519,7 +523,10 @@ mod tests {
     use controller::rig::Rig;
 
     fn axis(len: f64) -> Axis {
-        Axis::new(AxisParams::from_rig(&Rig::paper_default(), 0.02, 2.4e-5), len)
+        Axis::new(
+            AxisParams::from_rig(&Rig::paper_default(), 0.02, 2.4e-5),
+            len,
+        )
     }
 
     fn mv(a: &mut Axis, seq: u16, target: i32, speed_pps: f64) -> Option<ExecResult> {
@@ -547,9 +554,16 @@ mod tests {
         let start = a.encoder();
         assert_eq!(mv(&mut a, 1, start + 50, 80.0), Some(ExecResult::Accepted));
         a.advance(0.5);
-        assert_eq!(a.encoder(), start, "a loaded move must not start before release");
+        assert_eq!(
+            a.encoder(),
+            start,
+            "a loaded move must not start before release"
+        );
         assert_eq!(a.status().motion_state, MotionState::Loaded.code());
-        assert!(!a.release(2), "a release with another seq must not start it");
+        assert!(
+            !a.release(2),
+            "a release with another seq must not start it"
+        );
         assert_eq!(a.status().result, ExecResult::RejectedStale.code());
         mv(&mut a, 3, start + 50, 80.0);
         assert!(a.release(3));
@@ -643,6 +657,9 @@ mod tests {
         assert_eq!(a.encoder(), 0);
         assert!((a.true_length_m() - len).abs() < 1e-12);
         a.advance(1.0);
-        assert!((a.true_length_m() - len).abs() < 1e-9, "no motion after a power cycle");
+        assert!(
+            (a.true_length_m() - len).abs() < 1e-9,
+            "no motion after a power cycle"
+        );
     }
 }

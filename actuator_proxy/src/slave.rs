@@ -206,9 +206,7 @@ impl ControlProcessor {
                 Some(f)
             }
             input::RX_ERRORS => Some(self.rx_errors),
-            a if a >= input::AXIS_STATUS_BASE
-                && a < input::STATUS_BASE + input::STATUS_LEN =>
-            {
+            a if a >= input::AXIS_STATUS_BASE && a < input::STATUS_BASE + input::STATUS_LEN => {
                 let off = a - input::AXIS_STATUS_BASE;
                 let axis = usize::from(off / input::AXIS_STATUS_STRIDE);
                 let reg = usize::from(off % input::AXIS_STATUS_STRIDE);
@@ -249,7 +247,9 @@ impl ControlProcessor {
             return Err(ErrorKind::IllegalDataValue);
         }
         for i in 0..count {
-            let addr = address.checked_add(i).ok_or(ErrorKind::IllegalDataAddress)?;
+            let addr = address
+                .checked_add(i)
+                .ok_or(ErrorKind::IllegalDataAddress)?;
             let v = match func {
                 ModbusFunction::GetInputs => self.input_register(addr),
                 ModbusFunction::GetHoldings => self.holding_register(addr),
@@ -274,7 +274,9 @@ impl ControlProcessor {
         }
         // Validate every address first: a write is all or nothing.
         for i in 0..count {
-            let addr = address.checked_add(i).ok_or(ErrorKind::IllegalDataAddress)?;
+            let addr = address
+                .checked_add(i)
+                .ok_or(ErrorKind::IllegalDataAddress)?;
             if self.holding_register(addr).is_none() {
                 return Err(ErrorKind::IllegalDataAddress);
             }
@@ -373,7 +375,8 @@ mod tests {
         let mut p = proc();
         let mut req = ModbusRequest::new(2, ModbusProto::Rtu);
         let mut q = FrameVec::new();
-        req.generate_get_inputs(0, input::IDENTITY_LEN, &mut q).unwrap();
+        req.generate_get_inputs(0, input::IDENTITY_LEN, &mut q)
+            .unwrap();
         let mut resp = FrameVec::new();
         assert_eq!(p.handle(&q, 0.0, &mut resp), Handled::Reply);
         let data = req.parse_slice(&resp).unwrap();

@@ -1,0 +1,232 @@
+//! rig_emulator: the VGT rig's six control processors (twelve axes) and the free-floating
+//! structure, on a serial line. See `docs/bus.md`.
+
+use actuator_proxy::config::EmulatorConfig;
+use actuator_proxy::emulator::{Emulator, EmulatorHandle};
+use actuator_proxy::faults::FaultCommand;
+use actuator_proxy::line::{self, Parity};
+use clap::Parser;
+use controller::rig::Rig;
+use std::io::{BufRead, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Emulates the rig's motor control processors (PMC-2(98)H, two axes each) as Modbus RTU
+/// slaves with unit ids 1..=6, the drives and motors behind them, and the free-floating
+/// structure they move.
+///
+/// By default it creates a pseudo-terminal pair and prints the device the actuator proxy
+/// should open (`listening on /dev/pts/N`); with --device it serves a real serial port.
+///
+/// Faults can be injected from the configuration file ([faults]) and at run time by typing
+/// commands on standard input, one per line: crc RATE | noise RATE | drop RATE |
+/// late RATE [DELAY_S] | silent UNIT on|off | stuck AXIS on|off | alarm AXIS |
+/// glitch AXIS PULSES | reboot UNIT [DOWN_S] | garbage N | clear | status | quit.
+/// Units are 1..=6, axes (actuators) 0..=11.
+#[derive(Parser, Debug)]
+#[command(name = "rig_emulator", version)]
+struct Cli {
+    /// Emulator configuration (TOML: [bus], [emulator], [faults]); defaults apply without it.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Rig description (TOML); the paper's rig is built in.
+    #[arg(long, value_name = "FILE")]
+    rig: Option<PathBuf>,
+    /// Serve this serial device instead of creating a pseudo-terminal pair.
+    #[arg(long, value_name = "PATH")]
+    device: Option<String>,
+    /// Line speed in bits/s (overrides the configuration's bus.baud).
+    #[arg(long)]
+    baud: Option<u32>,
+    /// Parity: none, even or odd (overrides bus.parity).
+    #[arg(long, value_parser = ["none", "even", "odd"])]
+    parity: Option<String>,
+    /// Write the ground truth (true lengths, encoders, node positions) to this CSV file
+    /// every 0.1 s.
+    #[arg(long, value_name = "FILE")]
+    truth_log: Option<PathBuf>,
+    /// Also print the pty path alone on the first line (for scripts).
+    #[arg(long)]
+    print_path: bool,
+}
+
+fn fail(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("rig_emulator: {msg}");
+    ExitCode::from(1)
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let rig = match &cli.rig {
+        Some(p) => match Rig::load(p) {
+            Ok(r) => r,
+            Err(e) => return fail(format!("rig file {}: {e}", p.display())),
+        },
+        None => Rig::paper_default(),
+    };
+    let mut cfg = match &cli.config {
+        Some(p) => match EmulatorConfig::load(p, &rig) {
+            Ok(c) => c,
+            Err(e) => return fail(e),
+        },
+        None => EmulatorConfig::default(),
+    };
+    if let Some(b) = cli.baud {
+        cfg.bus.baud = b;
+    }
+    if let Some(p) = &cli.parity {
+        cfg.bus.parity = match p.as_str() {
+            "none" => Parity::None,
+            "odd" => Parity::Odd,
+            _ => Parity::Even,
+        };
+    }
+    if let Err(e) = cfg.validate("command line", &rig) {
+        return fail(e);
+    }
+    let mut emu = match Emulator::new(&rig, &cfg) {
+        Ok(e) => e,
+        Err(e) => return fail(e),
+    };
+    let handle = emu.handle();
+    let units = actuator_proxy::registers::units_for(rig.actuator_count());
+
+    let (mut port, _slave_keepalive, path) = match &cli.device {
+        Some(d) => match line::open(d, &cfg.bus) {
+            Ok(p) => (p, None, d.clone()),
+            Err(e) => return fail(e),
+        },
+        None => match line::pty_pair(&cfg.bus) {
+            Ok(pair) => (pair.master, Some(pair.slave), pair.slave_path),
+            Err(e) => return fail(e),
+        },
+    };
+    if cli.print_path {
+        println!("{path}");
+    }
+    println!(
+        "rig_emulator: listening on {path} ({units} processors, unit ids 1..={units}, {} axes, {} baud, {:?} parity, {} stop bit(s)); connect with: actuator_proxy --bus {path}",
+        rig.actuator_count(),
+        cfg.bus.baud,
+        cfg.bus.parity,
+        cfg.bus.stop_bits
+    );
+    let _ = std::io::stdout().flush();
+
+    spawn_stdin(handle.clone(), units, rig.actuator_count());
+    if let Some(p) = &cli.truth_log {
+        match std::fs::File::create(p) {
+            Ok(f) => spawn_truth_log(handle.clone(), f),
+            Err(e) => return fail(format!("cannot create {}: {e}", p.display())),
+        }
+    }
+    match emu.run(&mut port) {
+        Ok(()) => {
+            let log = handle.log();
+            println!(
+                "rig_emulator: stopped; frames ok {}, bad {}, replies {} (corrupted {}, dropped {}, late {}), unanswered {}, broadcasts {}, watchdog stops {}",
+                log.frames_ok,
+                log.frames_bad,
+                log.replies,
+                log.replies_corrupted,
+                log.replies_dropped,
+                log.replies_late,
+                log.unanswered,
+                log.broadcasts,
+                log.watchdog_stops
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(e),
+    }
+}
+
+fn print_status(h: &EmulatorHandle) {
+    let t = h.truth();
+    let mut s = format!("truth t_s={:.3}", t.t_s);
+    for (i, (l, e)) in t.lengths_m.iter().zip(&t.encoders).enumerate() {
+        s.push_str(&format!(" l{i}_m={l:.6}(enc {e})"));
+    }
+    if let Some(e) = &t.structure_error {
+        s.push_str(&format!(" structure_error=\"{e}\""));
+    }
+    println!("{s}");
+    let _ = std::io::stdout().flush();
+}
+
+fn spawn_stdin(h: EmulatorHandle, units: usize, axes: usize) {
+    std::thread::spawn(move || {
+        let stdin = std::io::stdin();
+        for line in stdin.lock().lines() {
+            let Ok(line) = line else { break };
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            match line.parse::<FaultCommand>() {
+                Ok(c) => {
+                    if let Err(e) = c.check_targets(units, axes) {
+                        eprintln!("rig_emulator: `{line}`: {e}");
+                        continue;
+                    }
+                    if c == FaultCommand::Status {
+                        print_status(&h);
+                    } else {
+                        println!("rig_emulator: ok {line}");
+                        let _ = std::io::stdout().flush();
+                        h.inject(c);
+                    }
+                }
+                Err(e) => eprintln!("rig_emulator: {e}"),
+            }
+        }
+        // End of input: keep running (a launcher may close stdin); stop with `quit` or a signal.
+    });
+}
+
+fn spawn_truth_log(h: EmulatorHandle, mut f: std::fs::File) {
+    std::thread::spawn(move || {
+        let mut header_done = false;
+        while !h.stopping() {
+            let t = h.truth();
+            if !header_done {
+                let mut s = String::from("t_s");
+                for i in 0..t.lengths_m.len() {
+                    s.push_str(&format!(",l{i}_m"));
+                }
+                for i in 0..t.encoders.len() {
+                    s.push_str(&format!(",enc{i}"));
+                }
+                for i in 0..t.nodes_m.len() {
+                    s.push_str(&format!(",n{i}_x_m,n{i}_y_m,n{i}_z_m"));
+                }
+                if writeln!(f, "{s}").is_err() {
+                    return;
+                }
+                header_done = true;
+            }
+            let mut s = format!("{:.4}", t.t_s);
+            for l in &t.lengths_m {
+                s.push_str(&format!(",{l:.7}"));
+            }
+            for e in &t.encoders {
+                s.push_str(&format!(",{e}"));
+            }
+            for n in &t.nodes_m {
+                s.push_str(&format!(",{:.7},{:.7},{:.7}", n[0], n[1], n[2]));
+            }
+            if writeln!(f, "{s}").is_err() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    });
+}

@@ -1,0 +1,786 @@
+//! The actuator proxy: actuator lengths and rates in, motion commands on the bus, encoder
+//! counts and statuses back as actuator lengths, every fault detected and reported, a hold
+//! (decelerate to a stop) when something is wrong.
+//!
+//! One step ([`ActuatorProxy::step_lengths`] / [`ActuatorProxy::step_rates`]):
+//! 1. check the request (length count, finite, soft range, rated speed): nothing reaches the
+//!    bus otherwise;
+//! 2. load a MOVE (target, speed, ramps, the step's sequence number) on every axis, one
+//!    frame per processor;
+//! 3. release them all with one broadcast (only when every processor took its load);
+//! 4. read back every processor's status and turn encoder counts into lengths;
+//! 5. check every axis: alarm, overflow, limit, drive watchdog, rejected or unapplied
+//!    command, implausible encoder jump, stall; and every processor: reachable, not rebooted;
+//! 6. on any fatal fault: hold (DECEL_STOP to every axis still reachable) until [`ActuatorProxy::reset`].
+//!
+//! A step does not allocate (checked by a test with a counting allocator).
+
+use crate::config::{CheckSettings, ProxyConfig};
+use crate::error::{BusError, ProxyError};
+use crate::master::{BusMaster, BusStats};
+use crate::registers::{
+    self, axis_flags, proc_flags, AxisCommandBlock, AxisStatusRegs, Command, ExecResult, Identity,
+    AXES_PER_UNIT, BROADCAST_UNIT, MAP_VERSION_MAJOR, MAP_VERSION_MINOR, PROCESSOR_ID, SPEED_SCALE,
+};
+use controller::rig::Rig;
+use serialport::SerialPort;
+use std::time::Instant;
+
+/// Largest number of axes (3 per bay, 16 bays).
+pub const MAX_AXES: usize = controller::MAX_JOINTS;
+/// Largest number of control processors.
+pub const MAX_UNITS: usize = MAX_AXES / AXES_PER_UNIT;
+/// Most faults one step reports.
+pub const MAX_FAULTS: usize = 64;
+
+/// A fault the proxy detected. `is_fatal` ones make it hold.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Fault {
+    /// A processor did not answer (or answered garbage) after all retries.
+    UnitUnreachable { unit: u8, error: BusError },
+    /// A transaction failed once but succeeded on a retry (reported, not fatal).
+    BusRecovered { unit: u8, error: BusError },
+    /// A processor's boot counter changed or it lost its configuration: its state and
+    /// position reference are lost.
+    UnitRebooted { unit: u8, boot_count: u16 },
+    /// A drive alarm is latched.
+    AxisAlarm { actuator: usize, code: u16 },
+    /// The following error exceeded its limit (overflow).
+    FollowingError { actuator: usize },
+    /// The member sits on a mechanical limit.
+    Limit { actuator: usize },
+    /// The drive's watchdog stopped the axis (the bus was quiet too long).
+    DriveWatchdog { actuator: usize },
+    /// The drive refused the step's command.
+    CommandRejected { actuator: usize, result: u16 },
+    /// The axis did not apply the step's command.
+    CommandNotApplied {
+        actuator: usize,
+        expected_seq: u16,
+        applied_seq: u16,
+    },
+    /// The encoder moved further than the motor can between two reads.
+    EncoderJump {
+        actuator: usize,
+        jump_pulses: i32,
+        allowed_pulses: i32,
+    },
+    /// Commanded to move for several steps, the encoder did not change.
+    Stalled { actuator: usize },
+}
+
+impl Fault {
+    /// True when the proxy must hold.
+    pub fn is_fatal(&self) -> bool {
+        !matches!(self, Fault::BusRecovered { .. })
+    }
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Fault::UnitUnreachable { unit, error } => {
+                write!(f, "processor {unit} unreachable: {error}")
+            }
+            Fault::BusRecovered { unit, error } => {
+                write!(f, "processor {unit}: recovered on retry after: {error}")
+            }
+            Fault::UnitRebooted { unit, boot_count } => write!(
+                f,
+                "processor {unit} rebooted (boot count {boot_count}): its state and position reference are lost"
+            ),
+            Fault::AxisAlarm { actuator, code } => {
+                write!(f, "actuator {actuator}: drive alarm (code {code})")
+            }
+            Fault::FollowingError { actuator } => {
+                write!(f, "actuator {actuator}: following error beyond its limit (overflow)")
+            }
+            Fault::Limit { actuator } => write!(f, "actuator {actuator}: on a mechanical limit"),
+            Fault::DriveWatchdog { actuator } => {
+                write!(f, "actuator {actuator}: stopped by the drive watchdog")
+            }
+            Fault::CommandRejected { actuator, result } => write!(
+                f,
+                "actuator {actuator}: command rejected ({})",
+                ExecResult::from_code(result).map_or("unknown result", result_name)
+            ),
+            Fault::CommandNotApplied {
+                actuator,
+                expected_seq,
+                applied_seq,
+            } => write!(
+                f,
+                "actuator {actuator}: command {expected_seq} not applied (last applied {applied_seq})"
+            ),
+            Fault::EncoderJump {
+                actuator,
+                jump_pulses,
+                allowed_pulses,
+            } => write!(
+                f,
+                "actuator {actuator}: encoder jumped {jump_pulses} pulses (at most {allowed_pulses} possible)"
+            ),
+            Fault::Stalled { actuator } => {
+                write!(f, "actuator {actuator}: commanded to move but not moving")
+            }
+        }
+    }
+}
+
+fn result_name(r: ExecResult) -> &'static str {
+    match r {
+        ExecResult::RejectedAlarm => "alarm latched",
+        ExecResult::RejectedParameter => "parameter out of range",
+        ExecResult::RejectedCommand => "unknown command",
+        ExecResult::RejectedStale => "stale sequence number",
+        ExecResult::RejectedMoving => "axis moving",
+        _ => "not a rejection",
+    }
+}
+
+/// One axis after a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AxisReport {
+    /// Length from the encoder (valid when `fresh`).
+    pub length_m: f64,
+    /// Encoder count.
+    pub position_pulses: i32,
+    /// Target of the step, pulses.
+    pub target_pulses: i32,
+    /// The drive's status registers.
+    pub status: AxisStatusRegs,
+    /// Read back in this step.
+    pub fresh: bool,
+}
+
+impl AxisReport {
+    /// Stopped at its target, in position.
+    pub fn settled(&self) -> bool {
+        self.fresh
+            && self.status.flag(axis_flags::IN_POSITION)
+            && !self.status.flag(axis_flags::MOVING)
+            && self.position_pulses == self.target_pulses
+    }
+}
+
+/// The outcome of one step.
+#[derive(Clone, Debug)]
+pub struct StepReport {
+    /// The step's sequence number.
+    pub seq: u16,
+    /// Seconds since the proxy connected, at the step's start.
+    pub t_s: f64,
+    /// Time the bus cycle took.
+    pub bus_cycle_s: f64,
+    /// Axes in use.
+    pub axis_count: usize,
+    pub axes: [AxisReport; MAX_AXES],
+    pub faults: heapless::Vec<Fault, MAX_FAULTS>,
+    /// Faults that did not fit.
+    pub faults_dropped: u32,
+    /// The proxy holds (after this step's or an earlier fatal fault).
+    pub holding: bool,
+    /// The targets were released on the bus in this step.
+    pub released: bool,
+    /// Bus counters since connection.
+    pub stats: BusStats,
+}
+
+impl StepReport {
+    fn new(n: usize) -> Self {
+        Self {
+            seq: 0,
+            t_s: 0.0,
+            bus_cycle_s: 0.0,
+            axis_count: n,
+            axes: [AxisReport::default(); MAX_AXES],
+            faults: heapless::Vec::new(),
+            faults_dropped: 0,
+            holding: false,
+            released: false,
+            stats: BusStats::default(),
+        }
+    }
+
+    /// The axes in use.
+    pub fn axes(&self) -> &[AxisReport] {
+        &self.axes[..self.axis_count]
+    }
+
+    /// True when a fault in this step makes the proxy hold.
+    pub fn has_fatal(&self) -> bool {
+        self.faults.iter().any(Fault::is_fatal)
+    }
+
+    /// Every axis stopped at its target.
+    pub fn all_settled(&self) -> bool {
+        self.axes().iter().all(AxisReport::settled)
+    }
+}
+
+/// What `connect` found on the bus.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProcessorInfo {
+    pub unit: u8,
+    pub identity: Identity,
+    pub boot_count: u16,
+}
+
+/// The actuator proxy.
+pub struct ActuatorProxy<P: SerialPort> {
+    master: BusMaster<P>,
+    n_axes: usize,
+    n_units: usize,
+    metres_per_pulse: f64,
+    zero_length_m: f64,
+    soft_min_m: f64,
+    soft_max_m: f64,
+    max_speed_pps: f64,
+    ramp_pps2: u16,
+    period_s: f64,
+    watchdog_ms: u16,
+    checks: CheckSettings,
+    seq: u16,
+    processors: [Option<ProcessorInfo>; MAX_UNITS],
+    boot_counts: [u16; MAX_UNITS],
+    target_pulses: [i32; MAX_AXES],
+    last_pos: [i32; MAX_AXES],
+    last_read_s: [f64; MAX_AXES],
+    stall: [u32; MAX_AXES],
+    holding: bool,
+    report: StepReport,
+    t0: Instant,
+}
+
+impl<P: SerialPort> ActuatorProxy<P> {
+    /// Identifies every processor the rig needs (unit ids 1..=N), checks its identity and
+    /// map version, writes its watchdog and reads every axis's position. Refuses to run when
+    /// one is missing or incompatible.
+    pub fn connect(port: P, rig: &Rig, cfg: &ProxyConfig) -> Result<Self, ProxyError> {
+        let n_axes = rig.actuator_count();
+        if n_axes == 0 || n_axes > MAX_AXES {
+            return Err(ProxyError::WrongLength {
+                expected: MAX_AXES,
+                got: n_axes,
+            });
+        }
+        let n_units = registers::units_for(n_axes);
+        let mpp = rig.metres_per_pulse();
+        let watchdog_s = cfg.master.watchdog_s.unwrap_or(rig.drive.watchdog_s);
+        let master = BusMaster::new(port, cfg.bus.timing(), cfg.master);
+        let mut p = Self {
+            master,
+            n_axes,
+            n_units,
+            metres_per_pulse: mpp,
+            zero_length_m: rig.actuator.min_length_m,
+            soft_min_m: rig.actuator.soft_min_length_m,
+            soft_max_m: rig.actuator.soft_max_length_m,
+            max_speed_pps: rig.rated_actuator_speed_m_per_s() / mpp,
+            ramp_pps2: (rig.drive.acceleration_m_per_s2 / mpp)
+                .round()
+                .clamp(1.0, 65_535.0) as u16,
+            period_s: rig.control.period_s,
+            watchdog_ms: (watchdog_s * 1000.0).round().clamp(0.0, 65_535.0) as u16,
+            checks: cfg.checks,
+            seq: 0,
+            processors: [None; MAX_UNITS],
+            boot_counts: [0; MAX_UNITS],
+            target_pulses: [0; MAX_AXES],
+            last_pos: [0; MAX_AXES],
+            last_read_s: [0.0; MAX_AXES],
+            stall: [0; MAX_AXES],
+            holding: false,
+            report: StepReport::new(n_axes),
+            t0: Instant::now(),
+        };
+        for u in 0..n_units {
+            let unit = registers::unit_id(u);
+            let first_axis = u * AXES_PER_UNIT;
+            let missing = |cause| ProxyError::ProcessorMissing {
+                unit,
+                first_axis,
+                second_axis: first_axis + 1,
+                cause,
+            };
+            let id = p.master.identify(unit).map_err(missing)?;
+            check_identity(unit, &id)?;
+            p.master.configure(unit, p.watchdog_ms).map_err(missing)?;
+            let st = p.master.read_status(unit).map_err(missing)?;
+            p.boot_counts[u] = st.boot_count;
+            p.processors[u] = Some(ProcessorInfo {
+                unit,
+                identity: id,
+                boot_count: st.boot_count,
+            });
+            let t = p.t0.elapsed().as_secs_f64();
+            for k in 0..AXES_PER_UNIT {
+                let i = first_axis + k;
+                if i < n_axes {
+                    let pos = st.axes[k].position_pulses;
+                    p.target_pulses[i] = pos;
+                    p.last_pos[i] = pos;
+                    p.last_read_s[i] = t;
+                    p.report.axes[i] = AxisReport {
+                        length_m: p.length_of(pos),
+                        position_pulses: pos,
+                        target_pulses: pos,
+                        status: st.axes[k],
+                        fresh: true,
+                    };
+                }
+            }
+            tracing::info!(
+                unit,
+                firmware = id.firmware,
+                map = format_args!("{}.{}", id.map_major(), id.map_minor()),
+                boot = st.boot_count,
+                "control processor identified"
+            );
+        }
+        p.master.clear_events();
+        Ok(p)
+    }
+
+    /// The processors found by `connect`.
+    pub fn processors(&self) -> impl Iterator<Item = &ProcessorInfo> {
+        self.processors[..self.n_units].iter().flatten()
+    }
+
+    /// Number of axes.
+    pub fn axis_count(&self) -> usize {
+        self.n_axes
+    }
+
+    /// The last step's report.
+    pub fn report(&self) -> &StepReport {
+        &self.report
+    }
+
+    /// True while holding after a fatal fault.
+    pub fn holding(&self) -> bool {
+        self.holding
+    }
+
+    /// The bus master (statistics, tests).
+    pub fn master(&mut self) -> &mut BusMaster<P> {
+        &mut self.master
+    }
+
+    /// The control period used to convert steps into speeds.
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// Length of an encoder count.
+    pub fn length_of(&self, pulses: i32) -> f64 {
+        self.zero_length_m + f64::from(pulses) * self.metres_per_pulse
+    }
+
+    /// Encoder count of a length (nearest pulse).
+    pub fn pulses_of(&self, length_m: f64) -> i32 {
+        ((length_m - self.zero_length_m) / self.metres_per_pulse).round() as i32
+    }
+
+    fn check_lengths(&self, lengths_m: &[f64]) -> Result<(), ProxyError> {
+        if lengths_m.len() != self.n_axes {
+            return Err(ProxyError::WrongLength {
+                expected: self.n_axes,
+                got: lengths_m.len(),
+            });
+        }
+        for (i, l) in lengths_m.iter().enumerate() {
+            if !l.is_finite() {
+                return Err(ProxyError::NonFinite { actuator: i });
+            }
+            if *l < self.soft_min_m - 1e-12 || *l > self.soft_max_m + 1e-12 {
+                return Err(ProxyError::OutOfRange {
+                    actuator: i,
+                    length_m: *l,
+                    min_m: self.soft_min_m,
+                    max_m: self.soft_max_m,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Executes one step toward the given lengths (reached at the end of the period).
+    pub fn step_lengths(&mut self, lengths_m: &[f64]) -> Result<&StepReport, ProxyError> {
+        self.check_lengths(lengths_m)?;
+        if self.holding {
+            return Err(ProxyError::Holding);
+        }
+        let mut targets = [0i32; MAX_AXES];
+        for (i, l) in lengths_m.iter().enumerate() {
+            targets[i] = self.pulses_of(*l);
+        }
+        self.run_step(&targets)
+    }
+
+    /// Executes one step of the approved actuator rates over `dt_s`: each target is the
+    /// previous target plus rate x dt.
+    pub fn step_rates(
+        &mut self,
+        rates_m_per_s: &[f64],
+        dt_s: f64,
+    ) -> Result<&StepReport, ProxyError> {
+        if rates_m_per_s.len() != self.n_axes {
+            return Err(ProxyError::WrongLength {
+                expected: self.n_axes,
+                got: rates_m_per_s.len(),
+            });
+        }
+        let max = self.max_speed_pps * self.metres_per_pulse;
+        let mut lengths = [0.0f64; MAX_AXES];
+        for (i, r) in rates_m_per_s.iter().enumerate() {
+            if !r.is_finite() || !dt_s.is_finite() || dt_s <= 0.0 {
+                return Err(ProxyError::NonFinite { actuator: i });
+            }
+            if r.abs() > max * (1.0 + 1e-9) {
+                return Err(ProxyError::TooFast {
+                    actuator: i,
+                    speed_m_per_s: r.abs(),
+                    max_m_per_s: max,
+                });
+            }
+            lengths[i] = self.length_of(self.target_pulses[i]) + r * dt_s;
+        }
+        let n = self.n_axes;
+        self.step_lengths(&lengths[..n])
+    }
+
+    fn next_seq(&mut self) -> u16 {
+        self.seq = self.seq.wrapping_add(1);
+        if self.seq == 0 {
+            self.seq = 1;
+        }
+        self.seq
+    }
+
+    fn begin_report(&mut self, seq: u16) -> Instant {
+        let start = Instant::now();
+        self.master.clear_events();
+        self.report.seq = seq;
+        self.report.t_s = (start - self.t0).as_secs_f64();
+        self.report.faults.clear();
+        self.report.faults_dropped = 0;
+        self.report.released = false;
+        for a in self.report.axes[..self.n_axes].iter_mut() {
+            a.fresh = false;
+        }
+        start
+    }
+
+    fn fault(&mut self, f: Fault) {
+        if self.report.faults.push(f).is_err() {
+            self.report.faults_dropped = self.report.faults_dropped.saturating_add(1);
+        }
+    }
+
+    fn speed_for(&self, i: usize, target: i32) -> u16 {
+        let step = f64::from(target - self.target_pulses[i]).abs();
+        let behind = f64::from(target - self.last_pos[i]).abs();
+        let pps = (step.max(behind) / self.period_s).clamp(1.0, self.max_speed_pps);
+        (pps * SPEED_SCALE).floor().clamp(1.0, 65_535.0) as u16
+    }
+
+    fn run_step(&mut self, targets: &[i32; MAX_AXES]) -> Result<&StepReport, ProxyError> {
+        let seq = self.next_seq();
+        let start = self.begin_report(seq);
+        // 1. Load every processor.
+        let mut all_loaded = true;
+        for u in 0..self.n_units {
+            let mut blocks = [AxisCommandBlock::default(); AXES_PER_UNIT];
+            for (k, b) in blocks.iter_mut().enumerate() {
+                let i = u * AXES_PER_UNIT + k;
+                if i < self.n_axes {
+                    *b = AxisCommandBlock {
+                        command: Command::Move.code(),
+                        seq,
+                        target_pulses: targets[i],
+                        speed: self.speed_for(i, targets[i]),
+                        accel: self.ramp_pps2,
+                        decel: self.ramp_pps2,
+                    };
+                }
+            }
+            if let Err(e) = self.master.load(registers::unit_id(u), &blocks) {
+                all_loaded = false;
+                self.fault(Fault::UnitUnreachable {
+                    unit: registers::unit_id(u),
+                    error: e,
+                });
+            }
+        }
+        // 2. Release them together, only if every processor took its load.
+        if all_loaded {
+            match self.master.release_all(seq) {
+                Ok(()) => {
+                    self.report.released = true;
+                    self.target_pulses[..self.n_axes].copy_from_slice(&targets[..self.n_axes]);
+                }
+                Err(e) => self.fault(Fault::UnitUnreachable {
+                    unit: BROADCAST_UNIT,
+                    error: e,
+                }),
+            }
+        }
+        for i in 0..self.n_axes {
+            self.report.axes[i].target_pulses = self.target_pulses[i];
+        }
+        // 3. Read back and check.
+        self.read_all(self.report.released.then_some(seq));
+        self.finish(start);
+        Ok(&self.report)
+    }
+
+    /// Reads every processor's status without commanding anything (checks included).
+    pub fn read_back(&mut self) -> &StepReport {
+        let seq = self.seq;
+        let start = self.begin_report(seq);
+        self.read_all(None);
+        self.finish(start);
+        &self.report
+    }
+
+    fn finish(&mut self, start: Instant) {
+        for k in 0..self.master.events().len() {
+            let e = self.master.events()[k];
+            if e.recovered {
+                self.fault(Fault::BusRecovered {
+                    unit: e.unit,
+                    error: e.error,
+                });
+            }
+        }
+        if self.report.has_fatal() && !self.holding {
+            self.hold_inner();
+        }
+        self.report.holding = self.holding;
+        self.report.stats = *self.master.stats();
+        self.report.bus_cycle_s = start.elapsed().as_secs_f64();
+        if self.report.has_fatal() {
+            for f in self.report.faults.iter().filter(|f| f.is_fatal()) {
+                tracing::error!(seq = self.report.seq, "{f}");
+            }
+        }
+    }
+
+    fn read_all(&mut self, applied: Option<u16>) {
+        for u in 0..self.n_units {
+            let unit = registers::unit_id(u);
+            let st = match self.master.read_status(unit) {
+                Ok(s) => s,
+                Err(e) => {
+                    self.fault(Fault::UnitUnreachable { unit, error: e });
+                    continue;
+                }
+            };
+            if st.boot_count != self.boot_counts[u] || st.proc_flags & proc_flags::CONFIGURED == 0 {
+                self.fault(Fault::UnitRebooted {
+                    unit,
+                    boot_count: st.boot_count,
+                });
+            }
+            let now = self.t0.elapsed().as_secs_f64();
+            for k in 0..AXES_PER_UNIT {
+                let i = u * AXES_PER_UNIT + k;
+                if i >= self.n_axes {
+                    continue;
+                }
+                self.check_axis(i, &st.axes[k], applied, now);
+            }
+        }
+    }
+
+    fn check_axis(&mut self, i: usize, s: &AxisStatusRegs, applied: Option<u16>, now: f64) {
+        let pos = s.position_pulses;
+        if s.flag(axis_flags::ALARM) {
+            if s.flag(axis_flags::OVERFLOW) {
+                self.fault(Fault::FollowingError { actuator: i });
+            } else {
+                self.fault(Fault::AxisAlarm {
+                    actuator: i,
+                    code: s.alarm_code,
+                });
+            }
+        } else if s.flag(axis_flags::OVERFLOW) {
+            self.fault(Fault::FollowingError { actuator: i });
+        }
+        if s.flag(axis_flags::LIMIT) {
+            self.fault(Fault::Limit { actuator: i });
+        }
+        if s.flag(axis_flags::WATCHDOG) {
+            self.fault(Fault::DriveWatchdog { actuator: i });
+        }
+        if let Some(seq) = applied {
+            let rejected = matches!(
+                ExecResult::from_code(s.result),
+                Some(
+                    ExecResult::RejectedAlarm
+                        | ExecResult::RejectedParameter
+                        | ExecResult::RejectedCommand
+                        | ExecResult::RejectedStale
+                        | ExecResult::RejectedMoving
+                )
+            );
+            if rejected {
+                self.fault(Fault::CommandRejected {
+                    actuator: i,
+                    result: s.result,
+                });
+            } else if s.applied_seq != seq {
+                self.fault(Fault::CommandNotApplied {
+                    actuator: i,
+                    expected_seq: seq,
+                    applied_seq: s.applied_seq,
+                });
+            }
+        }
+        // Plausibility: the motor cannot go faster than rated.
+        let dt = (now - self.last_read_s[i]).max(0.0);
+        let allowed = (self.max_speed_pps * dt * 1.2).ceil() as i64
+            + i64::from(self.checks.encoder_jump_margin_pulses);
+        let jump = i64::from(pos) - i64::from(self.last_pos[i]);
+        if jump.abs() > allowed {
+            self.fault(Fault::EncoderJump {
+                actuator: i,
+                jump_pulses: jump.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+                allowed_pulses: allowed.min(i64::from(i32::MAX)) as i32,
+            });
+        }
+        // Stall: commanded away from where it stands, encoder frozen.
+        let wants = (i64::from(self.target_pulses[i]) - i64::from(pos)).abs() >= 3;
+        if applied.is_some() && wants && jump == 0 && !s.flag(axis_flags::ALARM) {
+            self.stall[i] += 1;
+            if self.stall[i] >= self.checks.stall_steps {
+                self.fault(Fault::Stalled { actuator: i });
+            }
+        } else {
+            self.stall[i] = 0;
+        }
+        self.last_pos[i] = pos;
+        self.last_read_s[i] = now;
+        self.report.axes[i] = AxisReport {
+            length_m: self.length_of(pos),
+            position_pulses: pos,
+            target_pulses: self.target_pulses[i],
+            status: *s,
+            fresh: true,
+        };
+    }
+
+    fn stop_blocks(&mut self, command: Command) -> [AxisCommandBlock; AXES_PER_UNIT] {
+        let seq = self.next_seq();
+        [AxisCommandBlock {
+            command: command.code(),
+            seq,
+            target_pulses: 0,
+            speed: 0,
+            accel: self.ramp_pps2,
+            decel: self.ramp_pps2,
+        }; AXES_PER_UNIT]
+    }
+
+    fn hold_inner(&mut self) {
+        self.holding = true;
+        let blocks = self.stop_blocks(Command::DecelStop);
+        // Every processor that listens, at once; then each one, to know who took it.
+        let _ = self.master.load(BROADCAST_UNIT, &blocks);
+        for u in 0..self.n_units {
+            let unit = registers::unit_id(u);
+            if let Err(e) = self.master.load(unit, &blocks) {
+                tracing::error!(unit, "hold: DECEL_STOP not acknowledged: {e}");
+            }
+        }
+        tracing::warn!("holding: every reachable axis decelerates to a stop");
+    }
+
+    /// Decelerates every reachable axis to a stop and holds until [`Self::reset`].
+    pub fn hold(&mut self) -> &StepReport {
+        let seq = self.seq;
+        let start = self.begin_report(seq);
+        self.hold_inner();
+        self.read_all(None);
+        self.report.holding = true;
+        self.report.stats = *self.master.stats();
+        self.report.bus_cycle_s = start.elapsed().as_secs_f64();
+        &self.report
+    }
+
+    /// Stops every axis at once (broadcast and per processor) and holds.
+    pub fn stop_now(&mut self) -> &StepReport {
+        self.holding = true;
+        let blocks = self.stop_blocks(Command::StopNow);
+        let _ = self.master.load(BROADCAST_UNIT, &blocks);
+        for u in 0..self.n_units {
+            let _ = self.master.load(registers::unit_id(u), &blocks);
+        }
+        self.read_back()
+    }
+
+    /// Operator reset after a hold: resets latched alarms on every axis, re-reads every
+    /// processor (a rebooted one is re-configured and its boot count accepted), takes the
+    /// current positions as targets. Fails while a processor is unreachable.
+    pub fn reset(&mut self) -> Result<&StepReport, ProxyError> {
+        let blocks = self.stop_blocks(Command::ResetAlarm);
+        for u in 0..self.n_units {
+            let unit = registers::unit_id(u);
+            self.master.load(unit, &blocks)?;
+            self.master.configure(unit, self.watchdog_ms)?;
+            let st = self.master.read_status(unit)?;
+            self.boot_counts[u] = st.boot_count;
+            let now = self.t0.elapsed().as_secs_f64();
+            for k in 0..AXES_PER_UNIT {
+                let i = u * AXES_PER_UNIT + k;
+                if i < self.n_axes {
+                    self.target_pulses[i] = st.axes[k].position_pulses;
+                    self.last_pos[i] = st.axes[k].position_pulses;
+                    self.last_read_s[i] = now;
+                    self.stall[i] = 0;
+                }
+            }
+        }
+        self.holding = false;
+        Ok(self.read_back())
+    }
+}
+
+fn check_identity(unit: u8, id: &Identity) -> Result<(), ProxyError> {
+    if id.processor_id != PROCESSOR_ID {
+        return Err(ProxyError::ProcessorIncompatible {
+            unit,
+            reason: format!(
+                "identity {:#06x} is not a PMC-2(98)H ({PROCESSOR_ID:#06x})",
+                id.processor_id
+            ),
+        });
+    }
+    if id.map_major() != MAP_VERSION_MAJOR || id.map_minor() < MAP_VERSION_MINOR {
+        return Err(ProxyError::ProcessorIncompatible {
+            unit,
+            reason: format!(
+                "register map {}.{} is not compatible with {MAP_VERSION_MAJOR}.{MAP_VERSION_MINOR}",
+                id.map_major(),
+                id.map_minor()
+            ),
+        });
+    }
+    if usize::from(id.axis_count) != AXES_PER_UNIT {
+        return Err(ProxyError::ProcessorIncompatible {
+            unit,
+            reason: format!(
+                "it reports {} axes, the map needs {AXES_PER_UNIT}",
+                id.axis_count
+            ),
+        });
+    }
+    if id.unit_id != u16::from(unit) {
+        return Err(ProxyError::ProcessorIncompatible {
+            unit,
+            reason: format!("it reports unit id {}", id.unit_id),
+        });
+    }
+    Ok(())
+}
