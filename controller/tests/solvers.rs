@@ -357,6 +357,14 @@ fn damped_inverse_is_pinv_away_and_bounded_near_singularity() {
         let dp = damped_pinv(&near, &cfg).unwrap();
         let expect = (1.0 - (s / 0.1f64).powi(2)) * 0.05 * 0.05;
         assert!((dp.lambda_sq - expect).abs() < 1e-15, "λ² at σ_min = {s}");
+        // Of the Penrose conditions a damped inverse keeps the two symmetry ones only.
+        let (jd, xd) = (to_dmatrix(&near), to_dmatrix(&dp.inverse));
+        let (jx, xj) = (&jd * &xd, &xd * &jd);
+        assert_close(&jx.transpose(), &jx, 1e-12, "(J J^λ)ᵀ = J J^λ");
+        assert_close(&xj.transpose(), &xj, 1e-12, "(J^λ J)ᵀ = J^λ J");
+        if s < 0.05 {
+            assert!((&jx * &jd - &jd).amax() > 1e-4, "J J^λ J ≠ J when damped");
+        }
         let norm = to_dmatrix(&dp.inverse).singular_values().max();
         assert!(
             norm <= bound * (1.0 + 1e-12),
