@@ -4,7 +4,7 @@
 use controller::linalg::BoundedMatrix;
 use controller::model::chain::ChainPose;
 use controller::model::jacobian::FreeFloating;
-use controller::model::port::Port;
+use controller::model::port::{Port, Reference};
 use controller::rig::Rig;
 use controller::MAX_JOINTS;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
@@ -63,7 +63,8 @@ fn bench(c: &mut Criterion) {
                 b.iter(|| {
                     let free = FreeFloating::new(&model.mass, black_box(chain)).unwrap();
                     let mut j = BoundedMatrix::<5, MAX_JOINTS>::zeros(5, 3 * bays);
-                    let state = port.task_jacobian(chain, &free, bays, &mut j, 0);
+                    let state =
+                        port.task_jacobian(chain, &free, bays, Reference::FreeFloating, &mut j, 0);
                     (j, state)
                 })
             },

@@ -5,10 +5,15 @@
 //! solvers (`ik`) and the rig description (`rig`). Nothing here does I/O; the processes
 //! are thin loops around it.
 
+pub mod audit;
+pub mod control;
 pub mod ik;
 pub mod linalg;
 pub mod model;
+pub mod offline;
+pub mod record;
 pub mod rig;
+pub mod scenario;
 
 /// Largest number of bays a chain may have (chosen at run time, 1..=MAX_BAYS).
 pub const MAX_BAYS: usize = 16;

@@ -6,7 +6,7 @@ use controller::model::chain::ChainPose;
 use controller::model::jacobian::FreeFloating;
 use controller::model::momentum::member_momentum;
 use controller::model::plant::Plant;
-use controller::model::port::Port;
+use controller::model::port::{Port, Reference};
 use controller::model::{ModelError, VgtModel};
 use controller::rig::Rig;
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -205,22 +205,9 @@ fn generalized_jacobians_match_the_plant() {
         let free = FreeFloating::new(&model.mass, &chain).unwrap();
         let port = Port::new(Vector3::new(0.3, 0.1, 2.5), &Vector3::new(0.2, 0.1, 1.0));
         let mut task = controller::linalg::BoundedMatrix::<5, 48>::zeros(5, 3 * bays);
-        let state = port.task_jacobian(&chain, &free, bays, &mut task, 0);
-        let mut task_l = controller::linalg::BoundedMatrix::<5, 48>::zeros(5, 3 * bays);
-        // The same task in actuator rates, block by block.
-        for r in 0..5 {
-            for k in 0..bays {
-                let row = nalgebra::RowVector3::new(
-                    task[(r, 3 * k)],
-                    task[(r, 3 * k + 1)],
-                    task[(r, 3 * k + 2)],
-                );
-                let conv = row * chain.bay(k + 1).length_jacobian.try_inverse().unwrap();
-                for j in 0..3 {
-                    task_l[(r, 3 * k + j)] = conv[j];
-                }
-            }
-        }
+        let state = port.task_jacobian(&chain, &free, bays, Reference::FreeFloating, &mut task, 0);
+        let mut task_l = task;
+        free.columns_to_actuator_rates(&mut task_l);
         let free_end = free.free_endplane(&chain);
         let h = 2e-5;
         for col in 0..3 * bays {

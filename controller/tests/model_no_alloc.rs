@@ -4,7 +4,7 @@
 use controller::linalg::BoundedMatrix;
 use controller::model::chain::ChainPose;
 use controller::model::jacobian::FreeFloating;
-use controller::model::port::Port;
+use controller::model::port::{Port, Reference};
 use controller::rig::Rig;
 use controller::MAX_JOINTS;
 use nalgebra::{Matrix3, Vector3};
@@ -53,7 +53,7 @@ fn forward_chain_and_generalized_jacobians_do_not_allocate() {
         .unwrap();
         let free = FreeFloating::new(&model.mass, &chain).unwrap();
         let mut task = BoundedMatrix::<5, MAX_JOINTS>::zeros(5, 3 * bays);
-        let state = port.task_jacobian(&chain, &free, bays, &mut task, 0);
+        let state = port.task_jacobian(&chain, &free, bays, Reference::FreeFloating, &mut task, 0);
         let free_end = free.free_endplane(&chain);
         let mid = free.point(&chain, bays / 2, chain.plane_origin(bays / 2));
         let (h0, hd) = free.momentum_split(&chain);

@@ -284,6 +284,25 @@ impl FreeFloating {
         out
     }
 
+    /// Converts the columns of any Jacobian in ḋ (3N columns, bay-major) to actuator
+    /// rates l̇, in place: each bay's three columns are right-multiplied by (∂l_k/∂d_k)⁻¹.
+    pub fn columns_to_actuator_rates<const R: usize, const C: usize>(
+        &self,
+        m: &mut BoundedMatrix<R, C>,
+    ) {
+        for k in 0..self.bays {
+            let g = &self.inverse_length_jacobian[k];
+            for r in 0..m.rows() {
+                let row =
+                    nalgebra::RowVector3::new(m[(r, 3 * k)], m[(r, 3 * k + 1)], m[(r, 3 * k + 2)]);
+                let conv = row * g;
+                for j in 0..3 {
+                    m[(r, 3 * k + j)] = conv[j];
+                }
+            }
+        }
+    }
+
     /// ḋ from actuator rates l̇ (both 3N, bay-major).
     pub fn governing_rates(&self, actuator_rates: &[f64], out: &mut [f64]) {
         for k in 0..self.bays {

@@ -32,6 +32,7 @@ pub struct Plant {
     /// The same shape with the free endplane at the identity: Newton's warm start.
     body: ChainPose,
     time_s: f64,
+    max_substep_m: f64,
 }
 
 impl Plant {
@@ -61,6 +62,7 @@ impl Plant {
             chain: body.clone(),
             body,
             time_s: 0.0,
+            max_substep_m: MAX_SUBSTEP_LENGTH_M,
         })
     }
 
@@ -108,7 +110,7 @@ impl Plant {
                 what: "actuator rates",
             });
         }
-        let substeps = ((fastest * dt_s / MAX_SUBSTEP_LENGTH_M).ceil() as usize).max(1);
+        let substeps = ((fastest * dt_s / self.max_substep_m).ceil() as usize).max(1);
         let h = dt_s / substeps as f64;
         for _ in 0..substeps {
             self.rk4(h, rates)?;
@@ -184,6 +186,12 @@ impl Plant {
             self.model
                 .chain_from_lengths(&rotation, &origin, &self.lengths[..n], &self.body)?;
         Ok(())
+    }
+
+    /// Coarser (or finer) RK4 sub-steps: the largest length change of any actuator within
+    /// one sub-step. Planning uses coarse ones; the truth keeps the default.
+    pub fn set_substep_length(&mut self, metres: f64) {
+        self.max_substep_m = metres;
     }
 
     /// Actuator lengths, bay-major.

@@ -71,29 +71,54 @@ impl Port {
         }
     }
 
-    /// Writes the 5 × 3N docking-task Jacobian of passive plane `plane` (Eqs. 8-8c)
-    /// into rows `row0..row0+5` of `out` and returns the current state. `outward` is the
-    /// plane's outward normal (for the free endplane, −z of its frame).
+    /// Writes the 5 × 3N docking-task Jacobian of passive plane `plane` (Eqs. 8-8c) into
+    /// rows `row0..row0+5` of `out`, in governing-vector rates ḋ, and returns the current
+    /// state. The plane's outward normal is used (for the free endplane, −z of its frame).
+    /// `reference` picks the generalized (free-floating) Jacobian or the fixed-base J_d of
+    /// Eq. 21a.
     pub fn task_jacobian<const R: usize, const C: usize>(
         &self,
         chain: &ChainPose,
         free: &FreeFloating,
         plane: usize,
+        reference: Reference,
         out: &mut BoundedMatrix<R, C>,
         row0: usize,
     ) -> DockingState {
         let centroid = chain.plane_origin(plane);
         let normal = chain.outward_normal(plane);
         let state = self.state(centroid, &normal);
-        free.point(chain, plane, centroid).write_rows(out, row0);
-        // ṅ_e = ω × n_e = −[n_e]× ω (Eq. 7), taken into the port frame, then Eq. 25.
-        let map = angle_rate_map(state.control[3], state.control[4])
-            * self.rotation.transpose()
-            * (-normal.cross_matrix());
-        free.plane_angular(plane)
-            .write_mapped_rows(&map, out, row0 + 3);
+        let (point, angular) = match reference {
+            Reference::FreeFloating => (
+                free.point(chain, plane, centroid),
+                free.plane_angular(plane),
+            ),
+            Reference::FixedBase => (
+                free.point_fixed(chain, plane, centroid),
+                free.plane_angular_fixed(plane),
+            ),
+        };
+        point.write_rows(out, row0);
+        angular.write_mapped_rows(&self.normal_rate_map(&state, &normal), out, row0 + 3);
         state
     }
+
+    /// The 2×3 map from the plane's angular velocity to (φ̇, θ̇): ṅ_e = ω × n_e = −[n_e]× ω
+    /// (Eq. 7), taken into the port frame, then Eq. 25.
+    pub fn normal_rate_map(&self, state: &DockingState, normal: &Vector3<f64>) -> Matrix2x3<f64> {
+        angle_rate_map(state.control[3], state.control[4])
+            * self.rotation.transpose()
+            * (-normal.cross_matrix())
+    }
+}
+
+/// Which Jacobian of a plane: with the free endplane's reaction, or with it held.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reference {
+    /// The generalized Jacobian (Eqs. 5-8c).
+    FreeFloating,
+    /// The fixed-base J_d of Eq. 21a (free endplane held).
+    FixedBase,
 }
 
 /// Eq. 25: (φ̇, θ̇) = Φ̄ ṅ for n of Eq. 24.

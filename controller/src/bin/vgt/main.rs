@@ -3,6 +3,7 @@
 //! Subcommands are thin wrappers around the controller library; each lives in its own module.
 
 mod model;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -27,6 +28,24 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
     },
+    /// Run a scenario offline (controller and simulated structure in one process) and print
+    /// its summary. Exit status 0: docked (or pattern completed); 1: the run stopped with a
+    /// reason (singular, unreachable, limit, timeout); 2: bad input.
+    Simulate {
+        /// Shipped scenario name (docking, docking-obstacle, dual-docking, self-motion,
+        /// pseudokinematic) or a scenario file.
+        #[arg(long, default_value = "docking")]
+        scenario: String,
+        /// Rig description (TOML); default: the paper's 4-bay rig.
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+        /// Write the run log (CSV, one row per control step) to this file.
+        #[arg(long, value_name = "FILE.csv")]
+        record: Option<PathBuf>,
+        /// Log only every n-th step (and the last).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        every: u64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -40,6 +59,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model { rig } => model::run(rig.as_deref()),
+        Command::Simulate {
+            scenario,
+            rig,
+            record,
+            every,
+        } => simulate::run(&scenario, rig.as_deref(), record.as_deref(), every as usize),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,204 @@
+//! Stage 1 of the docking experiment (paper §V.D.2): bring the plane(s) near the port(s)
+//! without inverse kinematics.
+//!
+//! Every bay k takes a bend-and-stretch pattern, `l_kj = l_0 + e − b cos(α − β_j)` (β_j
+//! the direction of actuator j in its bay), with one (α, b) for the bays below the top one
+//! and another for the top bay: two bends decouple the plane's offset from its tilt. It
+//! is reached along a straight line in joint
+//! space at constant rates, exactly as stage 1 then executes it. Because a free-floating
+//! structure's pose depends on the path, each candidate (α, b, e) is judged by running that
+//! path on the free-floating model: a coarse grid, then a pattern search. Planned once
+//! before the run; not part of the control step.
+
+use crate::model::plant::Plant;
+use crate::model::port::Port;
+use crate::scenario::Obstacle;
+use crate::MAX_JOINTS;
+use nalgebra::Vector3;
+
+/// Planning runs the model with coarser sub-steps: it only has to land near the port.
+const PLANNING_SUBSTEP_M: f64 = 0.01;
+/// Obstacle clearance is checked at this many points along a candidate path.
+const PATH_CHECKS: usize = 8;
+
+/// Where stage 1 should bring a plane: `standoff` before `port` along its axis.
+#[derive(Clone, Copy, Debug)]
+pub struct ApproachGoal {
+    pub plane: usize,
+    pub port: Port,
+    pub standoff_m: f64,
+}
+
+/// The joint-space target of stage 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ApproachPlan {
+    pub lengths: [f64; MAX_JOINTS],
+    pub joints: usize,
+    /// The cost it reached (see `cost`): below ~1 the plane(s) end within ~10 cm and 6°.
+    pub cost: f64,
+}
+
+/// Limits a candidate must respect.
+#[derive(Clone, Copy, Debug)]
+pub struct ApproachLimits<'a> {
+    pub soft_min_m: f64,
+    pub soft_max_m: f64,
+    pub margin_m: f64,
+    pub obstacles: &'a [Obstacle],
+}
+
+/// Pattern parameters (α_low, b_low, α_top, b_top, e).
+type Pattern = [f64; 5];
+
+fn pattern_lengths(start: &[f64], p: &Pattern, out: &mut [f64]) {
+    let bays = start.len() / 3;
+    let [alpha_low, bend_low, alpha_high, bend_high, stretch] = *p;
+    for (i, (o, l0)) in out.iter_mut().zip(start).enumerate() {
+        let beta = core::f64::consts::TAU * ((i % 3) as f64 + 1.0) / 3.0;
+        let upper = i / 3 + 1 == bays;
+        let (alpha, bend) = if upper {
+            (alpha_high, bend_high)
+        } else {
+            (alpha_low, bend_low)
+        };
+        *o = l0 + stretch - bend * (alpha - beta).cos();
+    }
+}
+
+/// Centroid distance (per 0.1 m) plus normal angle (per 0.1 rad), summed over the goals.
+fn cost(plant: &Plant, goals: &[ApproachGoal]) -> f64 {
+    goals
+        .iter()
+        .map(|g| {
+            let chain = plant.chain();
+            let aim = g.port.centre - g.standoff_m * g.port.axis();
+            let state = g
+                .port
+                .state(chain.plane_origin(g.plane), &chain.outward_normal(g.plane));
+            (chain.plane_origin(g.plane) - aim).norm() / 0.1 + state.angle_error_rad / 0.1
+        })
+        .sum()
+}
+
+fn clear_of_obstacles(plant: &Plant, obstacles: &[Obstacle]) -> bool {
+    obstacles.iter().all(|o| {
+        let c = Vector3::from(o.centre_m);
+        (0..=plant.chain().bays())
+            .all(|i| (plant.chain().plane_origin(i) - c).norm() - o.radius_m >= o.clearance_m)
+    })
+}
+
+/// Runs the straight joint-space path to `target` on a copy of the model; None when it
+/// leaves the limits or the workspace.
+fn evaluate(
+    start: &Plant,
+    target: &[f64],
+    goals: &[ApproachGoal],
+    limits: &ApproachLimits,
+) -> Option<f64> {
+    let (lo, hi) = (
+        limits.soft_min_m + limits.margin_m,
+        limits.soft_max_m - limits.margin_m,
+    );
+    if target.iter().any(|l| !(lo..=hi).contains(l)) {
+        return None;
+    }
+    let mut plant = start.clone();
+    plant.set_substep_length(PLANNING_SUBSTEP_M);
+    let from: Vec<f64> = start.lengths().to_vec();
+    let mut point = vec![0.0; target.len()];
+    for k in 1..=PATH_CHECKS {
+        let s = k as f64 / PATH_CHECKS as f64;
+        for (p, (a, b)) in point.iter_mut().zip(from.iter().zip(target)) {
+            *p = a + s * (b - a);
+        }
+        plant.advance_to(1.0, &point).ok()?;
+        if !clear_of_obstacles(&plant, limits.obstacles) {
+            return None;
+        }
+    }
+    Some(cost(&plant, goals))
+}
+
+/// Searches the pattern space; None when no candidate stays inside the limits.
+pub fn plan(
+    start: &Plant,
+    goals: &[ApproachGoal],
+    limits: &ApproachLimits,
+) -> Option<ApproachPlan> {
+    let l0 = start.lengths().to_vec();
+    let n = l0.len();
+    let span = limits.soft_max_m - limits.soft_min_m;
+    let mut target = vec![0.0; n];
+    let mut best: Option<(Pattern, f64)> = None;
+    let mut consider = |p: Pattern, best: &mut Option<(Pattern, f64)>| {
+        pattern_lengths(&l0, &p, &mut target);
+        if let Some(c) = evaluate(start, &target, goals, limits) {
+            if best.is_none_or(|(_, b)| c < b) {
+                *best = Some((p, c));
+            }
+        }
+    };
+    consider([0.0; 5], &mut best);
+    for ia in 0..12 {
+        for ib in 1..=4 {
+            for ie in -2..=2 {
+                let alpha = core::f64::consts::TAU * ia as f64 / 12.0;
+                let bend = span * 0.12 * ib as f64;
+                consider(
+                    [alpha, bend, alpha, bend, span * 0.1 * ie as f64],
+                    &mut best,
+                );
+            }
+        }
+    }
+    // In the best uniform bend's direction: more bend below, the top bay bending on or
+    // back, which is what offsets the plane without over-tilting it.
+    if let Some((u, _)) = best {
+        for ib in 1..=6 {
+            for top in [u[0], u[0] + core::f64::consts::PI] {
+                for it in 0..=4 {
+                    for ie in -2..=2 {
+                        let p = [
+                            u[0],
+                            span * 0.08 * ib as f64,
+                            top,
+                            span * 0.12 * it as f64,
+                            span * 0.1 * ie as f64,
+                        ];
+                        consider(p, &mut best);
+                    }
+                }
+            }
+        }
+    }
+    // Pattern search around the best of them, all five free.
+    let turn = core::f64::consts::TAU / 24.0;
+    let mut step = [turn, span * 0.06, turn, span * 0.06, span * 0.05];
+    for _ in 0..6 {
+        let mut improved = true;
+        while improved {
+            improved = false;
+            let (centre, c0) = best?;
+            for axis in 0..5 {
+                for sign in [-1.0, 1.0] {
+                    let mut p = centre;
+                    p[axis] += sign * step[axis];
+                    consider(p, &mut best);
+                }
+            }
+            improved |= best.is_some_and(|(_, c)| c < c0 - 1e-9);
+        }
+        for s in &mut step {
+            *s /= 2.0;
+        }
+    }
+    let (p, c) = best?;
+    let mut lengths = [0.0; MAX_JOINTS];
+    pattern_lengths(&l0, &p, &mut lengths[..n]);
+    Some(ApproachPlan {
+        lengths,
+        joints: n,
+        cost: c,
+    })
+}

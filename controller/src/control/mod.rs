@@ -1,0 +1,350 @@
+//! The paper's simulator as a library: each control step takes the actuator lengths at the
+//! start of the step it plans, updates its model of the free-floating structure (the free
+//! endplane's attitude follows from momentum conservation) and returns the actuator rates
+//! for that step.
+//!
+//! - [`approach`]: stage 1, planned without inverse kinematics.
+//! - [`tasks`]: the task levels each scenario stacks.
+//! - [`solve`]: stage 2, the task-priority solve with stroke and speed limits.
+//!
+//! After construction, [`Controller::step`] allocates nothing.
+
+pub mod approach;
+pub mod solve;
+pub mod tasks;
+
+use crate::model::jacobian::FreeFloating;
+use crate::model::plant::Plant;
+use crate::model::port::Port;
+use crate::model::ModelError;
+use crate::rig::Rig;
+use crate::scenario::{Kind, Scenario};
+use crate::MAX_JOINTS;
+use approach::{ApproachGoal, ApproachLimits, ApproachPlan};
+use solve::Holds;
+use tasks::HeldPose;
+
+/// Most obstacles a scenario may list.
+pub const MAX_OBSTACLES: usize = 4;
+/// The run stops as singular after this many consecutive steps below `ik.singular_sigma`.
+const SINGULAR_STEPS: usize = 10;
+
+/// Which stage a step belongs to (the log's `stage` column).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Stage {
+    /// Stage 1: joint-space approach, no inverse kinematics.
+    Approach = 1,
+    /// Stage 2: inverse kinematics.
+    InverseKinematics = 2,
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Every port reached within tolerance.
+    Docked,
+    /// The self-motion pattern ran its full duration with the endplanes held.
+    PatternCompleted,
+    /// The task Jacobian stayed singular.
+    Singular,
+    /// The error stopped shrinking: the port is outside what the structure can reach.
+    Unreachable,
+    /// The error stopped shrinking with actuators held at their stroke limits.
+    Limit,
+    /// The scenario's time limit passed.
+    Timeout,
+}
+
+impl Outcome {
+    /// True for the outcomes that mean the scenario did what it should.
+    pub fn is_success(self) -> bool {
+        matches!(self, Outcome::Docked | Outcome::PatternCompleted)
+    }
+
+    /// One word for logs and summaries.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Docked => "docked",
+            Outcome::PatternCompleted => "pattern-completed",
+            Outcome::Singular => "singular",
+            Outcome::Unreachable => "unreachable",
+            Outcome::Limit => "limit",
+            Outcome::Timeout => "timeout",
+        }
+    }
+}
+
+/// Why a step could not be computed at all.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    #[error("model: {0}")]
+    Model(#[from] ModelError),
+    #[error("inverse kinematics: {0}")]
+    Ik(#[from] crate::ik::IkError),
+    #[error("the scenario's task stack exceeds the solver's capacity")]
+    TooManyTaskRows,
+    #[error("stage 1 found no approach inside the stroke limits (and clear of obstacles)")]
+    NoApproach,
+    #[error("scenario kind needs a port it does not have")]
+    MissingPort,
+}
+
+/// What one step commands, and the numbers behind it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command {
+    /// Actuator rates for the step, m/s (bay-major), `joints` of them.
+    pub rates: [f64; MAX_JOINTS],
+    pub joints: usize,
+    pub stage: Stage,
+    /// Largest position error over the scenario's ports (or held planes), m.
+    pub position_error_m: f64,
+    /// Largest angle error, rad.
+    pub angle_error_rad: f64,
+    /// Smallest singular value of the main task's generalized Jacobian (actuator rates).
+    pub sigma_min: f64,
+    /// Smallest singular value of the main task's fixed-base J_d.
+    pub sigma_min_fixed: f64,
+    /// Manipulability of the main task's generalized Jacobian.
+    pub manipulability: f64,
+    /// Factor the rates were scaled by to respect the rated speed (1 = not scaled).
+    pub speed_scale: f64,
+    /// Number of actuators held at a stroke limit this step.
+    pub locked_joints: usize,
+    /// Smallest obstacle clearance (centroid to surface), m; infinite without obstacles.
+    pub clearance_m: f64,
+    /// Set when the run is over; the rates are then zero.
+    pub finished: Option<Outcome>,
+}
+
+/// Rig limits the controller respects.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    pub soft_min_m: f64,
+    pub soft_max_m: f64,
+    pub rated_speed_m_per_s: f64,
+    pub period_s: f64,
+}
+
+impl Limits {
+    /// The rig's limits.
+    pub fn of(rig: &Rig) -> Self {
+        Self {
+            soft_min_m: rig.actuator.soft_min_length_m,
+            soft_max_m: rig.actuator.soft_max_length_m,
+            rated_speed_m_per_s: rig.rated_actuator_speed_m_per_s(),
+            period_s: rig.control.period_s,
+        }
+    }
+}
+
+/// The simulator's control law for one scenario.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    scenario: Scenario,
+    limits: Limits,
+    model: Plant,
+    steps: u64,
+    stage: Stage,
+    plan: Option<ApproachPlan>,
+    held: Holds,
+    /// Error metric's best value and when it was last improved by 1%.
+    progress: (f64, f64),
+    singular_steps: usize,
+    finished: Option<Outcome>,
+}
+
+impl Controller {
+    /// A controller for `scenario` on `rig`, starting from `lengths` with the structure at
+    /// rest (free endplane at the identity). Plans stage 1 here, before the first step.
+    pub fn new(rig: &Rig, scenario: &Scenario, lengths: &[f64]) -> Result<Self, ControlError> {
+        let model = Plant::new(&rig.model(), lengths)?;
+        let limits = Limits::of(rig);
+        let chain = model.chain();
+        let n = rig.bays;
+        let at_start = |plane: usize| {
+            Some((
+                plane,
+                Port::new(*chain.plane_origin(plane), &chain.outward_normal(plane)),
+            ))
+        };
+        let held = match scenario.kind {
+            Kind::DockingObstacle => Holds {
+                pose: Some(HeldPose::of(chain, 0)),
+                ports: [None, None],
+            },
+            Kind::SelfMotion => Holds {
+                pose: None,
+                ports: [at_start(n), at_start(0)],
+            },
+            _ => Holds {
+                pose: None,
+                ports: [None, None],
+            },
+        };
+        let mut stage = Stage::InverseKinematics;
+        let mut plan = None;
+        if let Some(a) = &scenario.approach {
+            let goals = goals(scenario, n, a.standoff_m)?;
+            let approach_limits = ApproachLimits {
+                soft_min_m: limits.soft_min_m,
+                soft_max_m: limits.soft_max_m,
+                margin_m: scenario.ik.stroke_margin_m,
+                obstacles: &scenario.obstacles,
+            };
+            let p =
+                approach::plan(&model, &goals, &approach_limits).ok_or(ControlError::NoApproach)?;
+            tracing::info!(cost = p.cost, "stage 1 planned");
+            plan = Some(p);
+            stage = Stage::Approach;
+        }
+        Ok(Self {
+            scenario: scenario.clone(),
+            limits,
+            model,
+            steps: 0,
+            stage,
+            plan,
+            held,
+            progress: (f64::INFINITY, 0.0),
+            singular_steps: 0,
+            finished: None,
+        })
+    }
+
+    /// Plans one step from the actuator lengths at its start (measured, or predicted one
+    /// step ahead by the caller).
+    pub fn step(&mut self, lengths: &[f64]) -> Result<Command, ControlError> {
+        if self.steps > 0 {
+            self.model.advance_to(self.limits.period_s, lengths)?;
+        }
+        let t = self.steps as f64 * self.limits.period_s;
+        self.steps += 1;
+        let n = self.model.lengths().len();
+        let chain = self.model.chain();
+        let free = FreeFloating::new(&self.model.model().mass, chain)?;
+        let mut cmd = solve::assess(&self.scenario, chain, &self.held, t);
+        cmd.joints = n;
+        cmd.stage = self.stage;
+        if let Some(o) = self.finished.or(cmd.finished) {
+            self.finished = Some(o);
+            cmd.finished = Some(o);
+            return Ok(cmd);
+        }
+        if t >= self.scenario.time_limit_s {
+            return Ok(self.finish(cmd, Outcome::Timeout));
+        }
+        if self.stage == Stage::Approach {
+            if let Some(plan) = &self.plan {
+                if self.approach_step(&plan.lengths[..n], &mut cmd) {
+                    return Ok(cmd);
+                }
+            }
+            self.stage = Stage::InverseKinematics;
+            cmd.stage = Stage::InverseKinematics;
+        }
+        solve::inverse_kinematics(
+            &self.scenario,
+            &self.limits,
+            chain,
+            &free,
+            self.model.lengths(),
+            &self.held,
+            t,
+            &mut cmd,
+        )?;
+        self.watch(t, cmd)
+    }
+
+    /// Stage 1: straight to the planned lengths at rated speed. False once there.
+    fn approach_step(&self, target: &[f64], cmd: &mut Command) -> bool {
+        let (v, dt) = (self.limits.rated_speed_m_per_s, self.limits.period_s);
+        let l = self.model.lengths();
+        let far = target
+            .iter()
+            .zip(l)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        if far < 1e-9 {
+            return false;
+        }
+        let speed = (far / dt).min(v);
+        for (r, (a, b)) in cmd.rates.iter_mut().zip(target.iter().zip(l)) {
+            *r = (a - b) / far * speed;
+        }
+        cmd.speed_scale = 1.0;
+        true
+    }
+
+    /// Stall and singularity watch over stage 2.
+    fn watch(&mut self, t: f64, cmd: Command) -> Result<Command, ControlError> {
+        if cmd.sigma_min < self.scenario.ik.singular_sigma {
+            self.singular_steps += 1;
+            if self.singular_steps >= SINGULAR_STEPS {
+                return Ok(self.finish(cmd, Outcome::Singular));
+            }
+        } else {
+            self.singular_steps = 0;
+        }
+        let metric = cmd.position_error_m + cmd.angle_error_rad;
+        if metric < 0.99 * self.progress.0 {
+            self.progress = (metric, t);
+        } else if t - self.progress.1 > self.scenario.ik.stall_window_s {
+            let o = if cmd.locked_joints > 0 {
+                Outcome::Limit
+            } else {
+                Outcome::Unreachable
+            };
+            return Ok(self.finish(cmd, o));
+        }
+        Ok(cmd)
+    }
+
+    fn finish(&mut self, mut cmd: Command, outcome: Outcome) -> Command {
+        cmd.rates = [0.0; MAX_JOINTS];
+        cmd.finished = Some(outcome);
+        self.finished = Some(outcome);
+        cmd
+    }
+
+    /// The controller's model of the structure (its own estimate, fed by the lengths).
+    pub fn model(&self) -> &Plant {
+        &self.model
+    }
+
+    /// The scenario this controller runs.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The stage-1 plan, when the scenario has one.
+    pub fn plan(&self) -> Option<&ApproachPlan> {
+        self.plan.as_ref()
+    }
+}
+
+/// The port goals of a scenario: (plane, port) for the docking plane and, for dual
+/// docking, the free endplane.
+pub fn goals(
+    scenario: &Scenario,
+    bays: usize,
+    standoff_m: f64,
+) -> Result<heapless::Vec<ApproachGoal, 2>, ControlError> {
+    let mut out = heapless::Vec::new();
+    let port: Port = scenario
+        .docking_port
+        .ok_or(ControlError::MissingPort)?
+        .port();
+    let _ = out.push(ApproachGoal {
+        plane: bays,
+        port,
+        standoff_m,
+    });
+    if let Some(p) = &scenario.free_endplane_port {
+        let _ = out.push(ApproachGoal {
+            plane: 0,
+            port: p.port(),
+            standoff_m,
+        });
+    }
+    Ok(out)
+}

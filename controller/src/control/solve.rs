@@ -1,0 +1,371 @@
+//! Stage 2: the scenario's task levels solved by task priority (Eqs. 9, 16-18) or by the
+//! pseudokinematic solution (Eq. 23), in actuator rates, then fitted to the rig:
+//! - stroke-limit avoidance as the null-space term ḋ_r,
+//! - actuators whose next length would leave the soft range are held (their column removed)
+//!   and the levels solved again,
+//! - the whole step scaled so that no actuator exceeds its rated speed (direction kept).
+
+use super::tasks::{self, HeldPose, Level};
+use super::{Command, ControlError, Limits, Outcome, Stage};
+use crate::ik::limits::{scale_to_rated_speed, stroke_limit_rate, StrokeAvoidance, StrokeRange};
+use crate::ik::pinv::DampingConfig;
+use crate::ik::priority::{solve_priority, PriorityConfig, Task};
+use crate::ik::pseudokinematic::{solve_pseudokinematic, PseudokinematicProblem};
+use crate::linalg::{JointVector, Svd, TaskMatrix, TaskVector, Tolerance};
+use crate::model::chain::ChainPose;
+use crate::model::jacobian::FreeFloating;
+use crate::model::port::{Port, Reference};
+use crate::scenario::{Kind, Scenario};
+use crate::MAX_JOINTS;
+use nalgebra::Vector3;
+
+/// Passes of holding actuators at their limits and solving again.
+const CLAMP_PASSES: usize = 4;
+/// Gain that pulls held poses back when they drift, 1/s.
+const HOLD_GAIN_PER_S: f64 = 0.5;
+
+/// What the controller must hold still: a full pose (the free endplane in
+/// docking-obstacle), or planes' centroids and normals as ports at their start poses
+/// (self-motion).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Holds {
+    pub pose: Option<HeldPose>,
+    pub ports: [Option<(usize, Port)>; 2],
+}
+
+fn blank(joints: usize, stage: Stage) -> Command {
+    Command {
+        rates: [0.0; MAX_JOINTS],
+        joints,
+        stage,
+        position_error_m: 0.0,
+        angle_error_rad: 0.0,
+        sigma_min: f64::INFINITY,
+        sigma_min_fixed: f64::INFINITY,
+        manipulability: 0.0,
+        speed_scale: 1.0,
+        locked_joints: 0,
+        clearance_m: f64::INFINITY,
+        finished: None,
+    }
+}
+
+/// Errors of the scenario's goals now, and whether they are met.
+pub fn assess(scenario: &Scenario, chain: &ChainPose, holds: &Holds, t: f64) -> Command {
+    let n = chain.bays();
+    let mut cmd = blank(3 * n, Stage::InverseKinematics);
+    let mut worst = |plane: usize, port: &Port| {
+        let s = port.state(chain.plane_origin(plane), &chain.outward_normal(plane));
+        cmd.position_error_m = cmd.position_error_m.max(s.position_error_m);
+        cmd.angle_error_rad = cmd.angle_error_rad.max(s.angle_error_rad);
+    };
+    if let Some(p) = &scenario.docking_port {
+        worst(n, &p.port());
+    }
+    if let Some(p) = &scenario.free_endplane_port {
+        worst(0, &p.port());
+    }
+    for (plane, port) in holds.ports.iter().flatten() {
+        worst(*plane, port);
+    }
+    for o in &scenario.obstacles {
+        let c = Vector3::from(o.centre_m);
+        for i in 0..=n {
+            cmd.clearance_m = cmd
+                .clearance_m
+                .min((chain.plane_origin(i) - c).norm() - o.radius_m);
+        }
+    }
+    let within = cmd.position_error_m <= scenario.tolerance.position_m
+        && cmd.angle_error_rad <= scenario.tolerance.angle_rad;
+    cmd.finished = match (scenario.kind, &scenario.pattern) {
+        (Kind::SelfMotion, Some(p)) if t >= p.duration_s => Some(Outcome::PatternCompleted),
+        (Kind::SelfMotion, _) => None,
+        _ if within => Some(Outcome::Docked),
+        _ => None,
+    };
+    cmd
+}
+
+/// Builds the levels of this scenario (in ḋ), returns how many.
+fn build_levels(
+    scenario: &Scenario,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    holds: &Holds,
+    t: f64,
+    levels: &mut [Level; 3],
+) -> Result<usize, ControlError> {
+    let n = chain.bays();
+    let ik = &scenario.ik;
+    let rows = ControlError::TooManyTaskRows;
+    let docking = scenario.docking_port.map(|p| p.port());
+    match scenario.kind {
+        Kind::Docking | Kind::Pseudokinematic => {
+            let port = docking.ok_or(ControlError::MissingPort)?;
+            tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
+            Ok(1)
+        }
+        Kind::DockingObstacle => {
+            let port = docking.ok_or(ControlError::MissingPort)?;
+            tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
+            tasks::push_obstacles(&mut levels[1], chain, free, &scenario.obstacles, ik)
+                .ok_or(rows)?;
+            let held = holds.pose.as_ref().ok_or(ControlError::MissingPort)?;
+            tasks::push_hold(&mut levels[2], chain, free, held, HOLD_GAIN_PER_S).ok_or(rows)?;
+            if levels[1].rows() == 0 {
+                // No plane near an obstacle: the hold moves up a level.
+                levels.swap(1, 2);
+                return Ok(2);
+            }
+            Ok(3)
+        }
+        Kind::DualDocking => {
+            let port = docking.ok_or(ControlError::MissingPort)?;
+            let other = scenario
+                .free_endplane_port
+                .ok_or(ControlError::MissingPort)?
+                .port();
+            tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
+            tasks::push_docking(&mut levels[1], chain, free, 0, &other, ik).ok_or(rows)?;
+            Ok(2)
+        }
+        Kind::SelfMotion => {
+            let pattern = scenario.pattern.as_ref().ok_or(ControlError::MissingPort)?;
+            for (level, (plane, port)) in levels.iter_mut().zip(holds.ports.iter().flatten()) {
+                tasks::push_docking(level, chain, free, *plane, port, ik).ok_or(rows)?;
+            }
+            let speed =
+                pattern.amplitude_m_per_s * (core::f64::consts::TAU * t / pattern.period_s).sin();
+            let axis = Vector3::from(pattern.axis);
+            tasks::push_plane_component(&mut levels[2], chain, free, pattern.plane, &axis, speed)
+                .ok_or(rows)?;
+            Ok(3)
+        }
+    }
+}
+
+/// Singular values of the main task: (σ_min, manipulability) of the generalized Jacobian
+/// and σ_min of the fixed-base J_d, both in actuator rates.
+fn main_task_measures(
+    scenario: &Scenario,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    main: &TaskMatrix,
+    holds: &Holds,
+) -> Result<(f64, f64, f64), ControlError> {
+    let svd = Svd::new(main).map_err(crate::ik::IkError::from)?;
+    let (plane, port) = match (scenario.docking_port, holds.ports[0]) {
+        (Some(p), _) => (chain.bays(), p.port()),
+        (None, Some(h)) => h,
+        (None, None) => return Ok((svd.sigma_min(), svd.manipulability(), f64::INFINITY)),
+    };
+    let mut fixed = TaskMatrix::zeros(5, main.cols());
+    port.task_jacobian(chain, free, plane, Reference::FixedBase, &mut fixed, 0);
+    free.columns_to_actuator_rates(&mut fixed);
+    let svd_fixed = Svd::new(&fixed).map_err(crate::ik::IkError::from)?;
+    Ok((svd.sigma_min(), svd.manipulability(), svd_fixed.sigma_min()))
+}
+
+/// Stage 2: fills `cmd.rates` and the measures behind them.
+#[allow(clippy::too_many_arguments)]
+pub fn inverse_kinematics(
+    scenario: &Scenario,
+    limits: &Limits,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    lengths: &[f64],
+    holds: &Holds,
+    t: f64,
+    cmd: &mut Command,
+) -> Result<(), ControlError> {
+    let joints = lengths.len();
+    let ik = &scenario.ik;
+    let mut levels = [Level::new(joints), Level::new(joints), Level::new(joints)];
+    let count = build_levels(scenario, chain, free, holds, t, &mut levels)?;
+    for level in &mut levels[..count] {
+        free.columns_to_actuator_rates(&mut level.jacobian);
+    }
+    let (sigma_min, manipulability, sigma_min_fixed) =
+        main_task_measures(scenario, chain, free, &levels[0].jacobian, holds)?;
+    cmd.sigma_min = sigma_min;
+    cmd.manipulability = manipulability;
+    cmd.sigma_min_fixed = sigma_min_fixed;
+
+    let ranges = [StrokeRange {
+        lo: limits.soft_min_m,
+        hi: limits.soft_max_m,
+    }; MAX_JOINTS];
+    let l = JointVector::from_slice(lengths);
+    let push = stroke_limit_rate(
+        &l,
+        &ranges[..joints],
+        &StrokeAvoidance {
+            margin: ik.stroke_margin_m,
+            gain: ik.stroke_gain_m_per_s,
+        },
+    )?;
+    let damping = DampingConfig::new(ik.damping_sigma, ik.damping_lambda)?;
+    let mut locked = [false; MAX_JOINTS];
+    let mut rates = JointVector::zeros(joints, 1);
+    for _ in 0..CLAMP_PASSES {
+        rates = solve_once(
+            scenario,
+            chain,
+            free,
+            &levels[..count],
+            &push,
+            &locked,
+            damping,
+            t,
+        )?;
+        let mut newly = false;
+        for i in 0..joints {
+            let next = lengths[i] + limits.period_s * rates[(i, 0)];
+            let leaving = (next > limits.soft_max_m && rates[(i, 0)] > 0.0)
+                || (next < limits.soft_min_m && rates[(i, 0)] < 0.0);
+            if leaving && !locked[i] {
+                locked[i] = true;
+                newly = true;
+            }
+        }
+        if !newly {
+            break;
+        }
+    }
+    // Whatever still leaves the range after the passes is stopped at the boundary.
+    for i in 0..joints {
+        let next = lengths[i] + limits.period_s * rates[(i, 0)];
+        if next > limits.soft_max_m || next < limits.soft_min_m {
+            let edge = next.clamp(limits.soft_min_m, limits.soft_max_m);
+            rates[(i, 0)] = (edge - lengths[i]) / limits.period_s;
+            locked[i] = true;
+        }
+    }
+    cmd.locked_joints = locked[..joints].iter().filter(|&&x| x).count();
+    cmd.speed_scale = scale_to_rated_speed(&mut rates, limits.rated_speed_m_per_s)?;
+    cmd.rates[..joints].copy_from_slice(rates.as_slice());
+    Ok(())
+}
+
+/// One solve with the locked actuators' columns removed.
+#[allow(clippy::too_many_arguments)]
+fn solve_once(
+    scenario: &Scenario,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    levels: &[Level],
+    push: &JointVector,
+    locked: &[bool; MAX_JOINTS],
+    damping: DampingConfig,
+    t: f64,
+) -> Result<JointVector, ControlError> {
+    let joints = push.len();
+    let mut d_r = *push;
+    let mut jac = [
+        levels[0].jacobian,
+        TaskMatrix::zeros(0, joints),
+        TaskMatrix::zeros(0, joints),
+    ];
+    for (j, level) in jac.iter_mut().zip(levels) {
+        *j = level.jacobian;
+    }
+    for i in (0..joints).filter(|&i| locked[i]) {
+        d_r[(i, 0)] = 0.0;
+        for j in jac.iter_mut().take(levels.len()) {
+            for r in 0..j.rows() {
+                j[(r, i)] = 0.0;
+            }
+        }
+    }
+    if scenario.kind == Kind::Pseudokinematic {
+        return pseudokinematic(scenario, chain, free, &levels[0].rate, &d_r, locked, t);
+    }
+    let mut list: heapless::Vec<Task<'_, { crate::linalg::MAX_TASK_ROWS }, MAX_JOINTS>, 3> =
+        heapless::Vec::new();
+    for (i, (j, level)) in jac.iter().zip(levels).enumerate() {
+        let task = Task::new(j, &level.rate);
+        // The main task is damped near a singularity; lower levels are best effort anyway.
+        let task = if i == 0 { task.damped(damping) } else { task };
+        let _ = list.push(task);
+    }
+    let sol = solve_priority(&list, Some(&d_r), &PriorityConfig::default())?;
+    Ok(sol.rates)
+}
+
+/// Eqs. 21-23 with the free endplane's angular velocity ω_0 prescribed. Its linear
+/// velocity is eliminated first with P = 0 (v_0 = ω_0 × (r_0 − c) − Σμ J_n ḋ / M), which
+/// leaves J_0 = [−[r_N − c]× ; map] (5×3), J_d = the docking task with only the centre of
+/// mass's reaction (5×3N), H_0 = I_c and H_d = the angular momentum rows.
+#[allow(clippy::too_many_arguments)]
+fn pseudokinematic(
+    scenario: &Scenario,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    xe_dot: &TaskVector,
+    d_r: &JointVector,
+    locked: &[bool; MAX_JOINTS],
+    t: f64,
+) -> Result<JointVector, ControlError> {
+    let n = chain.bays();
+    let joints = 3 * n;
+    let rot = scenario
+        .free_endplane_rotation
+        .as_ref()
+        .ok_or(ControlError::MissingPort)?;
+    let port = scenario
+        .docking_port
+        .ok_or(ControlError::MissingPort)?
+        .port();
+    let centroid = chain.plane_origin(n);
+    let normal = chain.outward_normal(n);
+    let state = port.state(centroid, &normal);
+    let map = port.normal_rate_map(&state, &normal);
+
+    let mut j_d = TaskMatrix::zeros(5, joints);
+    free.point_fixed(chain, n, centroid)
+        .plus(&free.reaction_linear)
+        .write_rows(&mut j_d, 0);
+    free.plane_angular_fixed(n)
+        .write_mapped_rows(&map, &mut j_d, 3);
+    let mut h_d = TaskMatrix::zeros(3, joints);
+    free.angular_momentum.write_rows(&mut h_d, 0);
+    for m in [&mut j_d, &mut h_d] {
+        free.columns_to_actuator_rates(m);
+        for i in (0..joints).filter(|&i| locked[i]) {
+            for r in 0..m.rows() {
+                m[(r, i)] = 0.0;
+            }
+        }
+    }
+    let lever = -(centroid - free.mass.centre).cross_matrix();
+    let mut j_0 = TaskMatrix::zeros(5, 3);
+    let mut h_0 = TaskMatrix::zeros(3, 3);
+    for r in 0..3 {
+        for c in 0..3 {
+            j_0[(r, c)] = lever[(r, c)];
+            h_0[(r, c)] = free.mass.inertia[(r, c)];
+        }
+    }
+    for r in 0..2 {
+        for c in 0..3 {
+            j_0[(3 + r, c)] = map[(r, c)];
+        }
+    }
+    let axis = Vector3::from(rot.axis).normalize();
+    let omega = axis * rot.amplitude_rad_per_s * (core::f64::consts::TAU * t / rot.period_s).sin();
+    let phi0_dot = JointVector::from_slice(omega.as_slice());
+    let sol = solve_pseudokinematic(
+        &PseudokinematicProblem {
+            j_0: &j_0,
+            j_d: &j_d,
+            h_0: &h_0,
+            h_d: &h_d,
+            phi0_dot: &phi0_dot,
+            xe_dot,
+            d_r2: Some(d_r),
+        },
+        Tolerance::Default,
+    )?;
+    Ok(sol.rates)
+}

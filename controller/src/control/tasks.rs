@@ -1,0 +1,186 @@
+//! The task levels each scenario stacks for the inverse kinematics (paper §III.B-C), in
+//! actuator-rate coordinates: rows of Jacobians and the task rates they must produce.
+//!
+//! Every level is built in fixed storage; nothing here allocates.
+
+use crate::linalg::{TaskMatrix, TaskVector, MAX_TASK_ROWS};
+use crate::model::chain::ChainPose;
+use crate::model::jacobian::FreeFloating;
+use crate::model::port::{DockingState, Port, Reference};
+use crate::scenario::{IkSettings, Obstacle};
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// One level under construction: `rows × 3N` Jacobian and its task rate.
+#[derive(Clone, Debug)]
+pub struct Level {
+    pub jacobian: TaskMatrix,
+    pub rate: TaskVector,
+}
+
+impl Level {
+    /// An empty level for `joints` joint rates.
+    pub fn new(joints: usize) -> Self {
+        Self {
+            jacobian: TaskMatrix::zeros(0, joints),
+            rate: TaskVector::zeros(0, 1),
+        }
+    }
+
+    /// Number of rows so far.
+    pub fn rows(&self) -> usize {
+        self.jacobian.rows()
+    }
+
+    /// Appends `count` zero rows and returns the index of the first.
+    fn grow(&mut self, count: usize) -> Option<usize> {
+        let row0 = self.jacobian.rows();
+        if row0 + count > MAX_TASK_ROWS {
+            return None;
+        }
+        self.jacobian.resize(row0 + count, self.jacobian.cols());
+        self.rate.resize(row0 + count, 1);
+        Some(row0)
+    }
+}
+
+/// The commanded rate of a port-bound control vector: the centroid heads straight for the
+/// port's centre and the angles shrink in proportion, so position and angle arrive together;
+/// the time to go is at least 1/gain, which turns the end into an exponential approach.
+pub fn port_rates(state: &DockingState, port: &Port, ik: &IkSettings) -> [f64; 5] {
+    let to_port = port.centre - Vector3::new(state.control[0], state.control[1], state.control[2]);
+    let (phi, theta) = (state.control[3], state.control[4]);
+    let angle = phi.hypot(theta);
+    let time_to_go = (to_port.norm() / ik.max_speed_m_per_s)
+        .max(angle / ik.max_angular_speed_rad_per_s)
+        .max(1.0 / ik.gain_per_s);
+    let v = to_port / time_to_go;
+    [v.x, v.y, v.z, -phi / time_to_go, -theta / time_to_go]
+}
+
+/// Appends the 5-row docking task of passive plane `plane` toward `port`; returns its state.
+pub fn push_docking(
+    level: &mut Level,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    plane: usize,
+    port: &Port,
+    ik: &IkSettings,
+) -> Option<DockingState> {
+    let row0 = level.grow(5)?;
+    let state = port.task_jacobian(
+        chain,
+        free,
+        plane,
+        Reference::FreeFloating,
+        &mut level.jacobian,
+        row0,
+    );
+    for (i, r) in port_rates(&state, port, ik).into_iter().enumerate() {
+        level.rate[(row0 + i, 0)] = r;
+    }
+    Some(state)
+}
+
+/// A plane pose to hold: centroid and orientation at the start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeldPose {
+    pub plane: usize,
+    pub centroid: Vector3<f64>,
+    pub attitude: UnitQuaternion<f64>,
+}
+
+impl HeldPose {
+    /// Passive plane `plane`'s pose now.
+    pub fn of(chain: &ChainPose, plane: usize) -> Self {
+        Self {
+            plane,
+            centroid: *chain.plane_origin(plane),
+            attitude: UnitQuaternion::from_matrix(chain.plane_rotation(plane)),
+        }
+    }
+
+    /// (position error m, rotation error rad) of the plane now.
+    pub fn error(&self, chain: &ChainPose) -> (f64, f64) {
+        let now = UnitQuaternion::from_matrix(chain.plane_rotation(self.plane));
+        (
+            (chain.plane_origin(self.plane) - self.centroid).norm(),
+            self.attitude.angle_to(&now),
+        )
+    }
+}
+
+/// Appends 6 rows holding a plane's full pose (centroid velocity and angular velocity),
+/// with a proportional correction of any drift.
+pub fn push_hold(
+    level: &mut Level,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    held: &HeldPose,
+    gain: f64,
+) -> Option<()> {
+    let row0 = level.grow(6)?;
+    let centroid = chain.plane_origin(held.plane);
+    free.point(chain, held.plane, centroid)
+        .write_rows(&mut level.jacobian, row0);
+    free.plane_angular(held.plane)
+        .write_rows(&mut level.jacobian, row0 + 3);
+    let v = gain * (held.centroid - centroid);
+    let now = UnitQuaternion::from_matrix(chain.plane_rotation(held.plane));
+    let w = gain * (held.attitude * now.inverse()).scaled_axis();
+    for i in 0..3 {
+        level.rate[(row0 + i, 0)] = v[i];
+        level.rate[(row0 + 3 + i, 0)] = w[i];
+    }
+    Some(())
+}
+
+/// Appends one row per passive plane that is inside an obstacle's influence zone: the
+/// plane centroid's velocity along the outward direction from the obstacle (Eq. 19 with
+/// T_ri picking that component), commanded outward the harder the closer. Returns the
+/// smallest clearance (centroid to surface) over all planes and obstacles.
+pub fn push_obstacles(
+    level: &mut Level,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    obstacles: &[Obstacle],
+    ik: &IkSettings,
+) -> Option<f64> {
+    let mut smallest = f64::INFINITY;
+    for o in obstacles {
+        let centre = Vector3::from(o.centre_m);
+        for plane in 0..=chain.bays() {
+            let offset = chain.plane_origin(plane) - centre;
+            let gap = offset.norm() - o.radius_m;
+            smallest = smallest.min(gap);
+            if gap >= o.influence_m {
+                continue;
+            }
+            let out = offset.normalize();
+            let row0 = level.grow(1)?;
+            let row = free.point(chain, plane, chain.plane_origin(plane));
+            let map = nalgebra::RowVector3::new(out.x, out.y, out.z);
+            row.write_mapped_rows(&map, &mut level.jacobian, row0);
+            let depth = ((o.influence_m - gap) / (o.influence_m - o.clearance_m)).clamp(0.0, 2.0);
+            level.rate[(row0, 0)] = ik.max_speed_m_per_s * depth * depth;
+        }
+    }
+    Some(smallest)
+}
+
+/// Appends one row: passive plane `plane`'s centroid velocity along `axis` equals `speed`.
+pub fn push_plane_component(
+    level: &mut Level,
+    chain: &ChainPose,
+    free: &FreeFloating,
+    plane: usize,
+    axis: &Vector3<f64>,
+    speed: f64,
+) -> Option<()> {
+    let row0 = level.grow(1)?;
+    let a = axis.normalize();
+    let map = nalgebra::RowVector3::new(a.x, a.y, a.z);
+    free.point(chain, plane, chain.plane_origin(plane))
+        .write_mapped_rows(&map, &mut level.jacobian, row0);
+    level.rate[(row0, 0)] = speed;
+    Some(())
+}

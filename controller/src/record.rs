@@ -1,0 +1,200 @@
+//! The run log: one CSV row per control step, SI units, the same columns whether the
+//! offline run or the process trio writes it.
+//!
+//! Required columns, in order: `t_s`, `stage`, `len_K_J_m` and `rate_K_J_m_per_s` for
+//! every actuator (K = bay 1..N, J = 0..2), `node_P_J_{x,y,z}_m` for every node (P = plane
+//! 0..2N in chain order), the docking plane's port (`port_{x,y,z}_m`,
+//! `port_axis_{x,y,z}`), `pos_err_m`, `angle_err_rad`, `sigma_min`. Then: `sigma_min_fixed`,
+//! `manipulability`, `speed_scale`, `locked_joints`, `clearance_m`.
+//! Numbers are written in Rust's shortest exact form, so a reader gets back the same f64.
+
+use nalgebra::Vector3;
+use std::fmt::Write as _;
+use std::io::{self, Write};
+
+/// One row's values.
+#[derive(Clone, Copy, Debug)]
+pub struct Row<'a> {
+    pub t_s: f64,
+    pub stage: u8,
+    pub lengths_m: &'a [f64],
+    pub rates_m_per_s: &'a [f64],
+    pub nodes_m: &'a [Vector3<f64>],
+    /// The docking plane's port (centre, approach axis); NaN columns when there is none.
+    pub port: Option<(Vector3<f64>, Vector3<f64>)>,
+    pub pos_err_m: f64,
+    pub angle_err_rad: f64,
+    pub sigma_min: f64,
+    pub sigma_min_fixed: f64,
+    pub manipulability: f64,
+    pub speed_scale: f64,
+    pub locked_joints: usize,
+    pub clearance_m: f64,
+}
+
+/// The header line (without newline) for N bays.
+pub fn header(bays: usize) -> String {
+    let mut h = String::from("t_s,stage");
+    for k in 1..=bays {
+        for j in 0..3 {
+            let _ = write!(h, ",len_{k}_{j}_m");
+        }
+    }
+    for k in 1..=bays {
+        for j in 0..3 {
+            let _ = write!(h, ",rate_{k}_{j}_m_per_s");
+        }
+    }
+    for p in 0..=2 * bays {
+        for j in 0..3 {
+            for axis in ["x", "y", "z"] {
+                let _ = write!(h, ",node_{p}_{j}_{axis}_m");
+            }
+        }
+    }
+    h.push_str(",port_x_m,port_y_m,port_z_m,port_axis_x,port_axis_y,port_axis_z");
+    h.push_str(",pos_err_m,angle_err_rad,sigma_min");
+    h.push_str(",sigma_min_fixed,manipulability,speed_scale,locked_joints,clearance_m");
+    h
+}
+
+/// Writes a CSV log: header first, then one line per row.
+pub struct Recorder<W: Write> {
+    out: W,
+    line: String,
+}
+
+impl<W: Write> Recorder<W> {
+    /// Starts a log for N bays.
+    pub fn new(mut out: W, bays: usize) -> io::Result<Self> {
+        writeln!(out, "{}", header(bays))?;
+        Ok(Self {
+            out,
+            line: String::with_capacity(16 * 1024),
+        })
+    }
+
+    /// Appends one row.
+    pub fn write(&mut self, row: &Row) -> io::Result<()> {
+        let l = &mut self.line;
+        l.clear();
+        let _ = write!(l, "{},{}", row.t_s, row.stage);
+        for v in row.lengths_m.iter().chain(row.rates_m_per_s) {
+            let _ = write!(l, ",{v}");
+        }
+        for n in row.nodes_m {
+            let _ = write!(l, ",{},{},{}", n.x, n.y, n.z);
+        }
+        let (c, a) = row
+            .port
+            .unwrap_or((Vector3::repeat(f64::NAN), Vector3::repeat(f64::NAN)));
+        let _ = write!(l, ",{},{},{},{},{},{}", c.x, c.y, c.z, a.x, a.y, a.z);
+        let _ = write!(
+            l,
+            ",{},{},{},{},{},{},{},{}",
+            row.pos_err_m,
+            row.angle_err_rad,
+            row.sigma_min,
+            row.sigma_min_fixed,
+            row.manipulability,
+            row.speed_scale,
+            row.locked_joints,
+            row.clearance_m
+        );
+        l.push('\n');
+        self.out.write_all(l.as_bytes())
+    }
+
+    /// Flushes and returns the writer.
+    pub fn finish(mut self) -> io::Result<W> {
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+/// A log read back: its header and rows of numbers.
+#[derive(Clone, Debug)]
+pub struct Log {
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// Why a log cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    #[error("log is empty")]
+    Empty,
+    #[error("log line {line}: {reason}")]
+    Line { line: usize, reason: String },
+    #[error("log has no column `{0}`")]
+    MissingColumn(String),
+}
+
+impl Log {
+    /// Parses a CSV log as written by [`Recorder`].
+    pub fn parse(text: &str) -> Result<Log, LogError> {
+        let mut lines = text.lines();
+        let columns: Vec<String> = lines
+            .next()
+            .ok_or(LogError::Empty)?
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let mut rows = Vec::new();
+        for (i, line) in lines.enumerate() {
+            let row: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
+            let row = row.map_err(|e| LogError::Line {
+                line: i + 2,
+                reason: e.to_string(),
+            })?;
+            if row.len() != columns.len() {
+                return Err(LogError::Line {
+                    line: i + 2,
+                    reason: format!("{} values for {} columns", row.len(), columns.len()),
+                });
+            }
+            rows.push(row);
+        }
+        Ok(Log { columns, rows })
+    }
+
+    /// Index of a column.
+    pub fn column(&self, name: &str) -> Result<usize, LogError> {
+        self.columns
+            .iter()
+            .position(|c| c == name)
+            .ok_or_else(|| LogError::MissingColumn(name.to_string()))
+    }
+
+    /// Every value of a column.
+    pub fn values(&self, name: &str) -> Result<Vec<f64>, LogError> {
+        let i = self.column(name)?;
+        Ok(self.rows.iter().map(|r| r[i]).collect())
+    }
+
+    /// Number of bays, from the actuator columns.
+    pub fn bays(&self) -> usize {
+        self.columns
+            .iter()
+            .filter(|c| c.starts_with("len_"))
+            .count()
+            / 3
+    }
+
+    /// The node positions of every row, chain order.
+    pub fn nodes(&self) -> Result<Vec<Vec<Vector3<f64>>>, LogError> {
+        let count = 3 * (2 * self.bays() + 1);
+        let first = self.column("node_0_0_x_m")?;
+        Ok(self
+            .rows
+            .iter()
+            .map(|r| {
+                (0..count)
+                    .map(|n| {
+                        Vector3::new(r[first + 3 * n], r[first + 3 * n + 1], r[first + 3 * n + 2])
+                    })
+                    .collect()
+            })
+            .collect())
+    }
+}

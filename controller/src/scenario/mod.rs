@@ -1,0 +1,203 @@
+//! Scenarios: what a run must achieve (ports, tolerances, obstacles, patterns), read from
+//! TOML and validated like the rig file. The shipped scenarios under `scenarios/` are
+//! embedded, so `--scenario docking` needs no file.
+
+mod validate;
+
+use crate::rig::Rig;
+use nalgebra::Vector3;
+use serde::Deserialize;
+use std::path::Path;
+
+pub use validate::ScenarioError;
+
+/// The scenarios shipped under `scenarios/`, embedded: (name, TOML).
+pub const SHIPPED: [(&str, &str); 5] = [
+    ("docking", include_str!("../../../scenarios/docking.toml")),
+    (
+        "docking-obstacle",
+        include_str!("../../../scenarios/docking-obstacle.toml"),
+    ),
+    (
+        "dual-docking",
+        include_str!("../../../scenarios/dual-docking.toml"),
+    ),
+    (
+        "self-motion",
+        include_str!("../../../scenarios/self-motion.toml"),
+    ),
+    (
+        "pseudokinematic",
+        include_str!("../../../scenarios/pseudokinematic.toml"),
+    ),
+];
+
+/// Which of the paper's control schemes a scenario runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// §V: dock the docking plane (stage 1 without inverse kinematics, stage 2 with).
+    Docking,
+    /// §III.C.1: docking while passive planes keep clear of obstacles (first order) and the
+    /// free endplane is held (second order, Eq. 18).
+    DockingObstacle,
+    /// §III.C.2: both endplanes dock at once.
+    DualDocking,
+    /// §III.C.3, Eq. 20: both endplanes held while a passive plane follows a pattern.
+    SelfMotion,
+    /// §IV.B, Eqs. 21-23: docking with the free endplane's rotation prescribed.
+    Pseudokinematic,
+}
+
+/// A validated scenario.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub kind: Kind,
+    /// Every actuator's length at the start (the straight configuration).
+    pub start_length_m: f64,
+    /// The run stops with outcome "timeout" after this much simulated time.
+    pub time_limit_s: f64,
+    pub tolerance: Tolerance,
+    pub ik: IkSettings,
+    /// The docking plane's port (all kinds but self-motion).
+    pub docking_port: Option<PortSpec>,
+    /// The free endplane's port (dual-docking).
+    pub free_endplane_port: Option<PortSpec>,
+    /// Stage 1 (docking kinds): a joint-space approach planned without inverse kinematics.
+    pub approach: Option<Approach>,
+    #[serde(default, rename = "obstacle")]
+    pub obstacles: Vec<Obstacle>,
+    /// Self-motion: the passive plane's velocity pattern.
+    pub pattern: Option<PlanePattern>,
+    /// Pseudokinematic: the free endplane's prescribed angular velocity.
+    pub free_endplane_rotation: Option<RotationPattern>,
+}
+
+/// A port: where a plane's centroid goes and which way its outward normal points.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PortSpec {
+    pub centre_m: [f64; 3],
+    /// Approach axis (need not be unit): the docked plane's outward normal.
+    pub axis: [f64; 3],
+}
+
+impl PortSpec {
+    /// The port as the model uses it.
+    pub fn port(&self) -> crate::model::port::Port {
+        crate::model::port::Port::new(Vector3::from(self.centre_m), &Vector3::from(self.axis))
+    }
+}
+
+/// When a plane counts as docked.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerance {
+    pub position_m: f64,
+    pub angle_rad: f64,
+}
+
+/// Stage 2 (inverse kinematics) settings.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IkSettings {
+    /// Errors shrink at this rate once close: the time to go is at least 1/gain.
+    pub gain_per_s: f64,
+    /// Largest commanded speed of a port-bound centroid.
+    pub max_speed_m_per_s: f64,
+    /// Largest commanded rate of a normal's angles.
+    pub max_angular_speed_rad_per_s: f64,
+    /// Stroke avoidance acts within this distance of a soft limit.
+    pub stroke_margin_m: f64,
+    /// Null-space push at a soft limit.
+    pub stroke_gain_m_per_s: f64,
+    /// Damping switches on below this smallest singular value (of the actuator-rate task
+    /// Jacobian, m/m and rad/m).
+    pub damping_sigma: f64,
+    /// Largest damping factor λ.
+    pub damping_lambda: f64,
+    /// The run stops as singular when the task Jacobian's smallest singular value stays
+    /// below this.
+    pub singular_sigma: f64,
+    /// The run stops as unreachable when the error has not shrunk by 1% over this long.
+    pub stall_window_s: f64,
+}
+
+/// Stage 1: move every bay along one bend-and-stretch pattern in joint space to a
+/// configuration chosen by searching the free-floating model, until near the port(s).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Approach {
+    /// Stage 1 aims at a point this far before the port along its axis.
+    pub standoff_m: f64,
+}
+
+/// A spherical obstacle that every passive plane's centroid must keep clear of.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    pub centre_m: [f64; 3],
+    pub radius_m: f64,
+    /// Minimum distance between a centroid and the obstacle's surface.
+    pub clearance_m: f64,
+    /// The avoidance task switches on within this distance of the surface.
+    pub influence_m: f64,
+}
+
+/// Self-motion: passive plane `plane`'s centroid velocity along `axis` follows
+/// `amplitude · sin(2π t / period)` for `duration`.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanePattern {
+    pub plane: usize,
+    pub axis: [f64; 3],
+    pub amplitude_m_per_s: f64,
+    pub period_s: f64,
+    pub duration_s: f64,
+}
+
+/// Pseudokinematic: the free endplane's angular velocity is `axis · amplitude ·
+/// sin(2π t / period)` (inertial), until docked.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotationPattern {
+    pub axis: [f64; 3],
+    pub amplitude_rad_per_s: f64,
+    pub period_s: f64,
+}
+
+impl Scenario {
+    /// Parses and validates a scenario for `rig`.
+    pub fn from_toml_str(text: &str, rig: &Rig) -> Result<Scenario, ScenarioError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        s.validate(rig)?;
+        Ok(s)
+    }
+
+    /// Reads a scenario file, or a shipped scenario by name.
+    pub fn load(name_or_path: &str, rig: &Rig) -> Result<Scenario, ScenarioError> {
+        if let Some((_, text)) = SHIPPED.iter().find(|(n, _)| *n == name_or_path) {
+            return Scenario::from_toml_str(text, rig);
+        }
+        let path = Path::new(name_or_path);
+        if !path.exists() {
+            return Err(ScenarioError::Unknown {
+                name: name_or_path.to_string(),
+                shipped: SHIPPED
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
+            path: name_or_path.to_string(),
+            reason: e.to_string(),
+        })?;
+        Scenario::from_toml_str(&text, rig)
+    }
+}
