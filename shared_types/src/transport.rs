@@ -23,6 +23,7 @@
 
 extern crate std;
 
+use core::cell::Cell;
 use core::marker::PhantomData;
 use core::time::Duration;
 use std::string::{String, ToString};
@@ -470,7 +471,7 @@ impl IpcNode {
         Ok(ContractSubscriber {
             subscriber,
             listener,
-            stats: SubscriberStats::default(),
+            stats: Cell::new(SubscriberStats::default()),
             _payload: PhantomData,
         })
     }
@@ -710,7 +711,7 @@ pub struct SubscriberStats {
 pub struct ContractSubscriber<T: Payload> {
     subscriber: Subscriber<Ipc, T, ()>,
     listener: EventListener,
-    stats: SubscriberStats,
+    stats: Cell<SubscriberStats>,
     _payload: PhantomData<T>,
 }
 
@@ -718,34 +719,36 @@ impl<T: Payload> ContractSubscriber<T> {
     /// The next sample, validated. `Ok(None)`: nothing pending. A sample that breaks the
     /// contract is dropped, counted and returned as [`TransportError::Contract`]; the next
     /// call goes on with the following sample.
-    pub fn receive(&mut self) -> Result<Option<Sample<T>>, TransportError> {
+    pub fn receive(&self) -> Result<Option<Sample<T>>, TransportError> {
         let Some(sample) = self.subscriber.receive()? else {
             return Ok(None);
         };
+        let mut stats = self.stats.get();
         if let Err(error) = sample.payload().validate() {
-            self.stats.rejected = self.stats.rejected.saturating_add(1);
+            stats.rejected = stats.rejected.saturating_add(1);
+            self.stats.set(stats);
             return Err(TransportError::Contract {
                 service: T::SERVICE,
                 error,
             });
         }
         let sequence = sample.payload().header().sequence;
-        if self
-            .stats
+        if stats
             .last_sequence
             .is_some_and(|last| sequence != last.wrapping_add(1))
         {
-            self.stats.gaps = self.stats.gaps.saturating_add(1);
+            stats.gaps = stats.gaps.saturating_add(1);
         }
-        self.stats.last_sequence = Some(sequence);
-        self.stats.received = self.stats.received.saturating_add(1);
+        stats.last_sequence = Some(sequence);
+        stats.received = stats.received.saturating_add(1);
+        self.stats.set(stats);
         Ok(Some(sample))
     }
 
     /// Takes every pending sample and returns a copy of the newest valid one (for consumers
     /// that only need the latest value). Invalid samples are counted and skipped; the
     /// newest one's error is returned only when no valid sample was pending.
-    pub fn receive_latest(&mut self) -> Result<Option<T>, TransportError> {
+    pub fn receive_latest(&self) -> Result<Option<T>, TransportError> {
         let mut latest = None;
         let mut last_error = None;
         loop {
@@ -788,7 +791,7 @@ impl<T: Payload> ContractSubscriber<T> {
 
     /// Counters.
     pub fn stats(&self) -> SubscriberStats {
-        self.stats
+        self.stats.get()
     }
 
     /// The underlying iceoryx2 subscriber.

@@ -1,0 +1,578 @@
+//! The contract's rules, without any transport: layout, validation, names, QoS.
+
+use core::mem::{align_of, offset_of, size_of};
+use core::time::Duration;
+
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use shared_types::*;
+
+fn type_name_of<T: ZeroCopySend>() -> &'static str {
+    // SAFETY: reading the type name has no precondition; `unsafe` only marks that the
+    // implementer guarantees a matching layout, which the assertions here check.
+    unsafe { <T as ZeroCopySend>::type_name() }
+}
+
+fn state() -> ActuatorState {
+    let mut s = ActuatorState::new(7, 1_000, 12);
+    for i in 0..12 {
+        s.lengths_m[i] = 0.45 + 0.001 * i as f64;
+        s.axis_status[i] = (AxisStatus::ENABLED | AxisStatus::IN_POSITION).bits();
+    }
+    s
+}
+
+fn rates() -> JointRates {
+    let mut r = JointRates::new(8, 2_000, 12);
+    r.source_step = 7;
+    r.period_s = 0.1;
+    r.stage = ScenarioStage::Docking.raw();
+    for i in 0..12 {
+        r.rates_mps[i] = 1e-4 * (i as f64 - 6.0);
+        r.predicted_lengths_m[i] = 0.45;
+    }
+    r.task_error = [0.01, -0.02, 0.03, 0.001, -0.002];
+    r.sigma_min_task = 0.2;
+    r.sigma_min_jd = 0.1;
+    r.manipulability = 0.05;
+    r
+}
+
+fn approved() -> Verdict {
+    let mut v = Verdict::new(8, 2_500, 12, VerdictKind::Approved, Reasons::EMPTY);
+    v.rates_mps[0] = 1e-4;
+    v
+}
+
+fn status() -> SupervisorStatus {
+    let mut s = SupervisorStatus::new(8, 3_000, SupervisorMode::Running);
+    s.commands_checked = 8;
+    s.approved = 7;
+    s.held = 1;
+    s
+}
+
+fn truth() -> GroundTruth {
+    let mut t = GroundTruth::new(8, 4_000, nodes_for_bays(4) as u32);
+    t.time_s = 0.8;
+    for (i, node) in t.nodes_m.iter_mut().take(nodes_for_bays(4)).enumerate() {
+        *node = [i as f64 * 0.1, 0.2, -0.3];
+    }
+    t
+}
+
+fn control() -> Control {
+    Control::new(8, 5_000, ControlCommand::Reset, 42)
+}
+
+#[test]
+fn layout_matches_docs() {
+    // The same numbers as the compile-time assertions and docs/ipc.md.
+    let table: &[(&str, usize, usize)] = &[
+        ("Header", size_of::<Header>(), align_of::<Header>()),
+        ("BusHealth", size_of::<BusHealth>(), align_of::<BusHealth>()),
+        (
+            "ActuatorState",
+            size_of::<ActuatorState>(),
+            align_of::<ActuatorState>(),
+        ),
+        (
+            "JointRates",
+            size_of::<JointRates>(),
+            align_of::<JointRates>(),
+        ),
+        ("Verdict", size_of::<Verdict>(), align_of::<Verdict>()),
+        (
+            "SupervisorStatus",
+            size_of::<SupervisorStatus>(),
+            align_of::<SupervisorStatus>(),
+        ),
+        (
+            "GroundTruth",
+            size_of::<GroundTruth>(),
+            align_of::<GroundTruth>(),
+        ),
+        ("Control", size_of::<Control>(), align_of::<Control>()),
+    ];
+    let expected: &[(&str, usize, usize)] = &[
+        ("Header", 32, 8),
+        ("BusHealth", 48, 8),
+        ("ActuatorState", 664, 8),
+        ("JointRates", 888, 8),
+        ("Verdict", 448, 8),
+        ("SupervisorStatus", 120, 8),
+        ("GroundTruth", 2424, 8),
+        ("Control", 40, 8),
+    ];
+    assert_eq!(table, expected);
+
+    assert_eq!(offset_of!(ActuatorState, lengths_m), 40);
+    assert_eq!(offset_of!(ActuatorState, axis_status), 424);
+    assert_eq!(offset_of!(ActuatorState, bus), 616);
+    assert_eq!(offset_of!(JointRates, rates_mps), 56);
+    assert_eq!(offset_of!(JointRates, predicted_lengths_m), 440);
+    assert_eq!(offset_of!(JointRates, task_error), 824);
+    assert_eq!(offset_of!(JointRates, manipulability), 880);
+    assert_eq!(offset_of!(Verdict, scale), 56);
+    assert_eq!(offset_of!(Verdict, rates_mps), 64);
+    assert_eq!(offset_of!(SupervisorStatus, resets), 112);
+    assert_eq!(offset_of!(GroundTruth, nodes_m), 48);
+    assert_eq!(offset_of!(Control, origin_pid), 36);
+    // Every payload starts with the header.
+    assert_eq!(offset_of!(ActuatorState, header), 0);
+    assert_eq!(offset_of!(JointRates, header), 0);
+    assert_eq!(offset_of!(Verdict, header), 0);
+    assert_eq!(offset_of!(SupervisorStatus, header), 0);
+    assert_eq!(offset_of!(GroundTruth, header), 0);
+    assert_eq!(offset_of!(Control, header), 0);
+}
+
+#[test]
+fn type_names_are_explicit_and_match_the_trait() {
+    assert_eq!(type_name_of::<ActuatorState>(), "vgt::ActuatorState");
+    assert_eq!(type_name_of::<JointRates>(), "vgt::JointRates");
+    assert_eq!(type_name_of::<Verdict>(), "vgt::Verdict");
+    assert_eq!(type_name_of::<SupervisorStatus>(), "vgt::SupervisorStatus");
+    assert_eq!(type_name_of::<GroundTruth>(), "vgt::GroundTruth");
+    assert_eq!(type_name_of::<Control>(), "vgt::Control");
+    fn check<T: Payload>() {
+        assert_eq!(type_name_of::<T>(), T::TYPE_NAME);
+        assert!(T::SERVICE.pubsub_qos().is_some());
+        assert_eq!(T::ID.as_str(), T::SERVICE.suffix());
+    }
+    check::<ActuatorState>();
+    check::<JointRates>();
+    check::<Verdict>();
+    check::<SupervisorStatus>();
+    check::<GroundTruth>();
+    check::<Control>();
+}
+
+#[test]
+fn valid_payloads_pass() {
+    assert_eq!(state().validate(), Ok(()));
+    assert_eq!(rates().validate(), Ok(()));
+    assert_eq!(approved().validate(), Ok(()));
+    assert_eq!(status().validate(), Ok(()));
+    assert_eq!(truth().validate(), Ok(()));
+    assert_eq!(control().validate(), Ok(()));
+    let mut scaled = Verdict::new(3, 0, 3, VerdictKind::Scaled, Reasons::RATE_LIMIT);
+    scaled.scale = 0.5;
+    scaled.rates_mps[1] = -2e-4;
+    assert_eq!(scaled.validate(), Ok(()));
+    let stop = Verdict::new(
+        3,
+        0,
+        48,
+        VerdictKind::EmergencyStop,
+        Reasons::OPERATOR_ESTOP,
+    );
+    assert_eq!(stop.validate(), Ok(()));
+    let full = GroundTruth::new(0, 0, MAX_NODES as u32);
+    assert_eq!(full.validate(), Ok(()));
+    assert_eq!(full.bays(), Some(MAX_BAYS));
+}
+
+#[test]
+fn zeroed_payloads_are_rejected() {
+    use iceoryx2_bb_elementary_traits::zeroable::Zeroable;
+    assert!(matches!(
+        ActuatorState::new_zeroed().validate(),
+        Err(ContractError::WrongVersion { found: 0, .. })
+    ));
+    assert!(Verdict::new_zeroed().validate().is_err());
+    assert!(Control::new_zeroed().validate().is_err());
+}
+
+#[test]
+fn rejects_wrong_version_and_payload_id() {
+    let mut s = state();
+    s.header.version = CONTRACT_VERSION + 1;
+    assert_eq!(
+        s.validate(),
+        Err(ContractError::WrongVersion {
+            found: CONTRACT_VERSION + 1,
+            expected: CONTRACT_VERSION
+        })
+    );
+    let mut s = state();
+    s.header.payload = PayloadId::Verdict.raw();
+    assert_eq!(
+        s.validate(),
+        Err(ContractError::WrongPayload {
+            found: 3,
+            expected: 1
+        })
+    );
+}
+
+#[test]
+fn rejects_nan_and_inf() {
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut s = state();
+        s.lengths_m[3] = bad;
+        assert_eq!(
+            s.validate(),
+            Err(ContractError::NotFinite {
+                field: "lengths_m",
+                index: 3
+            })
+        );
+        // Unused slots too.
+        let mut s = state();
+        s.lengths_m[40] = bad;
+        assert_eq!(
+            s.validate(),
+            Err(ContractError::NotFinite {
+                field: "lengths_m",
+                index: 40
+            })
+        );
+
+        let mut r = rates();
+        r.rates_mps[0] = bad;
+        assert!(matches!(
+            r.validate(),
+            Err(ContractError::NotFinite {
+                field: "rates_mps",
+                ..
+            })
+        ));
+        let mut r = rates();
+        r.sigma_min_jd = bad;
+        assert!(matches!(
+            r.validate(),
+            Err(ContractError::NotFinite {
+                field: "sigma_min_jd",
+                ..
+            })
+        ));
+        let mut r = rates();
+        r.task_error[4] = bad;
+        assert!(matches!(
+            r.validate(),
+            Err(ContractError::NotFinite {
+                field: "task_error",
+                index: 4
+            })
+        ));
+        let mut v = approved();
+        v.scale = bad;
+        assert!(matches!(
+            v.validate(),
+            Err(ContractError::NotFinite { field: "scale", .. })
+        ));
+        let mut v = approved();
+        v.rates_mps[11] = bad;
+        assert!(v.validate().is_err());
+        let mut t = truth();
+        t.nodes_m[2][1] = bad;
+        assert!(matches!(
+            t.validate(),
+            Err(ContractError::NotFinite {
+                field: "nodes_m",
+                index: 7
+            })
+        ));
+        let mut t = truth();
+        t.time_s = bad;
+        assert!(t.validate().is_err());
+    }
+}
+
+#[test]
+fn rejects_bad_enum_values_and_bits() {
+    let mut v = approved();
+    v.kind = 0;
+    assert_eq!(
+        v.validate(),
+        Err(ContractError::BadEnum {
+            name: "VerdictKind",
+            value: 0
+        })
+    );
+    v.kind = 99;
+    assert!(v.kind().is_err());
+    let mut v = approved();
+    v.reasons = 1 << 31;
+    assert!(matches!(
+        v.validate(),
+        Err(ContractError::UnknownBits {
+            field: "Reasons",
+            ..
+        })
+    ));
+    let mut r = rates();
+    r.stage = 77;
+    assert!(matches!(
+        r.validate(),
+        Err(ContractError::BadEnum {
+            name: "ScenarioStage",
+            value: 77
+        })
+    ));
+    let mut s = status();
+    s.mode = 0xdead_beef;
+    assert!(s.validate().is_err());
+    let mut s = status();
+    s.latched_faults = 1 << 30;
+    assert!(s.validate().is_err());
+    let mut s = state();
+    s.axis_status[0] = 1 << 20;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::UnknownBits {
+            field: "AxisStatus",
+            ..
+        })
+    ));
+    let mut c = control();
+    c.command = 4;
+    assert!(c.validate().is_err());
+    assert!(Notification::from_event_id(usize::MAX).is_err());
+    assert!(Notification::from_event_id(0).is_err());
+    for n in Notification::ALL {
+        assert_eq!(Notification::from_event_id(n.event_id()), Ok(*n));
+    }
+    for k in VerdictKind::ALL {
+        assert_eq!(VerdictKind::from_raw(k.raw()), Ok(*k));
+    }
+}
+
+#[test]
+fn rejects_counts_out_of_range() {
+    for bad in [0u32, 1, 2, 4, 49, 51, u32::MAX] {
+        let mut s = state();
+        s.axis_count = bad;
+        assert!(
+            matches!(
+                s.validate(),
+                Err(ContractError::CountOutOfRange {
+                    field: "axis_count",
+                    ..
+                }) | Err(ContractError::UnusedNotZero { .. })
+            ),
+            "axis_count {bad}: {:?}",
+            s.validate()
+        );
+        // Accessors never panic on a bad count.
+        assert!(s.lengths().len() <= MAX_AXES);
+    }
+    let mut s = state();
+    s.axis_count = 51;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::CountOutOfRange { value: 51, .. })
+    ));
+    // A count smaller than the data leaves non-zero entries beyond it.
+    let mut s = state();
+    s.axis_count = 9;
+    assert_eq!(
+        s.validate(),
+        Err(ContractError::UnusedNotZero {
+            field: "lengths_m",
+            index: 9
+        })
+    );
+    for bad in [0u32, 3, 6, 10, 12, 102, u32::MAX] {
+        let mut t = truth();
+        t.node_count = bad;
+        assert!(
+            matches!(
+                t.validate(),
+                Err(ContractError::CountOutOfRange {
+                    field: "node_count",
+                    ..
+                })
+            ),
+            "node_count {bad}"
+        );
+        assert!(t.nodes().len() <= MAX_NODES);
+    }
+    let mut v = approved();
+    v.axis_count = 60;
+    assert!(v.validate().is_err());
+    assert!(v.rates().len() <= MAX_AXES);
+}
+
+#[test]
+fn rejects_out_of_range_and_inconsistent_values() {
+    let mut s = state();
+    s.lengths_m[0] = -0.4;
+    assert_eq!(
+        s.validate(),
+        Err(ContractError::OutOfRange {
+            field: "lengths_m",
+            index: 0
+        })
+    );
+    let mut s = state();
+    s._reserved = 1;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::ReservedNotZero { .. })
+    ));
+    let mut r = rates();
+    r.period_s = 0.0;
+    assert!(r.validate().is_err());
+    let mut r = rates();
+    r.sigma_min_task = -1e-9;
+    assert!(r.validate().is_err());
+    let mut r = rates();
+    r.source_step = r.header.step + 1;
+    assert!(matches!(
+        r.validate(),
+        Err(ContractError::Inconsistent { .. })
+    ));
+    // Verdict consistency.
+    let mut v = approved();
+    v.scale = 0.5;
+    assert!(matches!(
+        v.validate(),
+        Err(ContractError::Inconsistent { .. })
+    ));
+    let mut v = approved();
+    v.reasons = Reasons::RATE_LIMIT.bits();
+    assert!(v.validate().is_err());
+    let mut v = Verdict::new(1, 0, 3, VerdictKind::Scaled, Reasons::RATE_LIMIT);
+    v.scale = 1.0;
+    assert!(v.validate().is_err());
+    v.scale = 0.5;
+    v.reasons = 0;
+    assert!(v.validate().is_err());
+    let mut v = Verdict::new(1, 0, 3, VerdictKind::Held, Reasons::NO_COMMAND);
+    assert_eq!(v.validate(), Ok(()));
+    v.rates_mps[0] = 1e-3;
+    assert!(v.validate().is_err());
+    let v = Verdict::new(1, 0, 3, VerdictKind::EmergencyStop, Reasons::EMPTY);
+    assert!(v.validate().is_err());
+    let mut v = approved();
+    v.scale = 1.5;
+    assert!(matches!(
+        v.validate(),
+        Err(ContractError::OutOfRange { field: "scale", .. })
+    ));
+    // Supervisor status consistency.
+    let s = SupervisorStatus::new(1, 0, SupervisorMode::EmergencyStop);
+    assert!(s.validate().is_err());
+    let mut s = status();
+    s.approved = s.commands_checked + 1;
+    assert!(s.validate().is_err());
+    let mut s = status();
+    s.approved = u64::MAX;
+    s.held = u64::MAX;
+    assert!(s.validate().is_err());
+    let mut t = truth();
+    t.time_s = -1.0;
+    assert!(t.validate().is_err());
+}
+
+#[test]
+fn errors_display_without_heap() {
+    use core::fmt::Write;
+    struct Buf([u8; 256], usize);
+    impl Write for Buf {
+        fn write_str(&mut self, s: &str) -> core::fmt::Result {
+            let end = self.1 + s.len();
+            if end > self.0.len() {
+                return Err(core::fmt::Error);
+            }
+            self.0[self.1..end].copy_from_slice(s.as_bytes());
+            self.1 = end;
+            Ok(())
+        }
+    }
+    let mut b = Buf([0; 256], 0);
+    write!(
+        b,
+        "{}",
+        ContractError::NotFinite {
+            field: "lengths_m",
+            index: 3
+        }
+    )
+    .unwrap();
+    assert_eq!(&b.0[..b.1], b"lengths_m[3] is NaN or infinite");
+    assert_eq!(
+        (Reasons::RATE_LIMIT | Reasons::LATCHED).to_string(),
+        "rate_limit|latched"
+    );
+    assert_eq!(Reasons::EMPTY.to_string(), "none");
+    assert_eq!(VerdictKind::EmergencyStop.to_string(), "emergency_stop");
+}
+
+#[test]
+fn prefixes_and_service_names() {
+    let p = Prefix::new("test-ipc_42/run.1").unwrap();
+    let mut name = String::new();
+    ServiceId::ActuatorState.write_name(&p, &mut name).unwrap();
+    assert_eq!(name, "test-ipc_42/run.1/actuator_state");
+    assert_eq!(Prefix::default().as_str(), DEFAULT_PREFIX);
+    assert_eq!(Prefix::new(""), Err(PrefixError::Empty));
+    assert_eq!(
+        Prefix::new("a b"),
+        Err(PrefixError::BadCharacter { position: 1 })
+    );
+    assert_eq!(Prefix::new("/a"), Err(PrefixError::BadSeparator));
+    assert_eq!(Prefix::new("a/"), Err(PrefixError::BadSeparator));
+    assert_eq!(Prefix::new("a//b"), Err(PrefixError::BadSeparator));
+    assert_eq!(
+        Prefix::new("é"),
+        Err(PrefixError::BadCharacter { position: 0 })
+    );
+    let long = "x".repeat(MAX_PREFIX_LEN + 1);
+    assert_eq!(
+        Prefix::new(&long),
+        Err(PrefixError::TooLong {
+            len: MAX_PREFIX_LEN + 1
+        })
+    );
+    assert!(Prefix::new(&long[..MAX_PREFIX_LEN]).is_ok());
+    let suffixes: Vec<_> = ServiceId::ALL.iter().map(|s| s.suffix()).collect();
+    assert_eq!(
+        suffixes,
+        [
+            "actuator_state",
+            "joint_rates",
+            "verdict",
+            "supervisor_status",
+            "ground_truth",
+            "control",
+            "estop"
+        ]
+    );
+}
+
+#[test]
+fn qos_is_coherent() {
+    for s in ServiceId::ALL {
+        let e = s.event_qos();
+        assert!(e.event_id_max_value >= Notification::EmergencyStop.event_id());
+        assert!(e.max_nodes >= 8);
+        if let Some(q) = s.pubsub_qos() {
+            assert!(q.enable_safe_overflow, "{s}: a publisher must never block");
+            assert!(q.subscriber_max_buffer_size >= q.history_size.max(1));
+            assert!(q.max_subscribers >= 4);
+            assert!(
+                e.max_notifiers >= q.max_publishers,
+                "{s}: one notifier per publisher"
+            );
+        }
+    }
+    assert!(ServiceId::Control.pubsub_qos().unwrap().max_publishers > 2);
+    assert!(ServiceId::EmergencyStop.event_qos().max_notifiers > 2);
+    assert!(ServiceId::EmergencyStop.pubsub_qos().is_none());
+    // Commands are never replayed.
+    assert_eq!(ServiceId::JointRates.pubsub_qos().unwrap().history_size, 0);
+    assert_eq!(ServiceId::Verdict.pubsub_qos().unwrap().history_size, 0);
+    assert_eq!(ServiceId::Control.pubsub_qos().unwrap().history_size, 0);
+    let period = Duration::from_millis(100);
+    assert_eq!(
+        ServiceId::Verdict.event_qos().deadline.duration(period),
+        Some(Duration::from_millis(200))
+    );
+    assert_eq!(
+        ServiceId::Control.event_qos().deadline.duration(period),
+        None
+    );
+    assert_eq!(Deadline::Periods(2).duration(Duration::ZERO), None);
+}
