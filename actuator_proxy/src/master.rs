@@ -203,6 +203,7 @@ impl<P: SerialPort> BusMaster<P> {
         let unit = shape.unit;
         let mut len = 0usize;
         let mut quiet_deadline: Option<Instant> = None;
+        let mut foreign = 0usize;
         let silence = self.timing.t35() + Duration::from_millis(1);
         loop {
             let now = Instant::now();
@@ -212,7 +213,7 @@ impl<P: SerialPort> BusMaster<P> {
             };
             if now >= limit {
                 self.stats.stray_bytes += len as u64;
-                return Err(if len == 0 {
+                return Err(if len == foreign {
                     BusError::Timeout { unit }
                 } else {
                     BusError::Crc { unit }
@@ -236,7 +237,9 @@ impl<P: SerialPort> BusMaster<P> {
                 }
                 Err(e) => return Err(io(&e)),
             }
-            match rtu::find_reply(&self.rx[..len], shape) {
+            let (scan, f) = rtu::find_reply(&self.rx[..len], shape);
+            foreign = f;
+            match scan {
                 ReplyScan::Reply { start, len: l } => {
                     if start > 0 {
                         self.stats.resyncs += 1;

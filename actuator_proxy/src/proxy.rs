@@ -40,6 +40,9 @@ pub enum Fault {
     UnitUnreachable { unit: u8, error: BusError },
     /// A transaction failed once but succeeded on a retry (reported, not fatal).
     BusRecovered { unit: u8, error: BusError },
+    /// A processor missed the broadcast release (line noise) and was released on its own,
+    /// one transaction late (reported, not fatal).
+    ReleaseRepeated { unit: u8 },
     /// A processor's boot counter changed or it lost its configuration: its state and
     /// position reference are lost.
     UnitRebooted { unit: u8, boot_count: u16 },
@@ -72,7 +75,10 @@ pub enum Fault {
 impl Fault {
     /// True when the proxy must hold.
     pub fn is_fatal(&self) -> bool {
-        !matches!(self, Fault::BusRecovered { .. })
+        !matches!(
+            self,
+            Fault::BusRecovered { .. } | Fault::ReleaseRepeated { .. }
+        )
     }
 }
 
@@ -85,6 +91,10 @@ impl std::fmt::Display for Fault {
             Fault::BusRecovered { unit, error } => {
                 write!(f, "processor {unit}: recovered on retry after: {error}")
             }
+            Fault::ReleaseRepeated { unit } => write!(
+                f,
+                "processor {unit} missed the broadcast release; released on its own, one transaction late"
+            ),
             Fault::UnitRebooted { unit, boot_count } => write!(
                 f,
                 "processor {unit} rebooted (boot count {boot_count}): its state and position reference are lost"
@@ -570,13 +580,29 @@ impl<P: SerialPort> ActuatorProxy<P> {
     fn read_all(&mut self, applied: Option<u16>) {
         for u in 0..self.n_units {
             let unit = registers::unit_id(u);
-            let st = match self.master.read_status(unit) {
+            let mut st = match self.master.read_status(unit) {
                 Ok(s) => s,
                 Err(e) => {
                     self.fault(Fault::UnitUnreachable { unit, error: e });
                     continue;
                 }
             };
+            if let Some(seq) = applied {
+                if st.release_seq != seq && st.boot_count == self.boot_counts[u] {
+                    self.fault(Fault::ReleaseRepeated { unit });
+                    let again = self
+                        .master
+                        .write_register(unit, registers::holding::RELEASE, seq)
+                        .and_then(|_| self.master.read_status(unit));
+                    match again {
+                        Ok(s) => st = s,
+                        Err(e) => {
+                            self.fault(Fault::UnitUnreachable { unit, error: e });
+                            continue;
+                        }
+                    }
+                }
+            }
             if st.boot_count != self.boot_counts[u] || st.proc_flags & proc_flags::CONFIGURED == 0 {
                 self.fault(Fault::UnitRebooted {
                     unit,

@@ -3,7 +3,8 @@
 //! bus master) delimit frames with these functions; `rmodbus` computes and checks every CRC.
 
 use rmodbus::{
-    client::ModbusRequest, consts::ModbusFunction, guess_request_frame_len, ErrorKind, ModbusProto,
+    client::ModbusRequest, consts::ModbusFunction, guess_request_frame_len,
+    guess_response_frame_len, ErrorKind, ModbusProto,
 };
 
 /// Largest RTU frame (address + PDU of 253 bytes + CRC).
@@ -89,44 +90,59 @@ pub enum ReplyScan {
     Reply { start: usize, len: usize },
     /// An exception reply with a valid CRC at start (5 bytes).
     Exception { start: usize, code: u8 },
-    /// Enough bytes for a reply, but no valid frame among them.
+    /// Enough bytes for a reply, but no valid frame of ours among them.
     Corrupt,
     /// Not enough bytes yet.
     Incomplete,
 }
 
-/// Looks for the reply `shape` in `buf`, skipping leading noise.
-pub fn find_reply(buf: &[u8], shape: ReplyShape) -> ReplyScan {
+/// Looks for the reply `shape` in `buf`, skipping leading noise and whole valid frames
+/// that are not ours (a late reply of another unit or function). Also returns how many
+/// bytes such foreign frames took.
+pub fn find_reply(buf: &[u8], shape: ReplyShape) -> (ReplyScan, usize) {
     let mut complete_candidate = false;
-    for start in 0..buf.len() {
+    let mut foreign = 0usize;
+    let mut start = 0usize;
+    while start + MIN_FRAME <= buf.len() {
         let rest = &buf[start..];
-        if rest.len() < MIN_FRAME {
-            break;
+        let ours = rest[0] == shape.unit;
+        if ours && rest[1] == shape.function | 0x80 && crc_ok(&rest[..MIN_FRAME]) {
+            return (
+                ReplyScan::Exception {
+                    start,
+                    code: rest[2],
+                },
+                foreign,
+            );
         }
-        if rest[0] != shape.unit {
-            continue;
-        }
-        if rest[1] == shape.function | 0x80 && crc_ok(&rest[..MIN_FRAME]) {
-            return ReplyScan::Exception {
-                start,
-                code: rest[2],
-            };
-        }
-        if rest[1] == shape.function && rest.len() >= shape.len {
+        if ours && rest[1] == shape.function && rest.len() >= shape.len {
             complete_candidate = true;
             if crc_ok(&rest[..shape.len]) {
-                return ReplyScan::Reply {
-                    start,
-                    len: shape.len,
-                };
+                return (
+                    ReplyScan::Reply {
+                        start,
+                        len: shape.len,
+                    },
+                    foreign,
+                );
             }
         }
+        if let Ok(l) = guess_response_frame_len(rest, ModbusProto::Rtu) {
+            let l = usize::from(l);
+            if (MIN_FRAME..=rest.len()).contains(&l) && crc_ok(&rest[..l]) {
+                foreign += l;
+                start += l;
+                continue;
+            }
+        }
+        start += 1;
     }
-    if complete_candidate || buf.len() >= shape.len {
+    let scan = if complete_candidate || buf.len() - foreign >= shape.len {
         ReplyScan::Corrupt
     } else {
         ReplyScan::Incomplete
-    }
+    };
+    (scan, foreign)
 }
 
 #[cfg(test)]

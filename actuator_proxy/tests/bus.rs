@@ -26,7 +26,11 @@ fn profile_on_twelve_axes_reads_back_within_one_pulse() {
     let mut lengths: Vec<Vec<f64>> = Vec::new();
     let steps = drive(&mut proxy, 3.0, 6.0, sine_lengths, |r| {
         assert!(r.released, "step {} not released: {:?}", r.seq, r.faults);
-        assert!(r.faults.is_empty(), "faults on a clean line: {:?}", r.faults);
+        assert!(
+            r.faults.is_empty(),
+            "faults on a clean line: {:?}",
+            r.faults
+        );
         reads.push(r.axes().iter().map(|a| a.position_pulses).collect());
         lengths.push(r.axes().iter().map(|a| a.length_m).collect());
     })
@@ -37,7 +41,11 @@ fn profile_on_twelve_axes_reads_back_within_one_pulse() {
     // true length at the instant the processor answered.
     let log = emu.handle.log();
     for u in 0..6u8 {
-        let served: Vec<_> = log.status_reads.iter().filter(|s| s.unit == u + 1).collect();
+        let served: Vec<_> = log
+            .status_reads
+            .iter()
+            .filter(|s| s.unit == u + 1)
+            .collect();
         assert!(served.len() >= reads.len());
         let tail = &served[served.len() - reads.len()..];
         for (k, s) in tail.iter().enumerate() {
@@ -60,7 +68,10 @@ fn profile_on_twelve_axes_reads_back_within_one_pulse() {
     let truth = emu.handle.truth();
     for (i, a) in r.axes().iter().enumerate() {
         assert_eq!(a.position_pulses, a.target_pulses, "actuator {i}");
-        assert!((a.length_m - truth.lengths_m[i]).abs() <= mpp, "actuator {i}");
+        assert!(
+            (a.length_m - truth.lengths_m[i]).abs() <= mpp,
+            "actuator {i}"
+        );
     }
     // Every step was one synchronised release of all twelve axes.
     assert!(log.releases.len() >= steps);
@@ -69,10 +80,18 @@ fn profile_on_twelve_axes_reads_back_within_one_pulse() {
     }
     // The structure moved with the actuators and kept its nodes.
     assert_eq!(truth.nodes_m.len(), 3 * (2 * rig.bays + 1));
-    assert!(truth.structure_error.is_none(), "{:?}", truth.structure_error);
+    assert!(
+        truth.structure_error.is_none(),
+        "{:?}",
+        truth.structure_error
+    );
     assert!(truth.structure_t_s > 2.0);
     let stats = r.stats;
-    assert_eq!(stats.retries + stats.crc_errors + stats.timeouts, 0, "{stats:?}");
+    assert_eq!(
+        stats.retries + stats.crc_errors + stats.timeouts,
+        0,
+        "{stats:?}"
+    );
     drop(proxy);
     emu.shutdown().expect("emulator ends cleanly");
 }
@@ -121,7 +140,11 @@ fn synchronised_start_holds_until_the_broadcast() {
     m.release_all(42).unwrap();
     std::thread::sleep(Duration::from_millis(200));
     let log = emu.handle.log();
-    assert_eq!(log.releases.len(), before + 1, "one broadcast frame released everything");
+    assert_eq!(
+        log.releases.len(),
+        before + 1,
+        "one broadcast frame released everything"
+    );
     let ev = &log.releases[before];
     assert!(ev.broadcast && ev.seq == 42);
     let mut started = ev.started.clone();
@@ -165,23 +188,35 @@ fn proxy_refuses_to_run_when_a_processor_is_missing() {
         Err(e) => e,
     };
     match &err {
-        ProxyError::ProcessorMissing { unit, first_axis, .. } => {
+        ProxyError::ProcessorMissing {
+            unit, first_axis, ..
+        } => {
             assert_eq!(*unit, 4);
             assert_eq!(*first_axis, 6);
         }
         other => panic!("unexpected error {other:?}"),
     }
     let msg = err.to_string();
-    assert!(msg.contains("processor 4") && msg.contains("does not answer"), "{msg}");
+    assert!(
+        msg.contains("processor 4") && msg.contains("does not answer"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn rates_are_integrated_into_targets() {
     let emu = spawn(&emu_config(1_000_000));
     let mut proxy = connect(&emu, &proxy_config(1_000_000));
-    let start: Vec<i32> = proxy.report().axes().iter().map(|a| a.position_pulses).collect();
+    let start: Vec<i32> = proxy
+        .report()
+        .axes()
+        .iter()
+        .map(|a| a.position_pulses)
+        .collect();
     let rate = 0.0006; // m/s, half the rated speed
-    let rates: Vec<f64> = (0..12).map(|i| if i % 2 == 0 { rate } else { -rate }).collect();
+    let rates: Vec<f64> = (0..12)
+        .map(|i| if i % 2 == 0 { rate } else { -rate })
+        .collect();
     for _ in 0..10 {
         let r = proxy.step_rates(&rates, 0.1).unwrap();
         assert!(!r.has_fatal(), "{:?}", r.faults);
@@ -192,7 +227,10 @@ fn rates_are_integrated_into_targets() {
     for (i, a) in r.axes().iter().enumerate() {
         let d = a.target_pulses - start[i];
         let want = if i % 2 == 0 { expect } else { -expect };
-        assert!((d - want).abs() <= 1, "actuator {i}: target moved {d}, expected {want}");
+        assert!(
+            (d - want).abs() <= 1,
+            "actuator {i}: target moved {d}, expected {want}"
+        );
     }
     // Too fast or out of range never reaches the bus.
     let before = proxy.report().stats.transactions;

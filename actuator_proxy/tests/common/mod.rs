@@ -170,7 +170,9 @@ impl ChildGuard {
 }
 
 pub fn python_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests").join("python")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join("python")
 }
 
 /// Python 3 with pymodbus, or a clear panic telling how to install it.
