@@ -172,3 +172,54 @@ fn ipc_prefixes_keep_runs_apart() {
     assert!(sub_b.receive().unwrap().is_none());
     assert!(sub_a.receive().unwrap().is_some());
 }
+
+#[test]
+fn ipc_estop_and_control_reach_their_listeners() {
+    use shared_types::{Control, ControlCommand};
+    let config = test_config("estop", PERIOD);
+    let tool = IpcNode::create(&config, "tool").unwrap();
+    let proxy = IpcNode::create(&config, "proxy").unwrap();
+    let supervisor = IpcNode::create(&config, "supervisor").unwrap();
+    let proxy_estop = proxy.estop_listener().unwrap();
+    let supervisor_estop = supervisor.estop_listener().unwrap();
+    let control = supervisor.subscriber::<Control>().unwrap();
+    assert_eq!(proxy_estop.deadline(), None);
+    assert_eq!(control.deadline(), None);
+
+    let waitset = proxy.waitset().unwrap();
+    let guard = proxy_estop.attach_to(&waitset).unwrap();
+    let notifier = tool.estop_notifier().unwrap();
+    assert_eq!(notifier.trigger().unwrap(), 2);
+    let mut woke = false;
+    waitset
+        .wait_and_process_once_with_timeout(
+            |id| {
+                woke |= id.has_event_from(&guard);
+                CallbackProgression::Continue
+            },
+            Duration::from_secs(5),
+        )
+        .unwrap();
+    assert!(woke, "the proxy's WaitSet did not wake on the e-stop");
+    assert_eq!(proxy_estop.take_events().unwrap().emergency_stops, 1);
+    assert_eq!(supervisor_estop.take_events().unwrap().emergency_stops, 1);
+
+    // Any number of tools may publish requests (max_publishers 8); the latest wins.
+    let mut resets = tool.publisher::<Control>().unwrap();
+    let mut others = proxy.publisher::<Control>().unwrap();
+    let mut third = supervisor.publisher::<Control>().unwrap();
+    resets
+        .publish(&Control::new(7, 0, ControlCommand::Reset, 1))
+        .unwrap();
+    others
+        .publish(&Control::new(8, 0, ControlCommand::Shutdown, 2))
+        .unwrap();
+    third
+        .publish(&Control::new(9, 0, ControlCommand::EmergencyStop, 3))
+        .unwrap();
+    let latest = control.receive_latest().unwrap().expect("a request");
+    assert!(latest.header.step >= 7);
+    assert!(control.stats().received == 3);
+    assert!(control.take_events().unwrap().samples >= 3);
+    assert!(control.receive_latest().unwrap().is_none());
+}
