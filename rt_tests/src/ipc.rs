@@ -40,11 +40,46 @@ pub fn test_config(test: &str, period: Duration) -> IpcConfig {
     IpcConfig::new(unique_prefix(test), period).expect("a positive period")
 }
 
-/// A configuration with a unique prefix in a unique domain.
-pub fn isolated_config(test: &str, period: Duration) -> IpcConfig {
-    test_config(test, period)
-        .with_domain(&unique_domain())
-        .expect("a valid domain name")
+/// A run in an iceoryx2 domain of its own. iceoryx2 keeps a 16-byte management segment per
+/// domain in `/dev/shm` after its last node is gone; dropping this guard removes the files of
+/// this (unique) domain, so repeated test runs leave nothing behind. Declare it before the
+/// nodes so it is dropped after them.
+pub struct IsolatedDomain {
+    config: IpcConfig,
+    domain: String,
+}
+
+impl IsolatedDomain {
+    /// A unique prefix in a unique domain.
+    pub fn new(test: &str, period: Duration) -> Self {
+        let domain = unique_domain();
+        let config = test_config(test, period)
+            .with_domain(&domain)
+            .expect("a valid domain name");
+        Self { config, domain }
+    }
+
+    /// The run's configuration.
+    pub fn config(&self) -> &IpcConfig {
+        &self.config
+    }
+}
+
+impl Drop for IsolatedDomain {
+    fn drop(&mut self) {
+        let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+            return;
+        };
+        for entry in entries.flatten() {
+            if entry
+                .file_name()
+                .to_string_lossy()
+                .starts_with(&self.domain)
+            {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
 }
 
 /// A command running the `ipc_probe` binary at `exe` (an integration test passes

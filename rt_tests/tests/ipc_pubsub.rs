@@ -5,7 +5,7 @@
 use std::time::{Duration, Instant};
 
 use rt_tests::fixtures;
-use rt_tests::ipc::{isolated_config, probe_command, test_config};
+use rt_tests::ipc::{probe_command, test_config, IsolatedDomain};
 use rt_tests::process::ChildGuard;
 use shared_types::transport::iceoryx2::prelude::*;
 use shared_types::transport::iceoryx2::waitset::WaitSetRunResult;
@@ -233,7 +233,8 @@ fn ipc_invalid_samples_in_shared_memory_are_rejected() {
 #[test]
 fn ipc_killed_publisher_is_detected_cleaned_and_restarts() {
     // Its own iceoryx2 domain: no other process can clean the dead node before we do.
-    let config = isolated_config("kill9", PERIOD);
+    let isolated = IsolatedDomain::new("kill9", PERIOD);
+    let config = isolated.config().clone();
     let prefix = *config.prefix();
     let scope = CleanupScope::Prefix(&prefix);
     let probe_name = format!("{prefix}/probe");
