@@ -147,6 +147,34 @@ impl LineTiming {
     }
 }
 
+/// Waits until `fd` has input or `timeout` passed; never allocates (serialport's own read
+/// timeout builds a boxed `io::Error`, which the bus master's step must not do).
+/// Returns true when input is ready.
+pub fn wait_readable(fd: std::os::fd::RawFd, timeout: Duration) -> std::io::Result<bool> {
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: timeout.as_secs() as libc::time_t,
+        tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
+    };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+    let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+    if r < 0 {
+        let e = std::io::Error::last_os_error();
+        if e.kind() == std::io::ErrorKind::Interrupted {
+            return Ok(false);
+        }
+        return Err(e);
+    }
+    if r > 0 && pfd.revents & (libc::POLLERR | libc::POLLNVAL) != 0 {
+        return Err(std::io::Error::from(std::io::ErrorKind::BrokenPipe));
+    }
+    Ok(r > 0 && pfd.revents & (libc::POLLIN | libc::POLLHUP) != 0)
+}
+
 /// Opens a serial device (a real port or a pseudo-terminal's slave side) in raw mode with
 /// the given settings.
 pub fn open(device: &str, line: &LineSettings) -> Result<serialport::TTYPort, LineError> {

@@ -26,6 +26,7 @@ use crate::rtu::{self, FrameVec, ReplyScan, ReplyShape, MAX_FRAME};
 use rmodbus::{client::ModbusRequest, consts::ModbusFunction, ModbusProto};
 use serialport::{ClearBuffer, SerialPort};
 use std::io::ErrorKind;
+use std::os::fd::AsRawFd;
 use std::time::{Duration, Instant};
 
 /// Counters of everything that happened on the bus since the master was created.
@@ -66,7 +67,7 @@ pub struct BusEvent {
 pub const MAX_EVENTS: usize = 64;
 
 /// The bus master on one serial port.
-pub struct BusMaster<P: SerialPort> {
+pub struct BusMaster<P: SerialPort + AsRawFd> {
     port: P,
     timing: LineTiming,
     settings: MasterSettings,
@@ -83,7 +84,7 @@ fn io(e: &std::io::Error) -> BusError {
     BusError::Io { kind: e.kind() }
 }
 
-impl<P: SerialPort> BusMaster<P> {
+impl<P: SerialPort + AsRawFd> BusMaster<P> {
     /// A master on an open port with the line's timing.
     pub fn new(port: P, timing: LineTiming, settings: MasterSettings) -> Self {
         Self {
@@ -183,8 +184,9 @@ impl<P: SerialPort> BusMaster<P> {
             if now >= give_up {
                 break;
             }
-            if self.port.set_timeout(silence).is_err() {
-                break;
+            match crate::line::wait_readable(self.port.as_raw_fd(), silence) {
+                Ok(true) => {}
+                _ => break,
             }
             match self.port.read(&mut scratch) {
                 Ok(n) if n > 0 => self.stats.stray_bytes += n as u64,
@@ -219,11 +221,11 @@ impl<P: SerialPort> BusMaster<P> {
                     BusError::Crc { unit }
                 });
             }
-            self.port
-                .set_timeout(limit - now)
-                .map_err(|_| BusError::Io {
-                    kind: ErrorKind::Other,
-                })?;
+            match crate::line::wait_readable(self.port.as_raw_fd(), limit - now) {
+                Ok(true) => {}
+                Ok(false) => continue,
+                Err(e) => return Err(io(&e)),
+            }
             match self.port.read(&mut self.rx[len..]) {
                 Ok(0) => continue,
                 Ok(n) => len += n,

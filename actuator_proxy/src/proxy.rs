@@ -24,6 +24,7 @@ use crate::registers::{
 };
 use controller::rig::Rig;
 use serialport::SerialPort;
+use std::os::fd::AsRawFd;
 use std::time::Instant;
 
 /// Largest number of axes (3 per bay, 16 bays).
@@ -237,7 +238,7 @@ pub struct ProcessorInfo {
 }
 
 /// The actuator proxy.
-pub struct ActuatorProxy<P: SerialPort> {
+pub struct ActuatorProxy<P: SerialPort + AsRawFd> {
     master: BusMaster<P>,
     n_axes: usize,
     n_units: usize,
@@ -262,7 +263,7 @@ pub struct ActuatorProxy<P: SerialPort> {
     t0: Instant,
 }
 
-impl<P: SerialPort> ActuatorProxy<P> {
+impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     /// Identifies every processor the rig needs (unit ids 1..=N), checks its identity and
     /// map version, writes its watchdog and reads every axis's position. Refuses to run when
     /// one is missing or incompatible.

@@ -39,6 +39,11 @@ pub fn request_len(buf: &[u8]) -> Option<usize> {
     if buf.len() < 2 {
         return None;
     }
+    // Function codes are 1..=127 (128 and up mark exception replies). Guard rmodbus, whose
+    // exception reply adds 0x80 to the code and overflows on such a request.
+    if buf[1] == 0 || buf[1] >= 0x80 {
+        return None;
+    }
     if matches!(buf[1], 0x0F | 0x10) {
         if buf.len() < 7 {
             return None;
