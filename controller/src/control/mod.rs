@@ -285,6 +285,10 @@ impl Controller {
         } else {
             self.singular_steps = 0;
         }
+        if self.scenario.kind == Kind::SelfMotion {
+            // Nothing to approach: the holds are the goal, and the pattern runs its time.
+            return Ok(cmd);
+        }
         let metric = cmd.position_error_m + cmd.angle_error_rad;
         if metric < 0.99 * self.progress.0 {
             self.progress = (metric, t);

@@ -205,11 +205,15 @@ pub fn inverse_kinematics(
             gain: ik.stroke_gain_m_per_s,
         },
     )?;
-    let damping = DampingConfig::new(ik.damping_sigma, ik.damping_lambda)?;
+    let damping = [
+        DampingConfig::new(ik.damping_sigma, ik.damping_lambda)?,
+        DampingConfig::new(ik.damping_sigma, ik.lower_level_lambda)?,
+    ];
     let mut locked = [false; MAX_JOINTS];
     let mut rates = JointVector::zeros(joints, 1);
+    let mut main_scale = 1.0;
     for _ in 0..CLAMP_PASSES {
-        rates = solve_once(
+        let inc = solve_once(
             scenario,
             chain,
             free,
@@ -219,6 +223,7 @@ pub fn inverse_kinematics(
             damping,
             t,
         )?;
+        (rates, main_scale) = fit_to_speed(&inc, limits.rated_speed_m_per_s)?;
         let mut newly = false;
         for i in 0..joints {
             let next = lengths[i] + limits.period_s * rates[(i, 0)];
@@ -243,9 +248,39 @@ pub fn inverse_kinematics(
         }
     }
     cmd.locked_joints = locked[..joints].iter().filter(|&&x| x).count();
-    cmd.speed_scale = scale_to_rated_speed(&mut rates, limits.rated_speed_m_per_s)?;
+    cmd.speed_scale = main_scale;
     cmd.rates[..joints].copy_from_slice(rates.as_slice());
     Ok(())
+}
+
+/// A step as the sum of its priority levels' contributions, highest first (the last one
+/// the null-space term).
+#[derive(Clone, Copy, Debug)]
+struct Increments {
+    parts: [JointVector; 4],
+    count: usize,
+}
+
+/// Fits a step to the rated speed level by level: the main task's part is scaled (its
+/// direction kept) only if it alone is too fast, and each lower part then gets the largest
+/// share in [0, 1] that the speed limit still allows. Lower parts live in the null spaces
+/// of the higher ones, so a greedy lower task can no longer slow the main task down.
+/// Returns the rates and the main part's scale.
+fn fit_to_speed(inc: &Increments, rated: f64) -> Result<(JointVector, f64), ControlError> {
+    let mut rates = inc.parts[0];
+    let main_scale = scale_to_rated_speed(&mut rates, rated)?;
+    for part in &inc.parts[1..inc.count] {
+        let mut share = 1.0f64;
+        for (r, p) in rates.as_slice().iter().zip(part.as_slice()) {
+            if *p > 0.0 {
+                share = share.min((rated - r) / p);
+            } else if *p < 0.0 {
+                share = share.min((-rated - r) / p);
+            }
+        }
+        rates.axpy(share.clamp(0.0, 1.0), part);
+    }
+    Ok((rates, main_scale))
 }
 
 /// One solve with the locked actuators' columns removed.
@@ -257,9 +292,9 @@ fn solve_once(
     levels: &[Level],
     push: &JointVector,
     locked: &[bool; MAX_JOINTS],
-    damping: DampingConfig,
+    damping: [DampingConfig; 2],
     t: f64,
-) -> Result<JointVector, ControlError> {
+) -> Result<Increments, ControlError> {
     let joints = push.len();
     let mut d_r = *push;
     let mut jac = [
@@ -284,13 +319,17 @@ fn solve_once(
     let mut list: heapless::Vec<Task<'_, { crate::linalg::MAX_TASK_ROWS }, MAX_JOINTS>, 3> =
         heapless::Vec::new();
     for (i, (j, level)) in jac.iter().zip(levels).enumerate() {
-        let task = Task::new(j, &level.rate);
-        // The main task is damped near a singularity; lower levels are best effort anyway.
-        let task = if i == 0 { task.damped(damping) } else { task };
-        let _ = list.push(task);
+        // Every level is damped near its singularities. A lower level's projected Jacobian
+        // loses rank whenever the higher levels use up its freedom, and there its residual
+        // is large (it asks for what the freedom left cannot give), so it takes the
+        // stronger damping. Damping a level never disturbs the higher ones.
+        let _ = list.push(Task::new(j, &level.rate).damped(damping[usize::from(i > 0)]));
     }
     let sol = solve_priority(&list, Some(&d_r), &PriorityConfig::default())?;
-    Ok(sol.rates)
+    let count = levels.len() + 1;
+    let mut parts = [JointVector::zeros(joints, 1); 4];
+    parts[..count].copy_from_slice(&sol.increments[..count]);
+    Ok(Increments { parts, count })
 }
 
 /// Eqs. 21-23 with the free endplane's angular velocity ω_0 prescribed. Its linear
@@ -306,7 +345,7 @@ fn pseudokinematic(
     d_r: &JointVector,
     locked: &[bool; MAX_JOINTS],
     t: f64,
-) -> Result<JointVector, ControlError> {
+) -> Result<Increments, ControlError> {
     let n = chain.bays();
     let joints = 3 * n;
     let rot = scenario
@@ -367,5 +406,10 @@ fn pseudokinematic(
         },
         Tolerance::Default,
     )?;
-    Ok(sol.rates)
+    // One part: Eq. 23's tracking and momentum terms only predict the docking plane's motion
+    // together (the free endplane turns as prescribed only if both are executed), so they
+    // are scaled together.
+    let mut parts = [JointVector::zeros(joints, 1); 4];
+    parts[0] = sol.rates;
+    Ok(Increments { parts, count: 1 })
 }

@@ -109,6 +109,11 @@ pub struct PrioritySolution<const C: usize> {
     pub level_ranks: [usize; MAX_PRIORITY_LEVELS],
     /// λ² used per level (0 when undamped or far from singular).
     pub lambda_sq: [f64; MAX_PRIORITY_LEVELS],
+    /// What each level added to `rates` (its step Ĵ_i⁺(ċ_i − J_ci ḋ_{i−1})), and, after
+    /// the last level, the null-space term P_last ḋ_r: `rates` is their sum. Level i's
+    /// step lies in the null space of every higher level, so scaling it down (to respect a
+    /// speed limit, say) never disturbs the higher levels.
+    pub increments: [BoundedVector<C>; MAX_PRIORITY_LEVELS + 1],
 }
 
 /// Solves the levels in priority order, then adds `P_last ḋ_r` when `d_r` is given.
@@ -146,6 +151,7 @@ pub fn solve_priority<const R: usize, const C: usize>(
         levels: tasks.len(),
         level_ranks: [0; MAX_PRIORITY_LEVELS],
         lambda_sq: [0.0; MAX_PRIORITY_LEVELS],
+        increments: [BoundedVector::zeros(n, 1); MAX_PRIORITY_LEVELS + 1],
     };
     let mut svd = Svd::new(&BoundedMatrix::<R, C>::zeros(0, 0))?;
     let mut j_hat = BoundedMatrix::<R, C>::zeros(0, 0);
@@ -174,6 +180,7 @@ pub fn solve_priority<const R: usize, const C: usize>(
             }
         };
         sol.rates.axpy(1.0, &step);
+        sol.increments[i] = step;
         sol.level_ranks[i] = r;
         match cfg.form {
             ProjectorForm::Sum => subtract_row_space(&mut sol.projector, &svd, r),
@@ -184,6 +191,7 @@ pub fn solve_priority<const R: usize, const C: usize>(
         let mut h = BoundedVector::<C>::zeros(n, 1);
         ops::mul_into(&mut h, &sol.projector, d_r)?;
         sol.rates.axpy(1.0, &h);
+        sol.increments[tasks.len()] = h;
     }
     Ok(sol)
 }

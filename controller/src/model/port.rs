@@ -67,7 +67,11 @@ impl Port {
         DockingState {
             control: Vector5::new(centroid.x, centroid.y, centroid.z, phi, theta),
             position_error_m: (self.centre - centroid).norm(),
-            angle_error_rad: normal.dot(&self.axis()).clamp(-1.0, 1.0).acos(),
+            // atan2 keeps its precision at small angles, where acos of a dot product has none.
+            angle_error_rad: normal
+                .cross(&self.axis())
+                .norm()
+                .atan2(normal.dot(&self.axis())),
         }
     }
 

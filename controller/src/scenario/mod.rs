@@ -118,8 +118,11 @@ pub struct IkSettings {
     /// Damping switches on below this smallest singular value (of the actuator-rate task
     /// Jacobian, m/m and rad/m).
     pub damping_sigma: f64,
-    /// Largest damping factor λ.
+    /// Largest damping factor λ of the main task.
     pub damping_lambda: f64,
+    /// Largest damping factor λ of the lower-priority levels (they meet their
+    /// singularities whenever the higher levels use up their freedom).
+    pub lower_level_lambda: f64,
     /// The run stops as singular when the task Jacobian's smallest singular value stays
     /// below this.
     pub singular_sigma: f64,

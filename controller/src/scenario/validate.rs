@@ -93,6 +93,7 @@ impl Scenario {
         positive("ik.stroke_gain_m_per_s", ik.stroke_gain_m_per_s)?;
         positive("ik.damping_sigma", ik.damping_sigma)?;
         positive("ik.damping_lambda", ik.damping_lambda)?;
+        positive("ik.lower_level_lambda", ik.lower_level_lambda)?;
         positive("ik.singular_sigma", ik.singular_sigma)?;
         positive("ik.stall_window_s", ik.stall_window_s)?;
         if ik.singular_sigma >= ik.damping_sigma {
