@@ -341,10 +341,9 @@ impl Emulator {
         }
     }
 
-    /// Runs the line until [`EmulatorHandle::stop`]. The port must already be open; its
-    /// settings are applied best-effort (a pty master ignores them).
+    /// Runs the line until [`EmulatorHandle::stop`]. The port must already be open and
+    /// configured ([`crate::line::open`] for a real port; a pty needs nothing).
     pub fn run(&mut self, port: &mut dyn SerialPort) -> Result<(), EmulatorError> {
-        let _ = self.line.apply(port);
         self.t0 = Instant::now();
         self.last_advance_s = 0.0;
         self.structure_last_s = 0.0;

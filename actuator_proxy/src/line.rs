@@ -9,22 +9,29 @@ use std::time::Duration;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Parity {
-    None,
-    /// The Modbus default.
+    /// With two stop bits: the default framing (see [`LineSettings`]).
     #[default]
+    None,
+    /// Modbus's own default (8E1), for real ports that need it.
     Even,
     Odd,
 }
 
 /// Line settings: configuration, checked by [`LineSettings::validate`].
+///
+/// The default framing is 8N2: eight data bits, no parity, two stop bits. Like Modbus's
+/// 8E1 it makes an 11-bit character (the Modbus specification allows either), it works on
+/// every RS-485 adapter, and it also works on a Linux pseudo-terminal, where a parity flag
+/// does not survive the kernel's pty driver (pyserial then fails to reconfigure the port).
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LineSettings {
     /// Bits per second.
     pub baud: u32,
-    /// Parity; Modbus RTU's default is even.
+    /// Parity (default none).
     pub parity: Parity,
-    /// 1 or 2 (Modbus asks for 2 when there is no parity, so that a character is 11 bits).
+    /// 1 or 2 (default 2; Modbus asks for 2 when there is no parity, so that a character
+    /// is 11 bits).
     pub stop_bits: u8,
     /// Override of the 3.5-character inter-frame silence, seconds. Unset: the Modbus rule
     /// (3.5 characters, but 1.75 ms above 19200 baud).
@@ -35,8 +42,8 @@ impl Default for LineSettings {
     fn default() -> Self {
         Self {
             baud: 115_200,
-            parity: Parity::Even,
-            stop_bits: 1,
+            parity: Parity::None,
+            stop_bits: 2,
             inter_frame_silence_s: None,
         }
     }
@@ -200,11 +207,12 @@ pub struct PtyPair {
 
 /// Creates a pseudo-terminal pair in raw mode (posix_openpt, grantpt, unlockpt, cfmakeraw).
 pub fn pty_pair(line: &LineSettings) -> Result<PtyPair, LineError> {
-    let (master, mut slave) =
-        serialport::TTYPort::pair().map_err(|e| LineError::Pty(e.to_string()))?;
-    // The kernel ignores baud and parity on a pty; set them so both ends agree anyway.
-    // Some kernels refuse non-standard rates on a pty: that is harmless, timing is emulated.
-    let _ = line.apply(&mut slave);
+    let (master, slave) = serialport::TTYPort::pair().map_err(|e| LineError::Pty(e.to_string()))?;
+    // The kernel ignores baud and parity on a pty (timing is emulated), and the line is left
+    // in plain raw mode: whoever opens the slave side sets its own settings (setting them
+    // here with Linux's termios2 would leave flags that some clients, pyserial among them,
+    // cannot read back).
+    let _ = line;
     let slave_path = serialport::SerialPort::name(&slave)
         .ok_or_else(|| LineError::Pty("the pseudo-terminal has no slave path".into()))?;
     Ok(PtyPair {

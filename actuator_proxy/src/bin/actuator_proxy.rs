@@ -44,6 +44,9 @@ struct Cli {
     /// Parity: none, even or odd (overrides bus.parity).
     #[arg(long, value_parser = ["none", "even", "odd"])]
     parity: Option<String>,
+    /// Stop bits: 1 or 2 (overrides bus.stop_bits; the default framing is 8N2).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
+    stop_bits: Option<u8>,
     /// Length profile to drive (CSV: header t_s,l0_m,...,l11_m; lengths in metres).
     #[arg(long, value_name = "FILE.csv")]
     profile: Option<PathBuf>,
@@ -145,6 +148,9 @@ fn main() -> ExitCode {
             "odd" => Parity::Odd,
             _ => Parity::Even,
         };
+    }
+    if let Some(sb) = cli.stop_bits {
+        cfg.bus.stop_bits = sb;
     }
     if let Err(e) = cfg.validate("command line") {
         return fail(e);

@@ -42,6 +42,9 @@ struct Cli {
     /// Parity: none, even or odd (overrides bus.parity).
     #[arg(long, value_parser = ["none", "even", "odd"])]
     parity: Option<String>,
+    /// Stop bits: 1 or 2 (overrides bus.stop_bits; the default framing is 8N2).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
+    stop_bits: Option<u8>,
     /// Write the ground truth (true lengths, encoders, node positions) to this CSV file
     /// every 0.1 s.
     #[arg(long, value_name = "FILE")]
@@ -88,6 +91,9 @@ fn main() -> ExitCode {
             "odd" => Parity::Odd,
             _ => Parity::Even,
         };
+    }
+    if let Some(sb) = cli.stop_bits {
+        cfg.bus.stop_bits = sb;
     }
     if let Err(e) = cfg.validate("command line", &rig) {
         return fail(e);

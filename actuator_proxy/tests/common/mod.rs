@@ -110,6 +110,7 @@ pub fn drive(
 pub struct ChildGuard {
     pub child: Child,
     pub name: String,
+    lines: Option<std::sync::mpsc::Receiver<String>>,
 }
 
 impl Drop for ChildGuard {
@@ -134,37 +135,45 @@ impl ChildGuard {
     }
 
     /// Reads the child's stdout until a line satisfies `pred` (or EOF / timeout); returns
-    /// that line.
+    /// that line. Lines before it are dropped; later calls go on from there.
     pub fn wait_line(&mut self, timeout: Duration, pred: impl Fn(&str) -> bool) -> Option<String> {
-        let out = self.child.stdout.take()?;
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let mut r = BufReader::new(out);
-            let mut line = String::new();
-            loop {
-                line.clear();
-                match r.read_line(&mut line) {
-                    Ok(0) | Err(_) => break,
-                    Ok(_) => {
-                        if tx.send(line.trim_end().to_string()).is_err() {
-                            break;
+        if self.lines.is_none() {
+            let out = self.child.stdout.take()?;
+            let (tx, rx) = std::sync::mpsc::channel();
+            std::thread::spawn(move || {
+                let mut r = BufReader::new(out);
+                let mut line = String::new();
+                loop {
+                    line.clear();
+                    match r.read_line(&mut line) {
+                        Ok(0) | Err(_) => break,
+                        Ok(_) => {
+                            if tx.send(line.trim_end().to_string()).is_err() {
+                                break;
+                            }
                         }
                     }
                 }
-            }
-        });
+            });
+            self.lines = Some(rx);
+        }
+        let rx = self.lines.as_ref()?;
         let end = Instant::now() + timeout;
         loop {
             let left = end.saturating_duration_since(Instant::now());
             match rx.recv_timeout(left) {
-                Ok(l) if pred(&l) => {
-                    // Keep draining so the child never blocks on a full pipe.
-                    std::thread::spawn(move || for _ in rx {});
-                    return Some(l);
-                }
+                Ok(l) if pred(&l) => return Some(l),
                 Ok(_) => continue,
                 Err(_) => return None,
             }
+        }
+    }
+
+    pub fn new(child: Child, name: &str) -> ChildGuard {
+        ChildGuard {
+            child,
+            name: name.to_string(),
+            lines: None,
         }
     }
 }
@@ -202,10 +211,7 @@ pub fn spawn_python(script: &str, args: &[&str]) -> ChildGuard {
         .stdin(Stdio::null())
         .spawn()
         .expect("start python");
-    ChildGuard {
-        child,
-        name: script.to_string(),
-    }
+    ChildGuard::new(child, script)
 }
 
 /// Two pseudo-terminal pairs joined back to back: whatever is written on one slave comes

@@ -72,7 +72,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--port", required=True)
     ap.add_argument("--baud", type=int, default=115200)
-    ap.add_argument("--parity", default="E")
+    ap.add_argument("--parity", default="N")
+    ap.add_argument("--stopbits", type=int, default=2, choices=[1, 2])
     args = ap.parse_args()
 
     c = ModbusSerialClient(
@@ -80,7 +81,7 @@ def main():
         framer=FramerType.RTU,
         baudrate=args.baud,
         parity=args.parity,
-        stopbits=1,
+        stopbits=args.stopbits,
         bytesize=8,
         timeout=1,
         retries=2,

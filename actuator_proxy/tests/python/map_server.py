@@ -250,7 +250,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--port", required=True, help="serial device to serve")
     ap.add_argument("--baud", type=int, default=115200)
-    ap.add_argument("--parity", default="E", choices=["N", "E", "O"])
+    ap.add_argument("--parity", default="N", choices=["N", "E", "O"])
+    ap.add_argument("--stopbits", type=int, default=2, choices=[1, 2])
     ap.add_argument("--units", type=int, default=6)
     ap.add_argument("--map-version", type=lambda s: int(s, 0), default=0x0100)
     ap.add_argument("--start-pulses", type=int, default=9167)
@@ -271,7 +272,7 @@ def main():
             port=args.port,
             baudrate=args.baud,
             parity=args.parity,
-            stopbits=1,
+            stopbits=args.stopbits,
             bytesize=8,
             broadcast_enable=True,
             trace_connect=on_connect,

@@ -1,0 +1,209 @@
+//! The two binaries as an operator runs them: help, clear errors on bad input, a profile
+//! driven over the emulator's pty, fault injection on the emulator's standard input.
+
+mod common;
+
+use common::ChildGuard;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+const EMULATOR: &str = env!("CARGO_BIN_EXE_rig_emulator");
+const PROXY: &str = env!("CARGO_BIN_EXE_actuator_proxy");
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("actuator_proxy-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(PROXY).args(args).output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+struct Emu {
+    guard: ChildGuard,
+    path: String,
+}
+
+impl Emu {
+    fn start(args: &[&str]) -> Emu {
+        let child = Command::new(EMULATOR)
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut guard = ChildGuard::new(child, "rig_emulator");
+        let line = guard
+            .wait_line(Duration::from_secs(20), |l| l.contains("listening on"))
+            .expect("emulator prints its device");
+        let path = line
+            .split("listening on ")
+            .nth(1)
+            .and_then(|s| s.split_whitespace().next())
+            .unwrap()
+            .to_string();
+        Emu { guard, path }
+    }
+
+    fn send(&mut self, line: &str) {
+        let stdin = self.guard.child.stdin.as_mut().unwrap();
+        writeln!(stdin, "{line}").unwrap();
+        stdin.flush().unwrap();
+    }
+}
+
+fn profile(name: &str, duration_s: f64) -> PathBuf {
+    let p = tmp(name);
+    let mut times = Vec::new();
+    let mut rows = Vec::new();
+    let mut t = 0.0;
+    while t <= duration_s + 1e-9 {
+        let mut r = vec![0.0; 12];
+        common::sine_lengths(t, &mut r);
+        times.push(t);
+        rows.push(r);
+        t += 0.25;
+    }
+    std::fs::write(&p, actuator_proxy::profile::Profile::to_csv(&times, &rows)).unwrap();
+    p
+}
+
+#[test]
+fn help_texts_explain_the_binaries() {
+    let (code, out, _) = run(&["--help"]);
+    assert_eq!(code, 0);
+    for s in [
+        "--bus",
+        "--profile",
+        "--record",
+        "Exit status",
+        "refuses to run",
+    ] {
+        assert!(out.contains(s), "proxy help lacks {s}:\n{out}");
+    }
+    let o = Command::new(EMULATOR).arg("--help").output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success());
+    for s in [
+        "--device",
+        "pseudo-terminal",
+        "silent UNIT on|off",
+        "reboot UNIT",
+        "--truth-log",
+    ] {
+        assert!(out.contains(s), "emulator help lacks {s}:\n{out}");
+    }
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let (code, _, err) = run(&[]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--bus"), "{err}");
+    let (code, _, err) = run(&["--bus", "/dev/nonexistent-tty-for-test"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("cannot open serial device /dev/nonexistent-tty-for-test"),
+        "{err}"
+    );
+    let (code, _, err) = run(&["--bus", "/dev/null", "--baud", "fast"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("fast"), "{err}");
+    let cfg = tmp("bad.toml");
+    std::fs::write(&cfg, "[master]\nretries = 3\ntimeout = 1\n").unwrap();
+    let (code, _, err) = run(&["--bus", "/dev/null", "--config", cfg.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("bad.toml") && err.contains("timeout"), "{err}");
+    std::fs::write(&cfg, "[master]\nresponse_timeout_s = -1\n").unwrap();
+    let (code, _, err) = run(&["--bus", "/dev/null", "--config", cfg.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("master.response_timeout_s"), "{err}");
+    let prof = tmp("bad.csv");
+    std::fs::write(&prof, "t_s,l0_m\n0,0.5\n").unwrap();
+    let (code, _, err) = run(&["--bus", "/dev/null", "--profile", prof.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("header"), "{err}");
+    let o = Command::new(EMULATOR)
+        .args(["--baud", "12"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bus.baud"));
+}
+
+#[test]
+fn binaries_drive_a_profile_over_the_pty() {
+    let mut emu = Emu::start(&["--baud", "1000000"]);
+    let prof = profile("sine.csv", 1.5);
+    let rec = tmp("record.csv");
+    let (code, out, err) = run(&[
+        "--bus",
+        &emu.path,
+        "--baud",
+        "1000000",
+        "--profile",
+        prof.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "stdout:\n{out}\nstderr:\n{err}");
+    assert!(out.contains("processor 6: PMC-2(98)H"), "{out}");
+    assert!(out.contains("every axis settled"), "{out}");
+    let csv = std::fs::read_to_string(&rec).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("t_s,seq,bus_cycle_s,released,holding,target0_m"));
+    assert!(lines.count() >= 12);
+    // The emulator answers `status` with its truth.
+    emu.send("status");
+    let truth = emu
+        .guard
+        .wait_line(Duration::from_secs(5), |l| l.starts_with("truth"))
+        .expect("status line");
+    assert!(truth.contains("l11_m="), "{truth}");
+}
+
+#[test]
+fn fault_commands_on_the_emulator_stop_the_proxy() {
+    let mut emu = Emu::start(&["--baud", "1000000"]);
+    emu.send("silent 2 on");
+    std::thread::sleep(Duration::from_millis(300));
+    let (code, _, err) = run(&["--bus", &emu.path, "--baud", "1000000"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("processor 2") && err.contains("does not answer"),
+        "{err}"
+    );
+    emu.send("silent 2 off");
+    emu.send("nonsense 3");
+    std::thread::sleep(Duration::from_millis(300));
+    // A drive alarm in the middle of a profile: the proxy stops, says which axis, exit 2.
+    let prof = profile("long.csv", 20.0);
+    let child = Command::new(PROXY)
+        .args(["--bus", &emu.path, "--baud", "1000000", "--profile"])
+        .arg(&prof)
+        .env("RUST_LOG", "error")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut proxy = ChildGuard::new(child, "actuator_proxy");
+    std::thread::sleep(Duration::from_millis(1500));
+    emu.send("alarm 3");
+    let fault = proxy.wait_line(Duration::from_secs(10), |l| l.starts_with("FAULT"));
+    let status = proxy.wait_timeout(Duration::from_secs(10));
+    let fault = fault.expect("a FAULT line");
+    assert!(fault.contains("actuator 3: drive alarm"), "{fault}");
+    assert_eq!(status.and_then(|s| s.code()), Some(2));
+}

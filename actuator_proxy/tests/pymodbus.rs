@@ -1,0 +1,89 @@
+//! Interoperability with an independent Modbus implementation (pymodbus, installed from
+//! tests/requirements.txt): its RTU client drives the emulator through the documented map,
+//! and the proxy drives a pymodbus RTU server that implements the documented map. The Python
+//! processes are killed when a test ends, pass or fail.
+
+mod common;
+
+use actuator_proxy::error::ProxyError;
+use actuator_proxy::line;
+use actuator_proxy::proxy::ActuatorProxy;
+use common::*;
+use std::time::Duration;
+
+#[test]
+fn pymodbus_client_reads_and_drives_the_emulator() {
+    let emu = spawn(&emu_config(115_200));
+    let start = emu.handle.truth().encoders;
+    let mut py = spawn_python("client_drives_emulator.py", &["--port", &emu.slave_path]);
+    let ok = py.wait_line(Duration::from_secs(60), |l| {
+        l.contains("client_drives_emulator: OK") || l.contains("FAIL")
+    });
+    let status = py.wait_timeout(Duration::from_secs(10));
+    let line = ok.unwrap_or_else(|| panic!("the pymodbus client said nothing; exit {status:?}"));
+    assert!(line.contains(": OK"), "{line}");
+    assert!(status.is_some_and(|s| s.success()), "{status:?}");
+    // What it did is what the emulator's axes did.
+    let end = emu.handle.truth().encoders;
+    assert_eq!(end[0], start[0] + 100, "unit 1 axis 0");
+    assert_eq!(end[5], start[5] - 50, "unit 3 axis 1");
+    for i in [1, 2, 3, 4, 6, 7, 8, 9, 10, 11] {
+        assert_eq!(end[i], start[i], "actuator {i} moved");
+    }
+    let log = emu.handle.log();
+    assert!(log.broadcasts >= 1 && log.releases.iter().any(|r| r.seq == 7 && r.broadcast));
+    assert_eq!(log.frames_bad, 0, "{log:?}");
+}
+
+fn pymodbus_server(extra: &[&str]) -> (PtyBridge, ChildGuard) {
+    let bridge = PtyBridge::new(&Default::default());
+    let mut args = vec!["--port", bridge.a_path.as_str()];
+    args.extend_from_slice(extra);
+    let mut py = spawn_python("map_server.py", &args);
+    let ready = py.wait_line(Duration::from_secs(60), |l| l.contains("READY"));
+    assert!(ready.is_some(), "the pymodbus server did not start");
+    (bridge, py)
+}
+
+#[test]
+fn proxy_drives_a_pymodbus_server() {
+    let (bridge, _py) = pymodbus_server(&[]);
+    let mut cfg = proxy_config(115_200);
+    // Python answers in milliseconds, not microseconds.
+    cfg.master.response_timeout_s = 0.5;
+    let port = line::open(&bridge.b_path, &cfg.bus).unwrap();
+    let mut proxy =
+        ActuatorProxy::connect(port, &rig(), &cfg).expect("identifies 6 pymodbus processors");
+    assert_eq!(proxy.processors().count(), 6);
+    assert!(proxy.processors().all(|p| p.identity.firmware == 7));
+    let mut released = 0;
+    drive(&mut proxy, 2.0, 10.0, sine_lengths, |r| {
+        assert!(r.faults.is_empty(), "{:?}", r.faults);
+        released += usize::from(r.released);
+    })
+    .unwrap_or_else(|r| panic!("fatal fault: {:?}", r.faults));
+    assert!(released >= 10);
+    let r = proxy.read_back();
+    for (i, a) in r.axes().iter().enumerate() {
+        assert_eq!(a.position_pulses, a.target_pulses, "actuator {i}");
+    }
+    // Hold goes through the broadcast and every processor.
+    let r = proxy.hold();
+    assert!(r.holding);
+}
+
+#[test]
+fn proxy_refuses_a_processor_with_another_map_version() {
+    let (bridge, _py) = pymodbus_server(&["--map-version", "0x0200"]);
+    let mut cfg = proxy_config(115_200);
+    cfg.master.response_timeout_s = 0.5;
+    let port = line::open(&bridge.b_path, &cfg.bus).unwrap();
+    match ActuatorProxy::connect(port, &rig(), &cfg) {
+        Ok(_) => panic!("connected to an incompatible map"),
+        Err(e @ ProxyError::ProcessorIncompatible { unit: 1, .. }) => {
+            let m = e.to_string();
+            assert!(m.contains("register map 2.0"), "{m}");
+        }
+        Err(e) => panic!("unexpected error: {e}"),
+    }
+}
