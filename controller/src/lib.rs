@@ -14,6 +14,7 @@ pub mod offline;
 pub mod record;
 pub mod rig;
 pub mod scenario;
+pub mod singularity_search;
 
 /// Largest number of bays a chain may have (chosen at run time, 1..=MAX_BAYS).
 pub const MAX_BAYS: usize = 16;

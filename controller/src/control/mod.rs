@@ -22,7 +22,6 @@ use crate::scenario::{Kind, Scenario};
 use crate::MAX_JOINTS;
 use approach::{ApproachGoal, ApproachLimits, ApproachPlan};
 use solve::Holds;
-use tasks::HeldPose;
 
 /// Most obstacles a scenario may list.
 pub const MAX_OBSTACLES: usize = 4;
@@ -169,16 +168,16 @@ impl Controller {
             ))
         };
         let held = match scenario.kind {
-            Kind::DockingObstacle => Holds {
-                pose: Some(HeldPose::of(chain, 0)),
+            Kind::DockingObstacle if scenario.hold_free_endplane => Holds {
+                still: Some(0),
                 ports: [None, None],
             },
             Kind::SelfMotion => Holds {
-                pose: None,
+                still: None,
                 ports: [at_start(n), at_start(0)],
             },
             _ => Holds {
-                pose: None,
+                still: None,
                 ports: [None, None],
             },
         };

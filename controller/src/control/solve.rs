@@ -5,7 +5,7 @@
 //!   and the levels solved again,
 //! - the whole step scaled so that no actuator exceeds its rated speed (direction kept).
 
-use super::tasks::{self, HeldPose, Level};
+use super::tasks::{self, Level};
 use super::{Command, ControlError, Limits, Outcome, Stage};
 use crate::ik::limits::{scale_to_rated_speed, stroke_limit_rate, StrokeAvoidance, StrokeRange};
 use crate::ik::pinv::DampingConfig;
@@ -21,15 +21,13 @@ use nalgebra::Vector3;
 
 /// Passes of holding actuators at their limits and solving again.
 const CLAMP_PASSES: usize = 4;
-/// Gain that pulls held poses back when they drift, 1/s.
-const HOLD_GAIN_PER_S: f64 = 0.5;
 
-/// What the controller must hold still: a full pose (the free endplane in
+/// What the controller must hold: a plane kept still (the free endplane in
 /// docking-obstacle), or planes' centroids and normals as ports at their start poses
 /// (self-motion).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Holds {
-    pub pose: Option<HeldPose>,
+    pub still: Option<usize>,
     pub ports: [Option<(usize, Port)>; 2],
 }
 
@@ -111,14 +109,18 @@ fn build_levels(
             tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
             tasks::push_obstacles(&mut levels[1], chain, free, &scenario.obstacles, ik)
                 .ok_or(rows)?;
-            let held = holds.pose.as_ref().ok_or(ControlError::MissingPort)?;
-            tasks::push_hold(&mut levels[2], chain, free, held, HOLD_GAIN_PER_S).ok_or(rows)?;
-            if levels[1].rows() == 0 {
-                // No plane near an obstacle: the hold moves up a level.
-                levels.swap(1, 2);
-                return Ok(2);
+            if let Some(plane) = holds.still {
+                tasks::push_hold(&mut levels[2], chain, free, plane).ok_or(rows)?;
             }
-            Ok(3)
+            // Levels without rows (no plane near an obstacle, no hold) drop out.
+            let mut count = 1;
+            for i in 1..3 {
+                if levels[i].rows() > 0 {
+                    levels.swap(count, i);
+                    count += 1;
+                }
+            }
+            Ok(count)
         }
         Kind::DualDocking => {
             let port = docking.ok_or(ControlError::MissingPort)?;
@@ -261,15 +263,27 @@ struct Increments {
     count: usize,
 }
 
+/// Share of the rated speed the main task's part may take when lower parts want some: the
+/// rig is so slow that the main task alone saturates an actuator nearly every step, and a
+/// lower part (the hold, the stroke push) could then get no share at all.
+const MAIN_SPEED_BUDGET: f64 = 0.8;
+
 /// Fits a step to the rated speed level by level: the main task's part is scaled (its
-/// direction kept) only if it alone is too fast, and each lower part then gets the largest
-/// share in [0, 1] that the speed limit still allows. Lower parts live in the null spaces
-/// of the higher ones, so a greedy lower task can no longer slow the main task down.
+/// direction kept) to fit the rated speed, or [`MAIN_SPEED_BUDGET`] of it when lower parts
+/// are non-zero, and each lower part then gets the largest share in [0, 1] that the rated
+/// speed still allows. Lower parts live in the null spaces of the higher ones, so this
+/// never disturbs a higher task, and a greedy lower task cannot slow the main task down.
 /// Returns the rates and the main part's scale.
 fn fit_to_speed(inc: &Increments, rated: f64) -> Result<(JointVector, f64), ControlError> {
+    let lower = &inc.parts[1..inc.count];
+    let budget = if lower.iter().any(|p| p.max_abs() > 0.0) {
+        MAIN_SPEED_BUDGET
+    } else {
+        1.0
+    };
     let mut rates = inc.parts[0];
-    let main_scale = scale_to_rated_speed(&mut rates, rated)?;
-    for part in &inc.parts[1..inc.count] {
+    let main_scale = scale_to_rated_speed(&mut rates, budget * rated)?;
+    for part in lower {
         let mut share = 1.0f64;
         for (r, p) in rates.as_slice().iter().zip(part.as_slice()) {
             if *p > 0.0 {
@@ -326,9 +340,15 @@ fn solve_once(
         let _ = list.push(Task::new(j, &level.rate).damped(damping[usize::from(i > 0)]));
     }
     let sol = solve_priority(&list, Some(&d_r), &PriorityConfig::default())?;
-    let count = levels.len() + 1;
+    let mut count = levels.len() + 1;
     let mut parts = [JointVector::zeros(joints, 1); 4];
     parts[..count].copy_from_slice(&sol.increments[..count]);
+    if levels.len() > 1 && levels[1].fitted_with_main {
+        let corrective = parts[1];
+        parts[0].axpy(1.0, &corrective);
+        parts.copy_within(2..count, 1);
+        count -= 1;
+    }
     Ok(Increments { parts, count })
 }
 
@@ -393,23 +413,27 @@ fn pseudokinematic(
     }
     let axis = Vector3::from(rot.axis).normalize();
     let omega = axis * rot.amplitude_rad_per_s * (core::f64::consts::TAU * t / rot.period_s).sin();
-    let phi0_dot = JointVector::from_slice(omega.as_slice());
-    let sol = solve_pseudokinematic(
-        &PseudokinematicProblem {
+    // Eq. 23 is linear in (ẋ_e, Φ̇_0): solve for the prescribed rotation alone and for the
+    // docking alone. Each part conserves momentum by itself, so the speed fit may keep the
+    // rotation whole (it is the pattern the scenario prescribes) and slow only the docking.
+    let zero_task = TaskVector::zeros(xe_dot.len(), 1);
+    let zero_turn = JointVector::zeros(3, 1);
+    let turn = JointVector::from_slice(omega.as_slice());
+    let mut parts = [JointVector::zeros(joints, 1); 4];
+    for (part, (xe, phi0_dot, d_r2)) in parts
+        .iter_mut()
+        .zip([(&zero_task, &turn, None), (xe_dot, &zero_turn, Some(d_r))])
+    {
+        let pb = PseudokinematicProblem {
             j_0: &j_0,
             j_d: &j_d,
             h_0: &h_0,
             h_d: &h_d,
-            phi0_dot: &phi0_dot,
-            xe_dot,
-            d_r2: Some(d_r),
-        },
-        Tolerance::Default,
-    )?;
-    // One part: Eq. 23's tracking and momentum terms only predict the docking plane's motion
-    // together (the free endplane turns as prescribed only if both are executed), so they
-    // are scaled together.
-    let mut parts = [JointVector::zeros(joints, 1); 4];
-    parts[0] = sol.rates;
-    Ok(Increments { parts, count: 1 })
+            phi0_dot,
+            xe_dot: xe,
+            d_r2,
+        };
+        *part = solve_pseudokinematic(&pb, Tolerance::Default)?.rates;
+    }
+    Ok(Increments { parts, count: 2 })
 }

@@ -8,13 +8,17 @@ use crate::model::chain::ChainPose;
 use crate::model::jacobian::FreeFloating;
 use crate::model::port::{DockingState, Port, Reference};
 use crate::scenario::{IkSettings, Obstacle};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 
 /// One level under construction: `rows × 3N` Jacobian and its task rate.
 #[derive(Clone, Debug)]
 pub struct Level {
     pub jacobian: TaskMatrix,
     pub rate: TaskVector,
+    /// This level corrects the main task's motion (obstacle avoidance): it keeps the
+    /// planes clear only at the full share of that motion, so the speed fit scales the two
+    /// as one.
+    pub fitted_with_main: bool,
 }
 
 impl Level {
@@ -23,6 +27,7 @@ impl Level {
         Self {
             jacobian: TaskMatrix::zeros(0, joints),
             rate: TaskVector::zeros(0, 1),
+            fitted_with_main: false,
         }
     }
 
@@ -81,56 +86,21 @@ pub fn push_docking(
     Some(state)
 }
 
-/// A plane pose to hold: centroid and orientation at the start.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HeldPose {
-    pub plane: usize,
-    pub centroid: Vector3<f64>,
-    pub attitude: UnitQuaternion<f64>,
-}
-
-impl HeldPose {
-    /// Passive plane `plane`'s pose now.
-    pub fn of(chain: &ChainPose, plane: usize) -> Self {
-        Self {
-            plane,
-            centroid: *chain.plane_origin(plane),
-            attitude: UnitQuaternion::from_matrix(chain.plane_rotation(plane)),
-        }
-    }
-
-    /// (position error m, rotation error rad) of the plane now.
-    pub fn error(&self, chain: &ChainPose) -> (f64, f64) {
-        let now = UnitQuaternion::from_matrix(chain.plane_rotation(self.plane));
-        (
-            (chain.plane_origin(self.plane) - self.centroid).norm(),
-            self.attitude.angle_to(&now),
-        )
-    }
-}
-
-/// Appends 6 rows holding a plane's full pose (centroid velocity and angular velocity),
-/// with a proportional correction of any drift.
+/// Appends 6 rows holding a plane still: its centroid velocity and angular velocity zero
+/// ("kept static", §III.C.1). No pull back to the start pose: as a lower level it only
+/// gets the freedom the higher ones leave, and chasing an old pose would spend that on
+/// large corrections.
 pub fn push_hold(
     level: &mut Level,
     chain: &ChainPose,
     free: &FreeFloating,
-    held: &HeldPose,
-    gain: f64,
+    plane: usize,
 ) -> Option<()> {
     let row0 = level.grow(6)?;
-    let centroid = chain.plane_origin(held.plane);
-    free.point(chain, held.plane, centroid)
+    free.point(chain, plane, chain.plane_origin(plane))
         .write_rows(&mut level.jacobian, row0);
-    free.plane_angular(held.plane)
+    free.plane_angular(plane)
         .write_rows(&mut level.jacobian, row0 + 3);
-    let v = gain * (held.centroid - centroid);
-    let now = UnitQuaternion::from_matrix(chain.plane_rotation(held.plane));
-    let w = gain * (held.attitude * now.inverse()).scaled_axis();
-    for i in 0..3 {
-        level.rate[(row0 + i, 0)] = v[i];
-        level.rate[(row0 + 3 + i, 0)] = w[i];
-    }
     Some(())
 }
 
@@ -162,6 +132,7 @@ pub fn push_obstacles(
             row.write_mapped_rows(&map, &mut level.jacobian, row0);
             let depth = ((o.influence_m - gap) / (o.influence_m - o.clearance_m)).clamp(0.0, 2.0);
             level.rate[(row0, 0)] = ik.max_speed_m_per_s * depth * depth;
+            level.fitted_with_main = true;
         }
     }
     Some(smallest)

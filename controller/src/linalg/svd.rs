@@ -197,6 +197,15 @@ fn orthogonalize<const R1: usize, const C1: usize, const R2: usize, const C2: us
     let k = w.cols();
     // A pair counts as orthogonal when its cosine is below this (Demmel–Veselić use m·ε).
     let tol = (w.rows().max(1) as f64) * f64::EPSILON;
+    // A column this small against the whole matrix is rounding noise (a projected
+    // Jacobian's lost rank, say): its cosine with anything is noise too and may never fall
+    // below `tol`, so such pairs are left alone. The σ it stands for is below every rank
+    // tolerance and is reported as what the column's norm is.
+    let negligible = {
+        let fro2 = w.view().norm_squared();
+        let floor = tol * fro2.sqrt();
+        floor * floor
+    };
     let mut wv = w.view_mut();
     let mut av = acc.view_mut();
     for sweep in 1..=MAX_SWEEPS {
@@ -206,7 +215,10 @@ fn orthogonalize<const R1: usize, const C1: usize, const R2: usize, const C2: us
                 let alpha = wv.column(i).norm_squared();
                 let beta = wv.column(j).norm_squared();
                 let gamma = wv.column(i).dot(&wv.column(j));
-                if gamma == 0.0 || gamma.abs() <= tol * alpha.sqrt() * beta.sqrt() {
+                if gamma == 0.0
+                    || alpha.min(beta) <= negligible
+                    || gamma.abs() <= tol * alpha.sqrt() * beta.sqrt()
+                {
                     continue;
                 }
                 rotated = true;

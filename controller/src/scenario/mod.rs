@@ -71,6 +71,9 @@ pub struct Scenario {
     pub approach: Option<Approach>,
     #[serde(default, rename = "obstacle")]
     pub obstacles: Vec<Obstacle>,
+    /// Docking-obstacle: hold the free endplane still as the second-order task (Eq. 18).
+    #[serde(default)]
+    pub hold_free_endplane: bool,
     /// Self-motion: the passive plane's velocity pattern.
     pub pattern: Option<PlanePattern>,
     /// Pseudokinematic: the free endplane's prescribed angular velocity.
