@@ -100,7 +100,12 @@ fn main() {
         .max(5);
     let rig = Rig::paper_default();
     for baud in [115_200, 1_000_000] {
-        bench(&rig, baud, EmulatorConfig::default().emulator.turnaround_s, cycles);
+        bench(
+            &rig,
+            baud,
+            EmulatorConfig::default().emulator.turnaround_s,
+            cycles,
+        );
         bench(&rig, baud, 0.0, cycles);
     }
 }

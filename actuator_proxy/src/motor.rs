@@ -359,7 +359,7 @@ impl Axis {
 
     /// Advances the axis by `dt_s` seconds (in sub-steps of at most [`MAX_SUBSTEP_S`]).
     pub fn advance(&mut self, dt_s: f64) {
-        if !(dt_s > 0.0) {
+        if dt_s.is_nan() || dt_s <= 0.0 {
             return;
         }
         let n = (dt_s / MAX_SUBSTEP_S).ceil().max(1.0) as usize;

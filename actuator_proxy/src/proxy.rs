@@ -774,6 +774,14 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     }
 }
 
+/// A processor speaks a compatible map when its major version is ours and its minor version
+/// is at least ours (minor versions only add registers). (Always true for the minor while
+/// ours is 0; kept for when it is not.)
+#[allow(clippy::absurd_extreme_comparisons)]
+fn map_compatible(major: u8, minor: u8) -> bool {
+    major == MAP_VERSION_MAJOR && minor >= MAP_VERSION_MINOR
+}
+
 fn check_identity(unit: u8, id: &Identity) -> Result<(), ProxyError> {
     if id.processor_id != PROCESSOR_ID {
         return Err(ProxyError::ProcessorIncompatible {
@@ -784,7 +792,7 @@ fn check_identity(unit: u8, id: &Identity) -> Result<(), ProxyError> {
             ),
         });
     }
-    if id.map_major() != MAP_VERSION_MAJOR || id.map_minor() < MAP_VERSION_MINOR {
+    if !map_compatible(id.map_major(), id.map_minor()) {
         return Err(ProxyError::ProcessorIncompatible {
             unit,
             reason: format!(

@@ -206,7 +206,7 @@ impl ControlProcessor {
                 Some(f)
             }
             input::RX_ERRORS => Some(self.rx_errors),
-            a if a >= input::AXIS_STATUS_BASE && a < input::STATUS_BASE + input::STATUS_LEN => {
+            a if (input::AXIS_STATUS_BASE..input::STATUS_BASE + input::STATUS_LEN).contains(&a) => {
                 let off = a - input::AXIS_STATUS_BASE;
                 let axis = usize::from(off / input::AXIS_STATUS_STRIDE);
                 let reg = usize::from(off % input::AXIS_STATUS_STRIDE);
@@ -220,8 +220,9 @@ impl ControlProcessor {
         match addr {
             holding::WATCHDOG_MS => Some(self.watchdog_ms),
             holding::RELEASE => Some(self.release_seq),
-            a if a >= holding::AXIS_COMMAND_BASE
-                && a < holding::AXIS_COMMAND_BASE + 2 * holding::AXIS_COMMAND_STRIDE =>
+            a if (holding::AXIS_COMMAND_BASE
+                ..holding::AXIS_COMMAND_BASE + 2 * holding::AXIS_COMMAND_STRIDE)
+                .contains(&a) =>
             {
                 let off = a - holding::AXIS_COMMAND_BASE;
                 let axis = usize::from(off / holding::AXIS_COMMAND_STRIDE);

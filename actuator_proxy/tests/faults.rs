@@ -172,7 +172,7 @@ fn until_fault(
         }
     });
     match r {
-        Err(rep) => rep,
+        Err(rep) => *rep,
         Ok(_) => panic!("{fault:?} was not detected"),
     }
 }

@@ -65,7 +65,7 @@ pub fn drive(
     settle_s: f64,
     f: impl Fn(f64, &mut [f64]),
     mut each: impl FnMut(&StepReport),
-) -> Result<usize, StepReport> {
+) -> Result<usize, Box<StepReport>> {
     let n = proxy.axis_count();
     let period = proxy.period_s();
     let mut targets = vec![0.0; n];
@@ -80,7 +80,7 @@ pub fn drive(
         steps += 1;
         each(r);
         if r.has_fatal() {
-            return Err(r.clone());
+            return Err(Box::new(r.clone()));
         }
         if t >= duration_s {
             if r.all_settled() {
@@ -243,13 +243,10 @@ impl PtyBridge {
                 let mut buf = [0u8; 512];
                 let _ = serialport::SerialPort::set_timeout(&mut from, Duration::from_millis(20));
                 while !stop.load(Ordering::SeqCst) {
-                    match from.read(&mut buf) {
-                        Ok(n) if n > 0 => {
-                            if to.write_all(&buf[..n]).is_err() {
-                                break;
-                            }
+                    if let Ok(n) = from.read(&mut buf) {
+                        if n > 0 && to.write_all(&buf[..n]).is_err() {
+                            break;
                         }
-                        _ => {}
                     }
                 }
             }));
