@@ -1057,3 +1057,146 @@ fn classifies_constructed_configurations() {
     nan[(0, 0)] = f64::NAN;
     assert!(classify_singularity(&nan, &full, tol).is_err());
 }
+
+/// A projected Jacobian whose lost rank shows up as rounding noise (rows ~1e-17 of the
+/// rest): Jacobi must still converge, and the noise must not count as rank.
+#[test]
+fn svd_converges_with_noise_rows() {
+    let mut rng = StdRng::seed_from_u64(99);
+    for trial in 0..200 {
+        let mut a: M<24, 48> = random(&mut rng, 6, 12);
+        let noisy = 1 + trial % 5;
+        for i in 6 - noisy..6 {
+            for j in 0..12 {
+                a[(i, j)] = rng.random_range(-1.0..1.0) * 1e-17 * (1.0 + (trial % 7) as f64);
+            }
+        }
+        let svd = Svd::new(&a).expect("converges");
+        assert_eq!(svd.rank(Tolerance::Default).unwrap(), 6 - noisy);
+        check_svd(&a);
+    }
+}
+
+/// The priority solution is the sum of its per-level increments, and each increment lies
+/// in the null space of every higher level.
+#[test]
+fn priority_increments_sum_to_the_rates_and_respect_priority() {
+    let mut rng = StdRng::seed_from_u64(100);
+    let j0: TaskMatrix = random(&mut rng, 5, 12);
+    let j1: TaskMatrix = random(&mut rng, 4, 12);
+    let j2: TaskMatrix = random(&mut rng, 6, 12);
+    let r0 = TaskVector::from_fn(5, 1, |_, _| rng.random_range(-1.0..1.0));
+    let r1 = TaskVector::from_fn(4, 1, |_, _| rng.random_range(-1.0..1.0));
+    let r2 = TaskVector::from_fn(6, 1, |_, _| rng.random_range(-1.0..1.0));
+    let d_r = JointVector::from_fn(12, 1, |_, _| rng.random_range(-1.0..1.0));
+    let tasks = [
+        Task::new(&j0, &r0),
+        Task::new(&j1, &r1),
+        Task::new(&j2, &r2),
+    ];
+    let sol = solve_priority(&tasks, Some(&d_r), &PriorityConfig::default()).unwrap();
+    let mut sum = JointVector::zeros(12, 1);
+    for inc in &sol.increments[..4] {
+        sum.axpy(1.0, inc);
+    }
+    for i in 0..12 {
+        assert!((sum[(i, 0)] - sol.rates[(i, 0)]).abs() < 1e-12);
+    }
+    let jacobians = [&j0, &j1, &j2];
+    for (level, inc) in sol.increments[..4].iter().enumerate() {
+        for higher in &jacobians[..level.min(3)] {
+            for r in 0..higher.rows() {
+                let v: f64 = (0..12).map(|c| higher[(r, c)] * inc[(c, 0)]).sum();
+                assert!(
+                    v.abs() < 1e-10,
+                    "level {level} increment moves a higher level by {v}"
+                );
+            }
+        }
+    }
+}
+
+/// A 6×12 hold level with locked actuators' columns zeroed, taken from a run where Jacobi
+/// once failed to converge: rank 5 with σ_6 ~ 6e-17.
+#[test]
+fn svd_converges_on_a_locked_hold_level() {
+    let w = [
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        -0.1307138987165351,
+        -0.3561366181794748,
+        -0.14814121090666865,
+        0.0,
+        0.0,
+        -0.24189051396298533,
+        -0.18010978673537126,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.03158283949608748,
+        0.07847324568537034,
+        -0.0552351880849055,
+        0.0,
+        0.0,
+        0.0023029806446303643,
+        0.06297468718856992,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        -0.15390901490586972,
+        -0.5221282688348611,
+        -0.14601097513591738,
+        0.0,
+        0.0,
+        -0.26505041849461897,
+        -0.1995664761983027,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.179285308804808,
+        0.34303743768607187,
+        -0.20896454099797734,
+        0.0,
+        0.0,
+        0.032160405057053046,
+        0.36421451645985026,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.4072482427402593,
+        1.1557364690572425,
+        0.3913914269782981,
+        0.0,
+        0.0,
+        0.6757867124147354,
+        0.5611788155051317,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        -0.19070915042944717,
+        -0.11408480663337624,
+        0.08017077271921175,
+        0.0,
+        0.0,
+        -0.020552912826534375,
+        -0.3936579530811287,
+        0.0,
+    ];
+    // `w` is the transposed 12×6 matrix, column-major: entry (i, j) of A (6×12) is w[12 i + j].
+    let a: M<24, 48> = M::from_fn(6, 12, |i, j| w[12 * i + j]);
+    let svd = Svd::new(&a).expect("converges");
+    assert_eq!(svd.rank(Tolerance::Default).unwrap(), 5);
+    check_svd(&a);
+}

@@ -197,15 +197,11 @@ fn orthogonalize<const R1: usize, const C1: usize, const R2: usize, const C2: us
     let k = w.cols();
     // A pair counts as orthogonal when its cosine is below this (Demmel–Veselić use m·ε).
     let tol = (w.rows().max(1) as f64) * f64::EPSILON;
-    // A column this small against the whole matrix is rounding noise (a projected
-    // Jacobian's lost rank, say): its cosine with anything is noise too and may never fall
-    // below `tol`, so such pairs are left alone. The σ it stands for is below every rank
-    // tolerance and is reported as what the column's norm is.
-    let negligible = {
-        let fro2 = w.view().norm_squared();
-        let floor = tol * fro2.sqrt();
-        floor * floor
-    };
+    // A column below ε‖A‖_F is rounding noise (the lost rank of a projected Jacobian, a
+    // locked actuator's leftovers): its cosine with any other column is noise too and can
+    // stay above `tol` for ever, so pairs with such a column are not rotated, and `finish`
+    // replaces its direction. ε‖A‖_F is below every rank tolerance (max(m,n)·ε·σ_max).
+    let negligible = noise_floor(w).powi(2);
     let mut wv = w.view_mut();
     let mut av = acc.view_mut();
     for sweep in 1..=MAX_SWEEPS {
@@ -247,6 +243,11 @@ fn rotate<const R: usize>(m: &mut ViewMut<'_, R>, i: usize, j: usize, c: f64, s:
     }
 }
 
+/// Column norm below which a column of `w` is rounding noise: ε‖w‖_F.
+fn noise_floor<const R: usize, const C: usize>(w: &BoundedMatrix<R, C>) -> f64 {
+    f64::EPSILON * w.view().norm()
+}
+
 /// Sorts by column norm (descending, permuting `acc` alike), stores the norms in `sigma`
 /// and normalises the columns of `w`, completing the undefined ones.
 fn finish<const R1: usize, const C1: usize, const R2: usize, const C2: usize>(
@@ -255,6 +256,7 @@ fn finish<const R1: usize, const C1: usize, const R2: usize, const C2: usize>(
     sigma: &mut [f64],
 ) {
     let k = w.cols();
+    let noise = noise_floor(w);
     let mut wv = w.view_mut();
     let mut av = acc.view_mut();
     for (j, s) in sigma.iter_mut().enumerate() {
@@ -268,9 +270,10 @@ fn finish<const R1: usize, const C1: usize, const R2: usize, const C2: usize>(
             av.swap_columns(i, best);
         }
     }
-    // Below this the column is rounding noise whose direction cannot be normalised
-    // reliably (or is exactly zero); σ itself is kept, the error is ≤ σ ≤ ε²·σ_max.
-    let floor = sigma.first().copied().unwrap_or(0.0) * f64::EPSILON * f64::EPSILON;
+    // Below this the column is rounding noise whose direction is not orthogonal to the
+    // others (`orthogonalize` leaves it alone) or exactly zero: σ is kept, the direction
+    // completed, and the error is ≤ σ < ε‖A‖_F.
+    let floor = noise;
     let defined = sigma.iter().take_while(|&&s| s > floor && s > 0.0).count();
     for (j, &s) in sigma[..defined].iter().enumerate() {
         wv.column_mut(j).scale_mut(1.0 / s);
