@@ -257,6 +257,27 @@ impl IpcConfig {
         }
     }
 
+    /// A process's configuration from its command line: `prefix` and `domain` when given,
+    /// else as [`IpcConfig::from_env`].
+    pub fn from_args(
+        prefix: Option<&str>,
+        domain: Option<&str>,
+        period: Duration,
+    ) -> Result<Self, TransportError> {
+        let mut config = match prefix {
+            Some(p) => Self::new(Prefix::new(p)?, period)?,
+            None => Self::new(prefix_from_env()?, period)?,
+        };
+        let domain = match domain {
+            Some(d) => Some(d.to_string()),
+            None => env_var(DOMAIN_ENV)?,
+        };
+        if let Some(d) = domain {
+            config = config.with_domain(&d)?;
+        }
+        Ok(config)
+    }
+
     /// Puts the run into its own iceoryx2 domain (iceoryx2's `global.prefix`): its nodes and
     /// services are invisible to every other domain, stale-node cleanup included.
     pub fn with_domain(mut self, domain: &str) -> Result<Self, TransportError> {

@@ -61,6 +61,20 @@ impl Outcome {
         matches!(self, Outcome::Docked | Outcome::PatternCompleted)
     }
 
+    /// The outcome named by [`Outcome::as_str`].
+    pub fn parse(word: &str) -> Option<Outcome> {
+        [
+            Outcome::Docked,
+            Outcome::PatternCompleted,
+            Outcome::Singular,
+            Outcome::Unreachable,
+            Outcome::Limit,
+            Outcome::Timeout,
+        ]
+        .into_iter()
+        .find(|o| o.as_str() == word.trim())
+    }
+
     /// One word for logs and summaries.
     pub fn as_str(self) -> &'static str {
         match self {

@@ -2,8 +2,11 @@
 //!
 //! Subcommands are thin wrappers around the controller library; each lives in its own module.
 
+mod children;
+mod launch;
 mod model;
 mod simulate;
+mod status;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -46,6 +49,74 @@ enum Command {
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
         every: u64,
     },
+    /// Run the docking experiment on this host: the simulator, the supervisor and the
+    /// actuator proxy as three processes sharing memory (iceoryx2), against the rig
+    /// emulator or, with --bus, the real drives. Prints the run's summary like `simulate`.
+    /// Exit status 0: docked; 1: the scenario stopped with a reason or did not finish;
+    /// 2: bad input; 3: a process died (the others were stopped).
+    Launch {
+        /// Shipped scenario name or scenario file.
+        #[arg(long, default_value = "docking")]
+        scenario: String,
+        /// Rig description (TOML); default: the paper's 4-bay rig.
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+        /// Serial device of the real motor processor bus (e.g. /dev/ttyUSB0); without it the
+        /// rig emulator is started on a pseudo-terminal.
+        #[arg(long, value_name = "DEVICE")]
+        bus: Option<String>,
+        /// Write the run log (CSV, one row per control step, the emulator's true nodes).
+        #[arg(long, value_name = "FILE.csv")]
+        record: Option<PathBuf>,
+        /// Run this many times faster than real time (default: 1 on real drives, 8 on the
+        /// emulator).
+        #[arg(long)]
+        time_scale: Option<f64>,
+        /// Line speed of the bus in bits/s (default: the rig's on real drives, 1000000 on
+        /// the emulator).
+        #[arg(long)]
+        baud: Option<u32>,
+        #[command(flatten)]
+        run: RunArgs,
+        /// Give up after this many seconds of wall time (default: the scenario's time limit,
+        /// time-scaled, plus a minute).
+        #[arg(long)]
+        timeout_s: Option<f64>,
+    },
+    /// Show a running trio: its processes, the supervisor's mode, step, counters and
+    /// latched faults, the last actuator state and the simulator's stage.
+    Status {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Rig description (TOML) of the run; default: the paper's 4-bay rig.
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+        /// The run's time scale (it sets the period the services were opened with).
+        #[arg(long, default_value_t = 8.0)]
+        time_scale: f64,
+    },
+    /// Clear the supervisor's latched faults (after an emergency stop) so the run can go on.
+    Reset {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Rig description (TOML) of the run; default: the paper's 4-bay rig.
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+        /// The run's time scale (it sets the period the services were opened with).
+        #[arg(long, default_value_t = 8.0)]
+        time_scale: f64,
+    },
+}
+
+/// Which run on this host (several can share it).
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// Service-name prefix of the run (default: $VGT_IPC_PREFIX or "vgt").
+    #[arg(long)]
+    prefix: Option<String>,
+    /// iceoryx2 domain of the run (default: $VGT_IPC_DOMAIN or iceoryx2's own).
+    #[arg(long)]
+    domain: Option<String>,
 }
 
 fn main() -> ExitCode {
@@ -65,6 +136,46 @@ fn main() -> ExitCode {
             record,
             every,
         } => simulate::run(&scenario, rig.as_deref(), record.as_deref(), every as usize),
+        Command::Launch {
+            scenario,
+            rig,
+            bus,
+            record,
+            time_scale,
+            baud,
+            run,
+            timeout_s,
+        } => launch::run(&launch::LaunchArgs {
+            scenario,
+            rig,
+            bus,
+            record,
+            time_scale,
+            prefix: run.prefix,
+            domain: run.domain,
+            baud,
+            timeout_s,
+        }),
+        Command::Status {
+            run,
+            rig,
+            time_scale,
+        } => status::status(
+            run.prefix.as_deref(),
+            run.domain.as_deref(),
+            rig.as_deref(),
+            time_scale,
+        ),
+        Command::Reset {
+            run,
+            rig,
+            time_scale,
+        } => status::reset(
+            run.prefix.as_deref(),
+            run.domain.as_deref(),
+            rig.as_deref(),
+            time_scale,
+        ),
     };
     match result {
         Ok(code) => code,

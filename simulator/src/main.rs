@@ -1,0 +1,159 @@
+//! `simulator`: the paper's simulator process. Each actuator state (step k) it receives is
+//! answered with the joint rates for step k+1, computed one step ahead of execution.
+
+use clap::Parser;
+use controller::rig::Rig;
+use controller::scenario::Scenario;
+use shared_types::transport::iceoryx2::prelude::CallbackProgression;
+use shared_types::transport::{monotonic_ns, CleanupScope, IpcConfig, IpcNode};
+use shared_types::{ActuatorState, Control, ControlCommand, JointRates, ScenarioStage, Verdict};
+use simulator::SimulatorCore;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// The VGT simulator process: plans every next control step of the running scenario.
+///
+/// It waits for the actuator proxy's state of step k (shared memory, iceoryx2), predicts
+/// the lengths at the end of step k from the command the supervisor approved for it,
+/// computes the rates for step k+1 and publishes them for the supervisor to check.
+#[derive(Parser, Debug)]
+#[command(name = "simulator", version, about, long_about)]
+struct Args {
+    /// Shipped scenario name or scenario file.
+    #[arg(long, default_value = "docking")]
+    scenario: String,
+    /// Rig description (TOML); default: the paper's 4-bay rig.
+    #[arg(long, value_name = "FILE")]
+    rig: Option<PathBuf>,
+    /// Service-name prefix shared by the trio (default: $VGT_IPC_PREFIX or "vgt").
+    #[arg(long)]
+    prefix: Option<String>,
+    /// iceoryx2 domain, to keep runs apart on one host (default: $VGT_IPC_DOMAIN).
+    #[arg(long)]
+    domain: Option<String>,
+    /// Run this many times faster than the rig's real time (the control period is divided
+    /// by it). 1 on a real rig.
+    #[arg(long, default_value_t = 1.0)]
+    time_scale: f64,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    match run(&args) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("simulator: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    let rig = match &args.rig {
+        Some(p) => Rig::load(p)?,
+        None => Rig::paper_default(),
+    };
+    let scenario = Scenario::load(&args.scenario, &rig)?;
+    if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
+        return Err(format!("--time-scale must be > 0, got {}", args.time_scale).into());
+    }
+    let wall_period = Duration::from_secs_f64(rig.control.period_s / args.time_scale);
+    let config = IpcConfig::from_args(args.prefix.as_deref(), args.domain.as_deref(), wall_period)?;
+    let node = IpcNode::create(&config, "simulator")?;
+    let cleaned = node.remove_dead_nodes(CleanupScope::Prefix(config.prefix()))?;
+    if cleaned.removed > 0 {
+        tracing::warn!(
+            removed = cleaned.removed,
+            "removed stale resources of dead processes"
+        );
+    }
+    let states = node.subscriber::<ActuatorState>()?;
+    let verdicts = node.subscriber::<Verdict>()?;
+    let control = node.subscriber::<Control>()?;
+    let mut rates = node.publisher::<JointRates>()?;
+    let waitset = node.waitset()?;
+    let state_guard = states.attach_to(&waitset)?;
+    let control_guard = control.attach_to(&waitset)?;
+    tracing::info!(scenario = %scenario.name, prefix = %config.prefix(), period_ms = wall_period.as_secs_f64() * 1e3, "simulator ready");
+
+    let mut core = SimulatorCore::new(&rig, &scenario);
+    let mut last_verdict: Option<Verdict> = None;
+    let mut missed = 0u64;
+    let mut failure: Option<String> = None;
+    let mut announced = false;
+    waitset.wait_and_process(|id| {
+        if id.has_event_from(&control_guard) {
+            let _ = control.take_events();
+            while let Ok(Some(c)) = control.receive() {
+                if matches!(c.payload().command(), Ok(ControlCommand::Shutdown)) {
+                    tracing::info!("shutdown requested");
+                    return CallbackProgression::Stop;
+                }
+            }
+        }
+        if id.has_missed_deadline(&state_guard) {
+            missed += 1;
+            tracing::warn!(missed, "no actuator state within two periods");
+        }
+        if !id.has_event_from(&state_guard) {
+            return CallbackProgression::Continue;
+        }
+        let _ = states.take_events();
+        match verdicts.receive_latest() {
+            Ok(Some(v)) => last_verdict = Some(v),
+            Ok(None) => {}
+            Err(e) => tracing::warn!("verdict rejected: {e}"),
+        }
+        loop {
+            let state = match states.receive() {
+                Ok(Some(s)) => *s.payload(),
+                Ok(None) => break,
+                Err(e) => {
+                    tracing::warn!("actuator state rejected: {e}");
+                    continue;
+                }
+            };
+            let stamp = monotonic_ns().unwrap_or(0);
+            match core.on_state(&state, last_verdict.as_ref(), stamp) {
+                Ok(out) => {
+                    if let Err(e) = rates.publish(&out) {
+                        failure = Some(format!("publishing joint rates: {e}"));
+                        return CallbackProgression::Stop;
+                    }
+                    let done = matches!(
+                        out.stage(),
+                        Ok(ScenarioStage::Docked | ScenarioStage::Aborted)
+                    );
+                    if done && !announced {
+                        announced = true;
+                        let outcome = core.outcome().map_or("?", |o| o.as_str());
+                        tracing::info!(outcome, step = state.header.step, "scenario finished");
+                        // For the launcher, which reports it.
+                        println!("outcome: {outcome}");
+                    }
+                }
+                Err(e) => {
+                    failure = Some(e.to_string());
+                    return CallbackProgression::Stop;
+                }
+            }
+        }
+        CallbackProgression::Continue
+    })?;
+    if let Some(f) = failure {
+        return Err(f.into());
+    }
+    tracing::info!(missed_deadlines = missed, "simulator stopped");
+    Ok(match core.outcome() {
+        Some(o) if !o.is_success() => ExitCode::from(1),
+        _ => ExitCode::SUCCESS,
+    })
+}
