@@ -423,18 +423,19 @@ impl Emulator {
         end_s: f64,
         port: &mut dyn SerialPort,
     ) -> Result<(), EmulatorError> {
-        let mut noised = false;
+        // Byte hit by injected noise, if any.
+        let mut noised: Option<usize> = None;
         if self.faults.request_noise_rate > 0.0
             && self.rng.random::<f64>() < self.faults.request_noise_rate
         {
             let bit = self.rng.random_range(0..chunk.len() * 8);
             chunk[bit / 8] ^= 1 << (bit % 8);
-            noised = true;
+            noised = Some(bit / 8);
             lock(&self.shared.log).requests_noised += 1;
         }
-        let mut rest: &[u8] = chunk;
-        while !rest.is_empty() {
-            match rtu::find_request(rest) {
+        let mut offset = 0usize;
+        while offset < chunk.len() {
+            match rtu::find_request(&chunk[offset..]) {
                 None => {
                     self.count_bad();
                     break;
@@ -443,13 +444,16 @@ impl Emulator {
                     if start > 0 {
                         self.count_bad();
                     }
-                    if noised {
+                    let begin = offset + start;
+                    let end = begin + len;
+                    if noised.is_some_and(|b| (begin..end).contains(&b)) {
+                        // A frame with a flipped bit passed the CRC: must never happen.
                         lock(&self.shared.log).noised_accepted += 1;
                     }
                     let mut frame = FrameVec::new();
                     // len <= MAX_FRAME by construction of find_request.
-                    let _ = frame.extend_from_slice(&rest[start..start + len]);
-                    rest = &rest[start + len..];
+                    let _ = frame.extend_from_slice(&chunk[begin..end]);
+                    offset = end;
                     self.dispatch(&frame, end_s, port)?;
                 }
             }

@@ -277,6 +277,11 @@ impl Axis {
         Some(r)
     }
 
+    /// Refuses a command without executing it (the processor's interlocks).
+    pub fn reject(&mut self, r: ExecResult) {
+        self.result = r;
+    }
+
     /// The processor's RELEASE: starts a loaded MOVE whose SEQ equals `seq`, discards any other.
     /// Returns true when a MOVE started.
     pub fn release(&mut self, seq: u16) -> bool {

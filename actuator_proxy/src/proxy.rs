@@ -145,6 +145,7 @@ fn result_name(r: ExecResult) -> &'static str {
         ExecResult::RejectedCommand => "unknown command",
         ExecResult::RejectedStale => "stale sequence number",
         ExecResult::RejectedMoving => "axis moving",
+        ExecResult::RejectedNotConfigured => "processor not configured since boot",
         _ => "not a rejection",
     }
 }
@@ -650,6 +651,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                         | ExecResult::RejectedCommand
                         | ExecResult::RejectedStale
                         | ExecResult::RejectedMoving
+                        | ExecResult::RejectedNotConfigured
                 )
             );
             if rejected {

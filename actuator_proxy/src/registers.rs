@@ -243,6 +243,9 @@ code_enum!(
         RejectedStale = 8,
         /// Rejected: the command needs a stopped axis.
         RejectedMoving = 9,
+        /// Rejected: no master configured the processor since it booted (WATCHDOG_MS not
+        /// written): after a reboot the position reference is lost, so it refuses to move.
+        RejectedNotConfigured = 10,
     }
 );
 

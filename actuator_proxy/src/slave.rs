@@ -6,7 +6,8 @@
 
 use crate::motor::Axis;
 use crate::registers::{
-    holding, input, proc_flags, AxisCommandBlock, AXES_PER_UNIT, MAP_VERSION, PROCESSOR_ID,
+    holding, input, proc_flags, AxisCommandBlock, Command, ExecResult, AXES_PER_UNIT, MAP_VERSION,
+    PROCESSOR_ID,
 };
 use crate::rtu::{self, FrameVec};
 use rmodbus::server::{ModbusFrame, Read, Write};
@@ -321,7 +322,15 @@ impl ControlProcessor {
             }
             if commanded[a] {
                 let block = self.blocks[a];
-                self.axes[a].command(&block);
+                let moves = matches!(
+                    Command::from_code(block.command),
+                    Some(Command::Move | Command::ChangeSpeed | Command::PresetPosition)
+                );
+                if moves && !self.configured {
+                    self.axes[a].reject(ExecResult::RejectedNotConfigured);
+                } else {
+                    self.axes[a].command(&block);
+                }
             }
         }
         if touched.iter().any(|t| *t) {
@@ -347,7 +356,7 @@ impl ControlProcessor {
 mod tests {
     use super::*;
     use crate::motor::AxisParams;
-    use crate::registers::{Command, UnitStatusRegs};
+    use crate::registers::UnitStatusRegs;
     use controller::rig::Rig;
     use rmodbus::client::ModbusRequest;
 
@@ -392,6 +401,35 @@ mod tests {
     fn load_broadcast_release_and_watchdog() {
         let mut p = proc();
         let start = p.axes()[0].encoder();
+        let mut req = ModbusRequest::new(2, ModbusProto::Rtu);
+        let mut q = FrameVec::new();
+        let mut resp = FrameVec::new();
+        // Unconfigured since boot: a MOVE is refused.
+        let mv = [
+            AxisCommandBlock {
+                command: Command::Move.code(),
+                seq: 8,
+                target_pulses: start + 40,
+                speed: 8000,
+                accel: 167,
+                decel: 167,
+            },
+            AxisCommandBlock::default(),
+        ];
+        req.generate_set_holdings_bulk(
+            holding::AXIS_COMMAND_BASE,
+            &crate::registers::both_axes_registers(&mv),
+            &mut q,
+        )
+        .unwrap();
+        assert_eq!(p.handle(&q, 0.0, &mut resp), Handled::Reply);
+        assert_eq!(
+            status(&mut p).axes[0].result,
+            ExecResult::RejectedNotConfigured.code()
+        );
+        req.generate_set_holding(holding::WATCHDOG_MS, 500, &mut q)
+            .unwrap();
+        assert_eq!(p.handle(&q, 0.0, &mut resp), Handled::Reply);
         let blocks = [
             AxisCommandBlock {
                 command: Command::Move.code(),

@@ -57,10 +57,12 @@ fn run_clean_profile(
     emu: &actuator_proxy::emulator::PtyEmulator,
     baud: u32,
     duration_s: f64,
+    response_timeout_s: f64,
 ) -> (Reads, StepReport, Vec<Fault>) {
     // A line this bad needs more than the default two retries per transaction.
     let mut pcfg = proxy_config(baud);
     pcfg.master.retries = 4;
+    pcfg.master.response_timeout_s = response_timeout_s;
     let mut proxy = connect(emu, &pcfg);
     let mut reads = Reads::default();
     let mut seen = Vec::new();
@@ -79,7 +81,7 @@ fn corrupted_replies_are_rejected_and_retried() {
     cfg.faults.crc_error_rate = 0.1;
     cfg.faults.seed = 11;
     let emu = spawn(&cfg);
-    let (reads, last, seen) = run_clean_profile(&emu, 1_000_000, 2.0);
+    let (reads, last, seen) = run_clean_profile(&emu, 1_000_000, 2.0, 0.15);
     let log = emu.handle.log();
     assert!(log.replies_corrupted >= 5, "{log:?}");
     assert_eq!(
@@ -102,7 +104,7 @@ fn noisy_requests_are_never_executed() {
     cfg.faults.request_noise_rate = 0.1;
     cfg.faults.seed = 5;
     let emu = spawn(&cfg);
-    let (reads, last, _seen) = run_clean_profile(&emu, 1_000_000, 2.0);
+    let (reads, last, _seen) = run_clean_profile(&emu, 1_000_000, 2.0, 0.05);
     let log = emu.handle.log();
     assert!(log.requests_noised >= 5, "{log:?}");
     assert_eq!(log.noised_accepted, 0, "a frame hit by noise was executed");
@@ -114,12 +116,14 @@ fn noisy_requests_are_never_executed() {
 #[test]
 fn dropped_and_late_replies_are_survived() {
     let mut cfg = emu_config(1_000_000);
-    cfg.faults.drop_reply_rate = 0.05;
-    cfg.faults.late_reply_rate = 0.05;
-    cfg.faults.late_reply_delay_s = 0.04;
+    cfg.faults.drop_reply_rate = 0.04;
+    cfg.faults.late_reply_rate = 0.04;
+    cfg.faults.late_reply_delay_s = 0.15;
     cfg.faults.seed = 3;
     let emu = spawn(&cfg);
-    let (reads, last, seen) = run_clean_profile(&emu, 1_000_000, 2.5);
+    // The timeout must be shorter than the late delay for a reply to be "late"; the
+    // emulator answers nothing else while it holds a late reply back.
+    let (reads, last, seen) = run_clean_profile(&emu, 1_000_000, 2.5, 0.06);
     let log = emu.handle.log();
     assert!(log.replies_dropped + log.replies_late >= 3, "{log:?}");
     assert!(last.stats.timeouts >= log.replies_dropped);
@@ -349,8 +353,15 @@ fn reboot_is_detected_as_lost_state() {
         "{:?}",
         rep.faults
     );
-    std::thread::sleep(Duration::from_millis(500));
-    let r = proxy.read_back();
+    // Once it is back it says so: new boot count, not configured.
+    let end = Instant::now() + Duration::from_secs(5);
+    let r = loop {
+        std::thread::sleep(Duration::from_millis(100));
+        let r = proxy.read_back();
+        if r.axes()[8].fresh || Instant::now() > end {
+            break r.clone();
+        }
+    };
     assert!(
         r.faults.iter().any(|f| matches!(
             f,
@@ -362,8 +373,10 @@ fn reboot_is_detected_as_lost_state() {
         "{:?}",
         r.faults
     );
-    // Its counters restarted at zero: the position reference is gone.
+    // Its counters restarted at zero (the position reference is gone), and it refused to
+    // move although it may have been sent a MOVE before the proxy noticed.
     assert_eq!(r.axes()[8].position_pulses, 0);
+    assert_eq!(r.axes()[9].position_pulses, 0);
     // An instant reboot (no silence) is caught by the boot counter alone.
     let r = proxy.reset().expect("reset accepts the new boot");
     assert!(!r.has_fatal(), "{:?}", r.faults);
@@ -390,7 +403,9 @@ fn reboot_is_detected_as_lost_state() {
 fn drive_watchdog_stops_every_axis_when_the_proxy_goes_silent() {
     let emu = spawn(&emu_config(1_000_000));
     let h = emu.handle.clone();
-    let mut proxy = connect(&emu, &proxy_config(1_000_000));
+    let mut pcfg = proxy_config(1_000_000);
+    pcfg.master.watchdog_s = None; // the rig's 0.5 s
+    let mut proxy = connect(&emu, &pcfg);
     // One long move on every axis (5 mm, about 5 s at rated speed), then silence.
     let far: Vec<f64> = (0..12)
         .map(|i| if i % 2 == 0 { 0.5151 } else { 0.5049 })

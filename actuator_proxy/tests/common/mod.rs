@@ -31,9 +31,13 @@ pub fn emu_config(baud: u32) -> EmulatorConfig {
     c
 }
 
+/// A proxy configuration for tests: a response timeout and a drive watchdog generous
+/// enough for a loaded CI machine (tests of those two set their own).
 pub fn proxy_config(baud: u32) -> ProxyConfig {
     let mut c = ProxyConfig::default();
     c.bus.baud = baud;
+    c.master.response_timeout_s = 0.15;
+    c.master.watchdog_s = Some(2.0);
     c
 }
 

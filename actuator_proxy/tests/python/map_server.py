@@ -37,6 +37,7 @@ ST_STOPPED, ST_LOADED, ST_ACCEL, ST_CONST, ST_DECEL = range(5)
 CAUSE_NONE, CAUSE_DONE, CAUSE_DECEL, CAUSE_IMMEDIATE, CAUSE_LIMIT, CAUSE_ALARM, CAUSE_WATCHDOG = range(7)
 RES_NONE, RES_ACCEPTED, RES_RUNNING, RES_COMPLETED, RES_ABORTED = range(5)
 RES_REJECTED_PARAMETER, RES_REJECTED_COMMAND, RES_REJECTED_STALE = 6, 7, 8
+RES_REJECTED_NOT_CONFIGURED = 10
 F_IN_POSITION, F_MOVING, F_WATCHDOG, F_LOADED = 1 << 0, 1 << 4, 1 << 5, 1 << 6
 PF_CONFIGURED = 1 << 0
 
@@ -203,6 +204,9 @@ class Processor:
         for k in sorted(commanded):
             base = HR_AXIS_BASE + k * HR_AXIS_STRIDE
             block = [new.get(base + j, holding_value(holding, base + j)) for j in range(8)]
+            if block[0] in (CMD_MOVE, CMD_CHANGE_SPEED, CMD_PRESET) and not self.configured:
+                self.axes[k].result = RES_REJECTED_NOT_CONFIGURED
+                continue
             self.command(k, block)
         if release is not None:
             self.release(release)
