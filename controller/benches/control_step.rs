@@ -1,0 +1,69 @@
+//! One whole control step of stage 2 (forward chain from the measured lengths, generalized
+//! Jacobian, two-order task-priority solve with stroke and speed limits) for N = 4, 8, 16,
+//! next to its parts' baseline: the same step without the solve.
+
+use controller::control::Controller;
+use controller::linalg::TaskMatrix;
+use controller::model::jacobian::FreeFloating;
+use controller::model::port::Reference;
+use controller::rig::Rig;
+use controller::scenario::Scenario;
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    for bays in [4, 8, 16] {
+        let mut rig = Rig::paper_default();
+        rig.bays = bays;
+        // Docking with the free endplane held: a two-order solve (docking, then the hold).
+        let mut scenario = Scenario::load("docking-obstacle", &rig).unwrap();
+        scenario.approach = None;
+        scenario.obstacles[0].centre_m = [5.0, 5.0, 5.0];
+        let lengths: Vec<f64> = (0..3 * bays)
+            .map(|i| 0.48 + 0.01 * (i % 5) as f64)
+            .collect();
+        let mut controller = Controller::new(&rig, &scenario, &lengths).unwrap();
+        let mut l = lengths.clone();
+        controller.step(&l).unwrap();
+        c.bench_with_input(BenchmarkId::new("control_step", bays), &bays, |b, _| {
+            b.iter(|| {
+                // Lengths move a little every step, as they do in a run.
+                for x in l.iter_mut() {
+                    *x += 1e-6;
+                }
+                let cmd = controller.step(black_box(&l)).unwrap();
+                for x in l.iter_mut() {
+                    *x -= 1e-6;
+                }
+                cmd
+            })
+        });
+        let model = rig.model();
+        let warm = model.straight(0.5).unwrap();
+        let port = scenario.docking_port.unwrap().port();
+        c.bench_with_input(
+            BenchmarkId::new("chain_and_jacobian_only", bays),
+            &bays,
+            |b, _| {
+                b.iter(|| {
+                    let chain = model
+                        .chain_from_lengths(
+                            &nalgebra::Matrix3::identity(),
+                            &nalgebra::Vector3::zeros(),
+                            black_box(&lengths),
+                            &warm,
+                        )
+                        .unwrap();
+                    let free = FreeFloating::new(&model.mass, &chain).unwrap();
+                    let mut j = TaskMatrix::zeros(5, 3 * bays);
+                    port.task_jacobian(&chain, &free, bays, Reference::FreeFloating, &mut j, 0);
+                    free.columns_to_actuator_rates(&mut j);
+                    j
+                })
+            },
+        );
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
