@@ -256,6 +256,9 @@ pub struct ActuatorProxy<P: SerialPort + AsRawFd> {
     processors: [Option<ProcessorInfo>; MAX_UNITS],
     boot_counts: [u16; MAX_UNITS],
     target_pulses: [i32; MAX_AXES],
+    /// Commanded lengths, unrounded: rates integrate here so that rates below one pulse per
+    /// step are not lost to rounding.
+    cmd_length_m: [f64; MAX_AXES],
     last_pos: [i32; MAX_AXES],
     last_read_s: [f64; MAX_AXES],
     stall: [u32; MAX_AXES],
@@ -299,6 +302,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             processors: [None; MAX_UNITS],
             boot_counts: [0; MAX_UNITS],
             target_pulses: [0; MAX_AXES],
+            cmd_length_m: [0.0; MAX_AXES],
             last_pos: [0; MAX_AXES],
             last_read_s: [0.0; MAX_AXES],
             stall: [0; MAX_AXES],
@@ -331,6 +335,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 if i < n_axes {
                     let pos = st.axes[k].position_pulses;
                     p.target_pulses[i] = pos;
+                    p.cmd_length_m[i] = p.length_of(pos);
                     p.last_pos[i] = pos;
                     p.last_read_s[i] = t;
                     p.report.axes[i] = AxisReport {
@@ -427,7 +432,11 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         for (i, l) in lengths_m.iter().enumerate() {
             targets[i] = self.pulses_of(*l);
         }
-        self.run_step(&targets)
+        self.run_step(&targets)?;
+        if self.report.released {
+            self.cmd_length_m[..self.n_axes].copy_from_slice(lengths_m);
+        }
+        Ok(&self.report)
     }
 
     /// Executes one step of the approved actuator rates over `dt_s`: each target is the
@@ -456,7 +465,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                     max_m_per_s: max,
                 });
             }
-            lengths[i] = self.length_of(self.target_pulses[i]) + r * dt_s;
+            lengths[i] = self.cmd_length_m[i] + r * dt_s;
         }
         let n = self.n_axes;
         self.step_lengths(&lengths[..n])
@@ -765,6 +774,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 let i = u * AXES_PER_UNIT + k;
                 if i < self.n_axes {
                     self.target_pulses[i] = st.axes[k].position_pulses;
+                    self.cmd_length_m[i] = self.length_of(st.axes[k].position_pulses);
                     self.last_pos[i] = st.axes[k].position_pulses;
                     self.last_read_s[i] = now;
                     self.stall[i] = 0;

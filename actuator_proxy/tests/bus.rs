@@ -232,6 +232,24 @@ fn rates_are_integrated_into_targets() {
             "actuator {i}: target moved {d}, expected {want}"
         );
     }
+    // A rate below one pulse per step is not lost to rounding: 0.25 pulse per step.
+    let slow = 0.25 * rig().metres_per_pulse() / 0.1;
+    let start: Vec<i32> = proxy
+        .report()
+        .axes()
+        .iter()
+        .map(|a| a.target_pulses)
+        .collect();
+    for _ in 0..20 {
+        proxy.step_rates(&vec![slow; 12], 0.1).unwrap();
+    }
+    for (i, a) in proxy.report().axes().iter().enumerate() {
+        assert!(
+            (a.target_pulses - start[i] - 5).abs() <= 1,
+            "actuator {i}: {} pulses for 5",
+            a.target_pulses - start[i]
+        );
+    }
     // Too fast or out of range never reaches the bus.
     let before = proxy.report().stats.transactions;
     let too_fast = vec![0.01; 12];
