@@ -241,7 +241,7 @@ fn rates_are_integrated_into_targets() {
         .map(|a| a.target_pulses)
         .collect();
     for _ in 0..20 {
-        proxy.step_rates(&vec![slow; 12], 0.1).unwrap();
+        proxy.step_rates(&[slow; 12], 0.1).unwrap();
     }
     for (i, a) in proxy.report().axes().iter().enumerate() {
         assert!(
