@@ -61,7 +61,7 @@ fn bad_values_are_named_with_the_reason() {
         ),
         ("batten_kg = 0.530", "batten_kg = nan", "mass.batten_kg"),
         ("hinge_kg = 0.050", "hinge_kg = -0.05", "mass.hinge_kg"),
-        ("period_s = 0.1", "period_s = inf", "control.period_s"),
+        ("period_s = 0.25", "period_s = inf", "control.period_s"),
         (
             "encoder_pulses_per_rev = 100",
             "encoder_pulses_per_rev = 0",

@@ -342,7 +342,7 @@ fn pseudokinematic_docking_turns_the_free_endplane_as_prescribed() {
 #[test]
 fn an_unreachable_port_stops_with_a_reason_and_a_failing_status() {
     let text = controller::scenario::SHIPPED[0].1.replace(
-        "centre_m = [0.22, 0.05, 2.26]",
+        "centre_m = [0.30, 0.0, 2.2781]",
         "centre_m = [1.5, 0.0, 1.0]",
     );
     assert_ne!(text, controller::scenario::SHIPPED[0].1);

@@ -5,6 +5,7 @@
 mod children;
 mod launch;
 mod model;
+mod reach;
 mod simulate;
 mod status;
 
@@ -27,6 +28,13 @@ struct Cli {
 enum Command {
     /// Print the rig's model: geometry, masses, stroke and how far the docking plane reaches.
     Model {
+        /// Rig description (TOML); default: the paper's 4-bay rig.
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+    },
+    /// Map how far the rig can dock: the docking scenario run offline against ports ever
+    /// farther to the side and more tilted.
+    Reach {
         /// Rig description (TOML); default: the paper's 4-bay rig.
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
@@ -130,6 +138,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model { rig } => model::run(rig.as_deref()),
+        Command::Reach { rig } => reach::run(rig.as_deref()),
         Command::Simulate {
             scenario,
             rig,
