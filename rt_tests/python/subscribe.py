@@ -1,7 +1,7 @@
 """Subscribes to a VGT run's actuator states and verdicts with iceoryx2's Python bindings and
 prints every decoded sample as one JSON line (the Rust test `ipc_python` checks them).
 
-usage: subscribe.py --prefix P [--domain D] --period-ms N --count N
+usage: subscribe.py --prefix P [--domain D] (--period-ms N | --period-ns N) --count N
                     [--payloads state,verdict] [--timeout-s 30]
 
 Output lines (JSON objects, field "type"):
@@ -32,7 +32,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--prefix", required=True)
     ap.add_argument("--domain")
-    ap.add_argument("--period-ms", type=int, required=True)
+    ap.add_argument("--period-ms", type=int)
+    ap.add_argument("--period-ns", type=int, help="the wall period in ns, when not whole ms")
     ap.add_argument("--count", type=int, required=True)
     ap.add_argument("--payloads", default="state,verdict")
     ap.add_argument("--timeout-s", type=float, default=30.0)
@@ -60,7 +61,9 @@ def main():
     )
 
     node = vgt_ipc.create_node(args.prefix, "python", args.domain)
-    period_ns = args.period_ms * 1_000_000
+    if (args.period_ms is None) == (args.period_ns is None):
+        ap.error("give exactly one of --period-ms and --period-ns")
+    period_ns = args.period_ns if args.period_ns is not None else args.period_ms * 1_000_000
     waitset = iox2.WaitSetBuilder.new().create(iox2.ServiceType.Ipc)
 
     ports = []

@@ -11,3 +11,4 @@ pub mod fixtures;
 pub mod ipc;
 pub mod process;
 pub mod python;
+pub mod workspace;

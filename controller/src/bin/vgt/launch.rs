@@ -39,7 +39,7 @@ pub struct LaunchArgs {
 
 /// Wall time the emulator run is allowed by default: the run is simulated faster than
 /// real time so the default docking finishes in well under a minute.
-const EMULATOR_TIME_SCALE: f64 = 8.0;
+const EMULATOR_TIME_SCALE: f64 = 3.5;
 /// The emulator's line speed for launched runs: a time-scaled step must still fit one bus
 /// cycle (`docs/bus.md`).
 const EMULATOR_BAUD: u32 = 1_000_000;
@@ -118,11 +118,11 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
     children.push(Process::start("simulator", &sim_args, Some(1))?);
     children.push(Process::start("actuator_proxy", &proxy_args, Some(0))?);
     println!(
-        "launched {} against {} (prefix {}, period {:.1} ms wall, time scale {scale})",
+        "launched {} against {} (prefix {}, period {} ns wall, time scale {scale})",
         scenario.name,
         args.bus.as_deref().unwrap_or("the rig emulator"),
         config.prefix(),
-        wall_period.as_secs_f64() * 1e3
+        wall_period.as_nanos()
     );
 
     let mut recorder = match &args.record {

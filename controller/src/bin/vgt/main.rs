@@ -76,7 +76,7 @@ enum Command {
         /// Write the run log (CSV, one row per control step, the emulator's true nodes).
         #[arg(long, value_name = "FILE.csv")]
         record: Option<PathBuf>,
-        /// Run this many times faster than real time (default: 1 on real drives, 8 on the
+        /// Run this many times faster than real time (default: 1 on real drives, 3.5 on the
         /// emulator).
         #[arg(long)]
         time_scale: Option<f64>,
@@ -100,7 +100,7 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
         /// The run's time scale (it sets the period the services were opened with).
-        #[arg(long, default_value_t = 8.0)]
+        #[arg(long, default_value_t = 3.5)]
         time_scale: f64,
     },
     /// Clear the supervisor's latched faults (after an emergency stop) so the run can go on.
@@ -111,7 +111,7 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
         /// The run's time scale (it sets the period the services were opened with).
-        #[arg(long, default_value_t = 8.0)]
+        #[arg(long, default_value_t = 3.5)]
         time_scale: f64,
     },
 }

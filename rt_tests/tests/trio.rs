@@ -1,0 +1,193 @@
+//! The product end to end: `vgt launch` starts the rig emulator and the process trio, docks,
+//! and the recorded log is judged independently: docked within tolerance by the emulator's
+//! true nodes, every length inside the stroke range, every rate at or under the rated
+//! speed, momentum conserved by the true node trajectories, and the simulator's model
+//! agreeing with the emulator's truth. Then a Python program with iceoryx2's own bindings
+//! decodes a running trio's samples.
+
+use controller::audit::audit;
+use controller::record::Log;
+use controller::rig::Rig;
+use controller::scenario::Scenario;
+use nalgebra::Vector3;
+use rt_tests::ipc::{unique_domain, unique_prefix};
+use rt_tests::process::ChildGuard;
+use rt_tests::python;
+use rt_tests::workspace::binary;
+use std::process::Command;
+use std::time::Duration;
+
+fn launch(test: &str, extra: &[&str]) -> (ChildGuard, String, String) {
+    let prefix = unique_prefix(test).to_string();
+    let domain = unique_domain();
+    let mut cmd = Command::new(binary("vgt"));
+    cmd.args(["launch", "--prefix", &prefix, "--domain", &domain])
+        .args(extra);
+    let child = ChildGuard::spawn("vgt launch", &mut cmd).expect("vgt launch starts");
+    (child, prefix, domain)
+}
+
+fn centroid(nodes: &[Vector3<f64>], plane: usize) -> Vector3<f64> {
+    (nodes[3 * plane] + nodes[3 * plane + 1] + nodes[3 * plane + 2]) / 3.0
+}
+
+#[test]
+fn launch_docks_and_its_log_passes_the_checks() {
+    let record = std::env::temp_dir().join(format!("vgt-trio-{}.csv", std::process::id()));
+    let (mut child, _, _) = launch("dock", &["--record", record.to_str().unwrap()]);
+    let mut out = Vec::new();
+    let status = loop {
+        if let Some(line) = child.next_line(Duration::from_millis(200)) {
+            out.push(line);
+        }
+        if let Some(s) = child.wait_timeout(Duration::from_millis(1)) {
+            while let Some(line) = child.next_line(Duration::from_millis(100)) {
+                out.push(line);
+            }
+            break s;
+        }
+    };
+    let stdout = out.join("\n");
+    assert!(
+        status.success(),
+        "vgt launch failed: {status}\n{stdout}\n{}",
+        child.stderr()
+    );
+    assert!(stdout.contains("scenario docking: docked"), "{stdout}");
+
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("docking", &rig).unwrap();
+    let text = std::fs::read_to_string(&record).expect("the log was written");
+    let _ = std::fs::remove_file(&record);
+    let log = Log::parse(&text).unwrap();
+    assert!(log.rows.len() > 100, "only {} rows", log.rows.len());
+    let (lo, hi) = (
+        rig.actuator.soft_min_length_m,
+        rig.actuator.soft_max_length_m,
+    );
+    let rated = rig.rated_actuator_speed_m_per_s();
+    for k in 1..=rig.bays {
+        for j in 0..3 {
+            for l in log.values(&format!("len_{k}_{j}_m")).unwrap() {
+                assert!(
+                    (lo - 2e-5..=hi + 2e-5).contains(&l),
+                    "length {l} outside the stroke range"
+                );
+            }
+            for r in log.values(&format!("rate_{k}_{j}_m_per_s")).unwrap() {
+                assert!(r.abs() <= rated * (1.0 + 1e-9), "rate {r} over rated");
+            }
+        }
+    }
+    // Docked, by the emulator's true nodes.
+    let nodes = log.nodes().unwrap();
+    let last = nodes.last().unwrap();
+    let plane = 2 * rig.bays;
+    let port = scenario.docking_port.unwrap();
+    let c = centroid(last, plane);
+    let n = (last[3 * plane + 1] - last[3 * plane])
+        .cross(&(last[3 * plane + 2] - last[3 * plane]))
+        .normalize();
+    let pos = (c - Vector3::from(port.centre_m)).norm();
+    let ang = n.angle(&Vector3::from(port.axis));
+    assert!(
+        pos < 1.5 * scenario.tolerance.position_m,
+        "true docking plane {pos} m from the port"
+    );
+    assert!(
+        ang < 1.5 * scenario.tolerance.angle_rad,
+        "true docking plane {ang} rad off the axis"
+    );
+    // Momentum, from the true node trajectories alone.
+    let times = log.values("t_s").unwrap();
+    let moving: Vec<usize> = (1..nodes.len())
+        .filter(|&i| nodes[i] != nodes[i - 1])
+        .collect();
+    assert!(moving.len() > 50, "the structure barely moved");
+    let a = audit(&rig.model().mass, &times, &nodes);
+    assert!(
+        a.p_residual < 1e-6 && a.l_residual < 1e-6,
+        "momentum audit {a:?}"
+    );
+    // The simulator's model and the emulator's truth agree.
+    let gap_line = stdout
+        .lines()
+        .find(|l| l.contains("model vs emulator truth"))
+        .expect("gap reported");
+    let gap_mm: f64 = gap_line
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap();
+    assert!(gap_mm < 1.0, "model and truth {gap_mm} mm apart");
+}
+
+#[test]
+fn python_decodes_a_running_trio() {
+    python::check_bindings().expect("iceoryx2 Python bindings installed");
+    let (child, prefix, domain) = launch("python", &["--timeout-s", "60"]);
+    let period_ns: u64 = child
+        .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
+        .ok()
+        .and_then(|l| l.split("period ").nth(1)?.split(' ').next()?.parse().ok())
+        .expect("the launcher reports its period");
+    let out = python::command("subscribe.py")
+        .args([
+            "--prefix",
+            &prefix,
+            "--domain",
+            &domain,
+            "--period-ns",
+            &period_ns.to_string(),
+            "--count",
+            "20",
+            "--timeout-s",
+            "30",
+        ])
+        .output()
+        .expect("python runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "subscribe.py failed\n{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rig = Rig::paper_default();
+    let (mut states, mut verdicts) = (0, 0);
+    for line in text.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        if v["type"] != "sample" {
+            assert_ne!(v["type"], "invalid", "{line}");
+            continue;
+        }
+        let p = &v["payload"];
+        match v["service"].as_str().unwrap() {
+            "actuator_state" => {
+                states += 1;
+                assert_eq!(
+                    p["axis_count"].as_u64().unwrap() as usize,
+                    rig.actuator_count()
+                );
+                for l in p["lengths_m"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .take(rig.actuator_count())
+                {
+                    let l = l.as_f64().unwrap();
+                    assert!((0.39..0.63).contains(&l), "decoded length {l}");
+                }
+            }
+            "verdict" => {
+                verdicts += 1;
+                let kind = p["kind"].as_u64().unwrap();
+                assert!((1..=4).contains(&kind), "verdict kind {kind}");
+            }
+            other => panic!("unexpected service {other}"),
+        }
+    }
+    assert!(
+        states >= 20 && verdicts >= 20,
+        "{states} states, {verdicts} verdicts"
+    );
+    drop(child);
+}
