@@ -15,6 +15,7 @@ pub mod record;
 pub mod rig;
 pub mod scenario;
 pub mod singularity_search;
+pub mod supervision;
 
 /// Largest number of bays a chain may have (chosen at run time, 1..=MAX_BAYS).
 pub const MAX_BAYS: usize = 16;

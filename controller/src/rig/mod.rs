@@ -26,6 +26,7 @@ pub struct Rig {
     pub motor: Motor,
     pub drive: Drive,
     pub control: Control,
+    pub supervisor: SupervisorLimits,
 }
 
 /// Fixed member lengths.
@@ -87,6 +88,34 @@ pub struct Drive {
 #[serde(deny_unknown_fields)]
 pub struct Control {
     pub period_s: f64,
+}
+
+/// The supervisor's thresholds (`controller::supervision`): singularity measures, the stroke
+/// margin, the rate tolerance and how long an axis may go unmeasured. The following error
+/// limit is [`Drive::following_error_limit_m`], the rated speed
+/// [`Rig::rated_actuator_speed_m_per_s`].
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupervisorLimits {
+    /// σ_min of the task Jacobian below this: rates scaled down (linearly to 0 at the stop).
+    pub sigma_task_slow: f64,
+    /// σ_min of the task Jacobian at or below this: held.
+    pub sigma_task_stop: f64,
+    /// σ_min of J_d below this: rates scaled down.
+    pub sigma_jd_slow: f64,
+    /// σ_min of J_d at or below this: held.
+    pub sigma_jd_stop: f64,
+    /// Manipulability below this: rates scaled down.
+    pub manipulability_slow: f64,
+    /// Manipulability at or below this: held.
+    pub manipulability_stop: f64,
+    /// How far a predicted length may pass the soft range (held beyond) or the mechanical
+    /// range (emergency stop beyond), m.
+    pub stroke_margin_m: f64,
+    /// Rates up to the rated speed plus this pass unscaled, m/s.
+    pub rate_tolerance_m_per_s: f64,
+    /// Consecutive actuator states with an unmeasured axis that latch an emergency stop.
+    pub comm_timeout_steps: u32,
 }
 
 impl Rig {

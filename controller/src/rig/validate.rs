@@ -114,6 +114,7 @@ impl Rig {
         positive("drive.watchdog_s", self.drive.watchdog_s)?;
         positive("control.period_s", self.control.period_s)?;
         self.validate_stroke()?;
+        self.validate_supervisor()?;
         self.validate_workspace()
     }
 
@@ -152,6 +153,70 @@ impl Rig {
                 "actuator.soft_max_length_m",
                 format!("must exceed soft_min_length_m = {} m", a.soft_min_length_m),
             ));
+        }
+        Ok(())
+    }
+
+    fn validate_supervisor(&self) -> Result<(), RigError> {
+        let s = &self.supervisor;
+        let pairs = [
+            (
+                "supervisor.sigma_task_slow",
+                s.sigma_task_slow,
+                "supervisor.sigma_task_stop",
+                s.sigma_task_stop,
+            ),
+            (
+                "supervisor.sigma_jd_slow",
+                s.sigma_jd_slow,
+                "supervisor.sigma_jd_stop",
+                s.sigma_jd_stop,
+            ),
+            (
+                "supervisor.manipulability_slow",
+                s.manipulability_slow,
+                "supervisor.manipulability_stop",
+                s.manipulability_stop,
+            ),
+        ];
+        for (slow_key, slow, stop_key, stop) in pairs {
+            positive(slow_key, slow)?;
+            positive(stop_key, stop)?;
+            if stop >= slow {
+                return Err(invalid(
+                    stop_key,
+                    format!("{stop} must be below {slow_key} = {slow}"),
+                ));
+            }
+        }
+        non_negative("supervisor.stroke_margin_m", s.stroke_margin_m)?;
+        let a = &self.actuator;
+        let half_soft = (a.soft_max_length_m - a.soft_min_length_m) / 2.0;
+        if s.stroke_margin_m >= half_soft {
+            return Err(invalid(
+                "supervisor.stroke_margin_m",
+                format!(
+                    "{} m must be below half the soft range, {half_soft} m",
+                    s.stroke_margin_m
+                ),
+            ));
+        }
+        non_negative(
+            "supervisor.rate_tolerance_m_per_s",
+            s.rate_tolerance_m_per_s,
+        )?;
+        let rated = self.rated_actuator_speed_m_per_s();
+        if s.rate_tolerance_m_per_s >= rated {
+            return Err(invalid(
+                "supervisor.rate_tolerance_m_per_s",
+                format!(
+                    "{} m/s must be below the rated actuator speed {rated} m/s",
+                    s.rate_tolerance_m_per_s
+                ),
+            ));
+        }
+        if s.comm_timeout_steps == 0 {
+            return Err(invalid("supervisor.comm_timeout_steps", "must be >= 1"));
         }
         Ok(())
     }
