@@ -1,0 +1,187 @@
+//! Control-loop latency on two cores: the bench plays the actuator proxy (core 0), the real
+//! `simulator` (core 1) and `supervisor` (core 0) run as processes on iceoryx2. For each step
+//! it publishes ActuatorState(k) and times the arrival of Verdict(k+1): the whole decision
+//! path of a control step across three processes. Side by side, the baseline: the same
+//! steps planned in this process by the same `SimulatorCore`, without IPC.
+//!
+//! `cargo bench -p rt_tests --bench loop_latency` (build the workspace's binaries first).
+//! Prints a histogram of each and the median ratio.
+
+use controller::rig::Rig;
+use controller::scenario::Scenario;
+use rt_tests::ipc::{unique_domain, unique_prefix};
+use rt_tests::process::ChildGuard;
+use rt_tests::workspace::binary;
+use shared_types::transport::{monotonic_ns, IpcConfig, IpcNode};
+use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
+use simulator::SimulatorCore;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const STEPS: u64 = 600;
+const TIME_SCALE: f64 = 10.0;
+
+fn pin_self(core: usize) {
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(core, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
+}
+
+fn pin(pid: u32, core: usize) {
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(core, &mut set);
+        libc::sched_setaffinity(pid as i32, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
+}
+
+fn histogram(name: &str, mut us: Vec<f64>) -> f64 {
+    us.sort_by(f64::total_cmp);
+    let q = |p: f64| us[((us.len() - 1) as f64 * p).round() as usize];
+    println!(
+        "{name}: n {} median {:.1} µs  p90 {:.1}  p99 {:.1}  max {:.1}",
+        us.len(),
+        q(0.5),
+        q(0.9),
+        q(0.99),
+        q(1.0)
+    );
+    let edges = [
+        10.0,
+        20.0,
+        50.0,
+        100.0,
+        200.0,
+        500.0,
+        1000.0,
+        2000.0,
+        5000.0,
+        f64::INFINITY,
+    ];
+    let mut lo = 0.0;
+    for hi in edges {
+        let count = us.iter().filter(|&&x| x >= lo && x < hi).count();
+        if count > 0 {
+            let bar = "#".repeat((60 * count).div_ceil(us.len()));
+            println!("  {lo:>6.0}..{hi:<6.0} µs {count:>5} {bar}");
+        }
+        lo = hi;
+    }
+    q(0.5)
+}
+
+fn main() {
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("docking", &rig).unwrap();
+    let n = rig.actuator_count();
+    let period = Duration::from_secs_f64(rig.control.period_s / TIME_SCALE);
+    let prefix = unique_prefix("latency").to_string();
+    let domain = unique_domain();
+    let config = IpcConfig::from_args(Some(&prefix), Some(&domain), period).unwrap();
+    pin_self(0);
+
+    // Baseline: the same planning work in this process.
+    let mut core = SimulatorCore::new(&rig, &scenario);
+    let mut lengths = vec![scenario.start_length_m; n];
+    let mut baseline = Vec::new();
+    let mut last_rates = None;
+    for k in 0..STEPS {
+        let mut state = ActuatorState::new(k, 0, n as u32);
+        state.lengths_m[..n].copy_from_slice(&lengths);
+        let start = Instant::now();
+        let out = core.on_state(&state, last_rates.as_ref(), 0).unwrap();
+        // Planned for k+1; it runs during step k+1, so it is the verdict the state k+1 sees.
+        baseline.push(start.elapsed().as_secs_f64() * 1e6);
+        let mut v = Verdict::new(
+            k + 1,
+            0,
+            n as u32,
+            VerdictKind::Approved,
+            Reasons::default(),
+        );
+        v.rates_mps[..n].copy_from_slice(out.rates());
+        for (l, r) in lengths.iter_mut().zip(out.rates()) {
+            *l += r * rig.control.period_s;
+        }
+        last_rates = Some(v);
+    }
+
+    let common = [
+        "--prefix",
+        &prefix,
+        "--domain",
+        &domain,
+        "--time-scale",
+        &TIME_SCALE.to_string(),
+    ];
+    let supervisor = ChildGuard::spawn(
+        "supervisor",
+        Command::new(binary("supervisor")).args(common),
+    )
+    .unwrap();
+    let simulator = ChildGuard::spawn(
+        "simulator",
+        Command::new(binary("simulator"))
+            .args(common)
+            .args(["--scenario", "docking"]),
+    )
+    .unwrap();
+    pin(supervisor.pid().unwrap(), 0);
+    pin(simulator.pid().unwrap(), 1);
+    let node = IpcNode::create(&config, "proxy").unwrap();
+    let mut states = node.publisher::<ActuatorState>().unwrap();
+    let verdicts = node.subscriber::<Verdict>().unwrap();
+    let waitset = node.waitset().unwrap();
+    let guard = verdicts.attach_to(&waitset).unwrap();
+    std::thread::sleep(Duration::from_secs(1)); // let both processes open their ports
+
+    let mut lengths = vec![scenario.start_length_m; n];
+    let mut round_trip = Vec::new();
+    for k in 0..STEPS {
+        let mut state = ActuatorState::new(k, monotonic_ns().unwrap(), n as u32);
+        state.lengths_m[..n].copy_from_slice(&lengths);
+        let sent = Instant::now();
+        states.publish(&state).unwrap();
+        let mut got = None;
+        while got.is_none() && sent.elapsed() < Duration::from_secs(2) {
+            let _ = waitset.wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&guard) {
+                        let _ = verdicts.take_events();
+                    }
+                    shared_types::transport::iceoryx2::prelude::CallbackProgression::Stop
+                },
+                Duration::from_millis(100),
+            );
+            while let Ok(Some(v)) = verdicts.receive() {
+                if v.header.step == k + 1 {
+                    got = Some(*v.payload());
+                }
+            }
+        }
+        let v = got.unwrap_or_else(|| panic!("no verdict for step {}", k + 1));
+        round_trip.push(sent.elapsed().as_secs_f64() * 1e6);
+        if matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)) {
+            for (l, r) in lengths.iter_mut().zip(v.rates()) {
+                *l += r * rig.control.period_s;
+            }
+        }
+        // Keep the period: the supervisor judges staleness against it.
+        if let Some(left) = period.checked_sub(sent.elapsed()) {
+            std::thread::sleep(left);
+        }
+    }
+    drop((simulator, supervisor));
+    println!("control-loop latency, {STEPS} steps of the docking scenario, 2 cores");
+    let base = histogram("baseline: SimulatorCore::on_state in process", baseline);
+    let trip = histogram(
+        "state -> simulator -> supervisor -> verdict (3 processes)",
+        round_trip,
+    );
+    println!(
+        "median ratio round trip / in-process planning: {:.2}",
+        trip / base
+    );
+}
