@@ -86,26 +86,28 @@ fn main() {
     let mut core = SimulatorCore::new(&rig, &scenario);
     let mut lengths = vec![scenario.start_length_m; n];
     let mut baseline = Vec::new();
-    let mut last_rates = None;
+    let mut running: Option<Verdict> = None;
     for k in 0..STEPS {
         let mut state = ActuatorState::new(k, 0, n as u32);
         state.lengths_m[..n].copy_from_slice(&lengths);
         let start = Instant::now();
-        let out = core.on_state(&state, last_rates.as_ref(), 0).unwrap();
-        // Planned for k+1; it runs during step k+1, so it is the verdict the state k+1 sees.
+        let out = core.on_state(&state, running.as_ref(), 0).unwrap();
         baseline.push(start.elapsed().as_secs_f64() * 1e6);
-        let mut v = Verdict::new(
+        // Step k runs what was approved for it; the rates just planned run in step k+1.
+        if let Some(v) = &running {
+            for (l, r) in lengths.iter_mut().zip(v.rates()) {
+                *l += r * rig.control.period_s;
+            }
+        }
+        let mut next = Verdict::new(
             k + 1,
             0,
             n as u32,
             VerdictKind::Approved,
             Reasons::default(),
         );
-        v.rates_mps[..n].copy_from_slice(out.rates());
-        for (l, r) in lengths.iter_mut().zip(out.rates()) {
-            *l += r * rig.control.period_s;
-        }
-        last_rates = Some(v);
+        next.rates_mps[..n].copy_from_slice(out.rates());
+        running = Some(next);
     }
 
     let common = [
@@ -138,6 +140,7 @@ fn main() {
     std::thread::sleep(Duration::from_secs(1)); // let both processes open their ports
 
     let mut lengths = vec![scenario.start_length_m; n];
+    let mut executing = [0.0; 48];
     let mut round_trip = Vec::new();
     for k in 0..STEPS {
         let mut state = ActuatorState::new(k, monotonic_ns().unwrap(), n as u32);
@@ -163,10 +166,12 @@ fn main() {
         }
         let v = got.unwrap_or_else(|| panic!("no verdict for step {}", k + 1));
         round_trip.push(sent.elapsed().as_secs_f64() * 1e6);
+        for (l, r) in lengths.iter_mut().zip(&executing) {
+            *l += r * rig.control.period_s;
+        }
+        executing = [0.0; 48];
         if matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)) {
-            for (l, r) in lengths.iter_mut().zip(v.rates()) {
-                *l += r * rig.control.period_s;
-            }
+            executing[..n].copy_from_slice(&v.rates()[..n]);
         }
         // Keep the period: the supervisor judges staleness against it.
         if let Some(left) = period.checked_sub(sent.elapsed()) {
