@@ -11,4 +11,5 @@ pub mod fixtures;
 pub mod ipc;
 pub mod process;
 pub mod python;
+pub mod trio;
 pub mod workspace;

@@ -19,8 +19,29 @@ pub struct ChildGuard {
 impl ChildGuard {
     /// Spawns `command` with stdout and stderr piped (stdin closed).
     pub fn spawn(name: &str, command: &mut Command) -> std::io::Result<Self> {
+        Self::spawn_with_stdin(name, command.stdin(Stdio::null()))
+    }
+
+    /// Spawns `command` with stdin, stdout and stderr piped: [`ChildGuard::send_line`]
+    /// writes to it (the rig emulator takes fault commands there).
+    pub fn spawn_interactive(name: &str, command: &mut Command) -> std::io::Result<Self> {
+        Self::spawn_with_stdin(name, command.stdin(Stdio::piped()))
+    }
+
+    /// Writes one line to the child's stdin (spawned with [`ChildGuard::spawn_interactive`]).
+    pub fn send_line(&mut self, line: &str) -> std::io::Result<()> {
+        use std::io::Write;
+        let stdin = self
+            .child
+            .as_mut()
+            .and_then(|c| c.stdin.as_mut())
+            .ok_or_else(|| std::io::Error::other("no stdin"))?;
+        writeln!(stdin, "{line}")?;
+        stdin.flush()
+    }
+
+    fn spawn_with_stdin(name: &str, command: &mut Command) -> std::io::Result<Self> {
         let mut child = command
-            .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()?;

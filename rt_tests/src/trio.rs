@@ -1,0 +1,152 @@
+//! The real rig emulator and process trio started one by one (not through `vgt launch`), so a
+//! test can give each its own arguments, type fault commands into the emulator, and watch
+//! the run's shared memory from the test process. Everything is stopped when it drops.
+
+use crate::ipc::{unique_domain, unique_prefix};
+use crate::process::ChildGuard;
+use crate::workspace::binary;
+use shared_types::transport::{ContractSubscriber, IpcConfig, IpcNode};
+use shared_types::{ActuatorState, Payload, SupervisorStatus, Verdict};
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// How to start a trio.
+#[derive(Clone, Debug)]
+pub struct TrioOptions {
+    pub scenario: String,
+    pub time_scale: f64,
+    /// A rig file for the supervisor alone (its limits are what it enforces).
+    pub supervisor_rig: Option<PathBuf>,
+    pub baud: u32,
+}
+
+impl Default for TrioOptions {
+    fn default() -> Self {
+        Self {
+            scenario: "docking".into(),
+            time_scale: 3.5,
+            supervisor_rig: None,
+            baud: 1_000_000,
+        }
+    }
+}
+
+/// A running emulator + proxy + simulator + supervisor, and a node to watch them.
+pub struct Trio {
+    pub emulator: ChildGuard,
+    pub proxy: ChildGuard,
+    pub simulator: ChildGuard,
+    pub supervisor: ChildGuard,
+    pub config: IpcConfig,
+    pub node: IpcNode,
+    pub verdicts: ContractSubscriber<Verdict>,
+    pub states: ContractSubscriber<ActuatorState>,
+    pub status: ContractSubscriber<SupervisorStatus>,
+}
+
+impl Trio {
+    /// Starts everything with a unique prefix and domain.
+    pub fn start(test: &str, opts: &TrioOptions) -> Trio {
+        let prefix = unique_prefix(test).to_string();
+        let domain = unique_domain();
+        let rig = controller::rig::Rig::paper_default();
+        let period = Duration::from_secs_f64(rig.control.period_s / opts.time_scale);
+        let config = IpcConfig::from_args(Some(&prefix), Some(&domain), period).unwrap();
+        let node = IpcNode::create(&config, "test").unwrap();
+        let verdicts = node.subscriber::<Verdict>().unwrap();
+        let states = node.subscriber::<ActuatorState>().unwrap();
+        let status = node.subscriber::<SupervisorStatus>().unwrap();
+        let scale = opts.time_scale.to_string();
+        let baud = opts.baud.to_string();
+        let common = [
+            "--prefix",
+            &prefix,
+            "--domain",
+            &domain,
+            "--time-scale",
+            &scale,
+        ];
+        let emulator = ChildGuard::spawn_interactive(
+            "rig_emulator",
+            Command::new(binary("rig_emulator")).args(common).args([
+                "--baud",
+                &baud,
+                "--print-path",
+            ]),
+        )
+        .unwrap();
+        let pty = emulator
+            .expect_line(Duration::from_secs(20), |l| l.starts_with("/dev/"))
+            .unwrap();
+        let mut sup = Command::new(binary("supervisor"));
+        sup.args(common);
+        if let Some(r) = &opts.supervisor_rig {
+            sup.arg("--rig").arg(r);
+        }
+        let supervisor = ChildGuard::spawn("supervisor", &mut sup).unwrap();
+        let simulator = ChildGuard::spawn(
+            "simulator",
+            Command::new(binary("simulator"))
+                .args(common)
+                .args(["--scenario", &opts.scenario]),
+        )
+        .unwrap();
+        let proxy = ChildGuard::spawn(
+            "actuator_proxy",
+            Command::new(binary("actuator_proxy")).args(common).args([
+                "--bus",
+                pty.trim(),
+                "--baud",
+                &baud,
+            ]),
+        )
+        .unwrap();
+        Trio {
+            emulator,
+            proxy,
+            simulator,
+            supervisor,
+            config,
+            node,
+            verdicts,
+            states,
+            status,
+        }
+    }
+
+    /// Collects samples of `sub` until `done` says so or `timeout` passes; returns whether
+    /// `done` was satisfied.
+    pub fn watch<T: Payload + Copy>(
+        sub: &ContractSubscriber<T>,
+        timeout: Duration,
+        mut done: impl FnMut(&T) -> bool,
+    ) -> bool {
+        let end = Instant::now() + timeout;
+        while Instant::now() < end {
+            loop {
+                match sub.receive() {
+                    Ok(Some(s)) => {
+                        if done(s.payload()) {
+                            return true;
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(_) => {}
+                }
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        false
+    }
+
+    /// The newest supervisor status within `timeout`.
+    pub fn latest_status(&self, timeout: Duration) -> Option<SupervisorStatus> {
+        let mut last = None;
+        Trio::watch(&self.status, timeout, |s| {
+            last = Some(*s);
+            false
+        });
+        last
+    }
+}
