@@ -78,8 +78,8 @@ impl SimulatorCore {
             }
         }
         let mut predicted = [0.0; MAX_JOINTS];
-        for i in 0..n {
-            predicted[i] = measured[i] + executing[i] * period;
+        for (p, (m, e)) in predicted.iter_mut().zip(measured.iter().zip(&executing)) {
+            *p = m + e * period;
         }
         let controller = match &mut self.controller {
             Some(c) => c,
@@ -100,9 +100,14 @@ impl SimulatorCore {
             (None, Stage::InverseKinematics) => ScenarioStage::Docking,
         }
         .raw();
-        for i in 0..n {
-            out.rates_mps[i] = cmd.rates[i];
-            out.predicted_lengths_m[i] = predicted[i] + cmd.rates[i] * period;
+        out.rates_mps[..n].copy_from_slice(&cmd.rates[..n]);
+        for (p, (l, r)) in out
+            .predicted_lengths_m
+            .iter_mut()
+            .zip(predicted.iter().zip(&cmd.rates))
+            .take(n)
+        {
+            *p = l + r * period;
         }
         out.task_error = task_error(controller, &self.scenario);
         // Stage 1 has no Jacobian: report it as unconstrained rather than as infinite.
