@@ -191,3 +191,104 @@ fn python_decodes_a_running_trio() {
     );
     drop(child);
 }
+
+/// Processes of this run (by their command line's `--prefix P`), for killing them hard.
+fn pids_of_run(prefix: &str) -> Vec<(i32, String)> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmdline
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        if args
+            .windows(2)
+            .any(|w| w[0] == "--prefix" && w[1] == prefix)
+        {
+            let name = args[0].rsplit('/').next().unwrap_or("").to_string();
+            out.push((pid, name));
+        }
+    }
+    out
+}
+
+#[test]
+fn status_shows_the_live_trio_and_a_crash_leaves_nothing_that_blocks_the_next_start() {
+    let (child, prefix, domain) = launch("status", &["--timeout-s", "60"]);
+    child
+        .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    let status = Command::new(binary("vgt"))
+        .args(["status", "--prefix", &prefix, "--domain", &domain])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        status.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    for process in ["simulator", "supervisor", "actuator_proxy", "launcher"] {
+        assert!(
+            text.contains(&format!("/{process} (pid")),
+            "{process} missing:\n{text}"
+        );
+    }
+    assert!(text.contains("supervisor: mode running"), "{text}");
+    assert!(text.contains("actuators: step"), "{text}");
+
+    // Crash the whole run: kill -9 the launcher and every process of the run.
+    let victims = pids_of_run(&prefix);
+    assert!(victims.len() >= 5, "{victims:?}");
+    for (pid, _) in &victims {
+        unsafe { libc_kill(*pid) };
+    }
+    drop(child);
+    std::thread::sleep(Duration::from_millis(500));
+    let after = Command::new(binary("vgt"))
+        .args(["status", "--prefix", &prefix, "--domain", &domain])
+        .output()
+        .unwrap();
+    assert!(!after.status.success(), "nothing is alive any more");
+    assert!(
+        String::from_utf8_lossy(&after.stdout).contains("dead"),
+        "{}",
+        String::from_utf8_lossy(&after.stdout)
+    );
+
+    // The next start with the same names removes the leftovers and runs.
+    let mut again = Command::new(binary("vgt"));
+    again.args([
+        "launch",
+        "--prefix",
+        &prefix,
+        "--domain",
+        &domain,
+        "--timeout-s",
+        "60",
+    ]);
+    let next = ChildGuard::spawn("vgt launch again", &mut again).unwrap();
+    let first = next
+        .expect_line(Duration::from_secs(30), |l| {
+            l.starts_with("removed the stale shared memory") || l.starts_with("launched")
+        })
+        .unwrap();
+    assert!(
+        first.starts_with("removed the stale shared memory"),
+        "{first}"
+    );
+    next.expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
+        .unwrap();
+}
+
+unsafe fn libc_kill(pid: i32) {
+    unsafe {
+        libc::kill(pid, libc::SIGKILL);
+    }
+}
