@@ -120,6 +120,7 @@ fn decision_combination_takes_the_worst_kind_all_reasons_and_the_smallest_scale(
     assert_eq!(ab.kind, VerdictKind::Scaled);
     assert_eq!(ab.scale, 0.25);
     assert_eq!(ab.reasons, Reasons::RATE_LIMIT | Reasons::SIGMA_TASK_LOW);
+    assert_eq!(ab.cause, ab.reasons);
     assert_eq!(
         Decision::APPROVED.and(Decision::APPROVED),
         Decision::APPROVED
@@ -134,8 +135,20 @@ fn decision_combination_takes_the_worst_kind_all_reasons_and_the_smallest_scale(
             0.0
         )
     );
+    assert_eq!(
+        held.cause,
+        Reasons::STROKE_MAX,
+        "the finding that set the kind"
+    );
     let stop = Decision::emergency_stop(Reasons::STROKE_MIN).and(held);
     assert_eq!(stop.kind, VerdictKind::EmergencyStop);
+    assert_eq!(stop.cause, Reasons::STROKE_MIN);
+    assert_eq!(
+        Decision::held(Reasons::STALE_COMMAND)
+            .and(Decision::held(Reasons::BUS_FAULT))
+            .cause,
+        Reasons::STALE_COMMAND | Reasons::BUS_FAULT
+    );
     assert_eq!(
         stop.reasons,
         Reasons::STROKE_MIN | Reasons::RATE_LIMIT | Reasons::STROKE_MAX
@@ -582,6 +595,7 @@ fn built_verdicts_always_satisfy_the_contract() {
         kind: VerdictKind::Scaled,
         reasons: Reasons::RATE_LIMIT,
         scale: 1.0,
+        cause: Reasons::RATE_LIMIT,
     };
     let v = build_verdict(9, 5, l.axis_count, 77, &bad, &r);
     assert_eq!(v.validate(), Ok(()));
@@ -750,6 +764,37 @@ fn supervisor_holds_a_stroke_violation_and_resumes_by_itself() {
     assert_eq!(run.step([0.0; N]).0.kind(), Ok(VerdictKind::Approved));
     assert_eq!(run.sup.mode(), SupervisorMode::Running);
     assert_eq!(run.status().held, 1);
+}
+
+#[test]
+fn supervisor_a_plan_beyond_the_mechanical_range_latches_an_emergency_stop() {
+    let mut run = Run::new();
+    run.step([0.0; N]);
+    let mut c = run.command([0.0; N]);
+    c.predicted_lengths_m[11] = limits().mechanical_max_m + 0.001;
+    let (v, e) = run.judge(&c);
+    assert!(e.estop, "trigger the estop event");
+    assert_eq!(
+        (v.kind(), reasons(&v)),
+        (Ok(VerdictKind::EmergencyStop), Reasons::STROKE_MAX)
+    );
+    assert!(v.rates_mps.iter().all(|&r| r == 0.0));
+    assert_eq!(run.sup.latched(), Reasons::STROKE_MAX);
+    run.boundary(&v, [0.0; N]);
+    let (v, e) = run.step([0.0; N]);
+    assert!(!e.estop);
+    assert_eq!(
+        (v.kind(), reasons(&v)),
+        (
+            Ok(VerdictKind::EmergencyStop),
+            Reasons::STROKE_MAX | Reasons::LATCHED
+        )
+    );
+    let s = run.status();
+    assert_eq!(
+        (s.mode(), s.emergency_stops, s.held),
+        (Ok(SupervisorMode::EmergencyStop), 1, 0)
+    );
 }
 
 #[test]
@@ -992,6 +1037,17 @@ fn supervisor_axis_faults_latch_and_relatch_while_they_persist() {
     assert_eq!(run.sup.latched(), Reasons::AXIS_FAULT);
     let (v, _) = run.judge(&run.command([0.0; N]));
     assert_eq!(reasons(&v), Reasons::AXIS_FAULT | Reasons::LATCHED);
+    // A new emergency-stop finding while latched is latched too (no second event).
+    let mut c = run.command([0.0; N]);
+    c.predicted_lengths_m[0] = 0.7;
+    let (v, e) = run.judge(&c);
+    assert!(!e.estop);
+    assert_eq!(
+        reasons(&v),
+        Reasons::AXIS_FAULT | Reasons::STROKE_MAX | Reasons::LATCHED
+    );
+    assert_eq!(run.sup.latched(), Reasons::AXIS_FAULT | Reasons::STROKE_MAX);
+    assert_eq!(run.status().emergency_stops, 1);
     // Reset while the alarm is still reported: latched again at the next state.
     run.sup
         .on_control(&Control::new(0, 1, ControlCommand::Reset, 1));
@@ -1150,6 +1206,88 @@ fn the_checking_path_does_not_allocate() {
         let _ = std::hint::black_box(check_rates(&c.rates_mps[..N], sup.limits()));
     });
     assert_eq!(n, 0, "allocations on the checking path");
+}
+
+/// The real control law, one step ahead as the simulator runs it (measured + the executing
+/// verdict's rates predict the next step's start), a perfect plant that runs every verdict:
+/// every step of every shipped scenario passes, unscaled or scaled for the rate only.
+#[test]
+fn the_shipped_scenarios_pass_the_supervisor_step_by_step() {
+    use controller::control::{Controller, Stage};
+    use controller::scenario::{Scenario, SHIPPED};
+    let rig = rig();
+    let period = t();
+    for (name, _) in SHIPPED {
+        let scenario = Scenario::load(name, rig).unwrap();
+        let mut sup = Supervisor::new(limits());
+        let mut lengths = [scenario.start_length_m; N];
+        let mut executing = [0.0; N];
+        let mut k = 1;
+        let mut controller: Option<Controller> = None;
+        let (mut approved, mut scaled) = (0, 0);
+        let mut state_k = state(k);
+        state_k.lengths_m[..N].copy_from_slice(&lengths);
+        sup.on_state(&state_k);
+        let max_steps = (scenario.time_limit_s / period) as u64 + 10;
+        let outcome = loop {
+            let mut start = [0.0; N];
+            for i in 0..N {
+                start[i] = lengths[i] + executing[i] * period;
+            }
+            let c = match &mut controller {
+                Some(c) => c,
+                None => controller.insert(Controller::new(rig, &scenario, &start).unwrap()),
+            };
+            let cmd = c.step(&start).unwrap();
+            let mut jr = JointRates::new(k + 1, 1, N as u32);
+            jr.header.sequence = k;
+            jr.source_step = k;
+            jr.period_s = period;
+            jr.stage = match (cmd.finished, cmd.stage) {
+                (Some(o), _) if o.is_success() => ScenarioStage::Docked,
+                (Some(_), _) => ScenarioStage::Aborted,
+                (None, Stage::Approach) => ScenarioStage::Approach,
+                (None, Stage::InverseKinematics) => ScenarioStage::Docking,
+            }
+            .raw();
+            for i in 0..N {
+                jr.rates_mps[i] = cmd.rates[i];
+                jr.predicted_lengths_m[i] = start[i] + cmd.rates[i] * period;
+            }
+            let finite_or = |x: f64, v: f64| if x.is_finite() { x } else { v };
+            jr.sigma_min_task = finite_or(cmd.sigma_min, f64::MAX);
+            jr.sigma_min_jd = finite_or(cmd.sigma_min_fixed, f64::MAX);
+            jr.manipulability = finite_or(cmd.manipulability, 0.0);
+            let v = sup.on_command(&jr, 1).verdict.unwrap();
+            match v.kind().unwrap() {
+                VerdictKind::Approved => approved += 1,
+                VerdictKind::Scaled => {
+                    assert_eq!(reasons(&v), Reasons::RATE_LIMIT, "{name} step {}", k + 1);
+                    scaled += 1;
+                }
+                other => panic!("{name} step {}: {other} {}", k + 1, reasons(&v)),
+            }
+            // The boundary: the plant ran the executing verdict; the next one takes over.
+            for i in 0..N {
+                lengths[i] += executing[i] * period;
+            }
+            k += 1;
+            executing.copy_from_slice(&v.rates_mps[..N]);
+            let mut s = state(k);
+            s.lengths_m[..N].copy_from_slice(&lengths);
+            let e = sup.on_state(&s);
+            assert!(!e.estop, "{name} step {k}: {}", sup.latched());
+            if let Some(o) = cmd.finished {
+                break o;
+            }
+            assert!(k < max_steps, "{name}: no end after {k} steps");
+        };
+        assert_eq!(sup.latched(), Reasons::EMPTY);
+        eprintln!(
+            "{name}: {} after {k} steps, {approved} approved, {scaled} scaled (rate)",
+            outcome.as_str()
+        );
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

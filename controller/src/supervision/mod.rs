@@ -25,7 +25,8 @@
 //! | rates against the rated speed | [`check_rates`] | faster than rated + tolerance: scaled so the fastest axis runs at exactly rated (`rate_limit`) |
 //!
 //! Several findings combine ([`Decision::and`]): the most severe kind wins, the reasons add
-//! up, the smallest scale applies.
+//! up (the verdict carries them all), the smallest scale applies; an emergency stop latches
+//! only the findings that caused it ([`Decision::cause`]).
 //!
 //! Every actuator state (`ActuatorState`), in [`Supervisor::on_state`]:
 //!
@@ -154,10 +155,12 @@ impl Limits {
 pub struct Decision {
     /// The verdict's kind.
     pub kind: VerdictKind,
-    /// Why (empty only when approved).
+    /// Why (empty only when approved): every finding's reasons.
     pub reasons: Reasons,
     /// The factor for the commanded rates.
     pub scale: f64,
+    /// The reasons of the findings that set the kind (those an emergency stop latches).
+    pub cause: Reasons,
 }
 
 /// Largest scale a scaled decision may have (a scaled verdict needs scale < 1).
@@ -169,6 +172,7 @@ impl Decision {
         kind: VerdictKind::Approved,
         reasons: Reasons::EMPTY,
         scale: 1.0,
+        cause: Reasons::EMPTY,
     };
 
     /// Do not execute (the axes decelerate to a stop). Empty `reasons` are replaced by
@@ -178,6 +182,7 @@ impl Decision {
             kind: VerdictKind::Held,
             reasons: non_empty(reasons),
             scale: 0.0,
+            cause: non_empty(reasons),
         }
     }
 
@@ -187,6 +192,7 @@ impl Decision {
             kind: VerdictKind::EmergencyStop,
             reasons: non_empty(reasons),
             scale: 0.0,
+            cause: non_empty(reasons),
         }
     }
 
@@ -198,6 +204,7 @@ impl Decision {
                 kind: VerdictKind::Scaled,
                 reasons: non_empty(reasons),
                 scale: scale.min(MAX_SCALE),
+                cause: non_empty(reasons),
             }
         } else {
             Self::held(reasons)
@@ -209,20 +216,33 @@ impl Decision {
         matches!(self.kind, VerdictKind::Approved | VerdictKind::Scaled)
     }
 
-    /// Both findings: the more severe kind, all reasons, the smaller scale.
+    /// Both findings: the more severe kind, all reasons, the smaller scale; the cause is that
+    /// of the more severe finding (both causes when they are of the same kind).
     #[must_use]
     pub fn and(self, other: Self) -> Self {
-        let kind = if severity(other.kind) > severity(self.kind) {
-            other.kind
+        let (a, b) = (severity(self.kind), severity(other.kind));
+        let (kind, cause) = if b > a {
+            (other.kind, other.cause)
+        } else if a > b {
+            (self.kind, self.cause)
         } else {
-            self.kind
+            (self.kind, self.cause | other.cause)
         };
         let reasons = self.reasons | other.reasons;
         match kind {
             VerdictKind::Approved => Self::APPROVED,
-            VerdictKind::Scaled => Self::scaled(self.scale.min(other.scale), reasons),
-            VerdictKind::Held => Self::held(reasons),
-            VerdictKind::EmergencyStop => Self::emergency_stop(reasons),
+            VerdictKind::Scaled => Self {
+                cause,
+                ..Self::scaled(self.scale.min(other.scale), reasons)
+            },
+            VerdictKind::Held => Self {
+                cause,
+                ..Self::held(reasons)
+            },
+            VerdictKind::EmergencyStop => Self {
+                cause,
+                ..Self::emergency_stop(reasons)
+            },
         }
     }
 }

@@ -219,14 +219,14 @@ impl Supervisor {
             }
         }
         self.state_hold = match found.kind {
-            VerdictKind::Held => found.reasons,
+            VerdictKind::Held => found.cause,
             _ => Reasons::EMPTY,
         };
         self.last_state = Some(LastState {
             step,
             holding: axes.holding,
         });
-        let estop = found.kind == VerdictKind::EmergencyStop && self.latch(found.reasons);
+        let estop = found.kind == VerdictKind::EmergencyStop && self.latch(found.cause);
         Effects {
             estop,
             ..Effects::NONE
@@ -276,11 +276,12 @@ impl Supervisor {
         } else {
             contract
         };
-        let mut estop = false;
-        if !self.latched.is_empty() {
+        // A new emergency-stop finding is latched (added to the faults if some already are);
+        // while latched, every verdict is an emergency stop with `latched`.
+        let was_latched = !self.latched.is_empty();
+        let estop = decision.kind == VerdictKind::EmergencyStop && self.latch(decision.cause);
+        if was_latched {
             decision = self.latched_decision();
-        } else if decision.kind == VerdictKind::EmergencyStop {
-            estop = self.latch(decision.reasons);
         }
         let n = self.limits.axis_count;
         let approved = if contract.kind == VerdictKind::Approved {
