@@ -1557,6 +1557,8 @@ mod process {
         pub statuses: Vec<SupervisorStatus>,
         pub estops: u64,
         pub rejected: usize,
+        /// The longest command-published-to-verdict-received time.
+        pub worst_verdict: Duration,
     }
 
     impl Seen {
@@ -1653,6 +1655,7 @@ mod process {
 
         /// Publishes `c` and returns the verdict for it.
         pub fn judge(&mut self, c: &JointRates, sup: &Supervisor) -> Verdict {
+            let sent = Instant::now();
             let sequence = self.rates.publish(c).expect("publish rates").sequence;
             let step = c.header.step;
             let found = |s: &Seen| {
@@ -1665,6 +1668,7 @@ mod process {
                 "no verdict for step {step}; stderr:\n{}",
                 sup.stderr()
             );
+            self.seen.worst_verdict = self.seen.worst_verdict.max(sent.elapsed());
             *self
                 .seen
                 .verdicts
@@ -1996,9 +2000,11 @@ fn process_supervisor_judges_latches_resets_and_notices_silence() {
     assert!(last.missed_deadlines_simulator >= 1);
     assert_eq!(peer.seen.rejected, 0, "every verdict and status was valid");
     eprintln!(
-        "supervisor ready after {ready:?}, first verdict {first_verdict:?} after its command, \
+        "supervisor ready after {ready:?}, first verdict {first_verdict:?} after its command \
+         (worst {:?}), \
          holding {holding:?} after the simulator's last command (deadline {:?}); \
          {} verdicts, {} statuses, missed deadlines: simulator {}, proxy {}; total {:?}",
+        peer.seen.worst_verdict,
         2 * run.config.period(),
         peer.seen.verdicts.len(),
         peer.seen.statuses.len(),
