@@ -1,0 +1,274 @@
+//! Fault injection on the running trio (real emulator on a pty, real proxy, simulator and
+//! supervisor on iceoryx2): each of the supervisor's checks provoked, the verdict and reason
+//! it gives, and that nothing unapproved reached the bus (the measured lengths obey the
+//! verdicts).
+
+use controller::rig::{Rig, PAPER_RIG_TOML};
+use rt_tests::process::ChildGuard;
+use rt_tests::trio::{Trio, TrioOptions};
+use rt_tests::workspace::binary;
+use shared_types::transport::monotonic_ns;
+use shared_types::{ActuatorState, JointRates, Reasons, SupervisorMode, Verdict, VerdictKind};
+use std::process::Command;
+use std::time::Duration;
+
+const WAIT: Duration = Duration::from_secs(40);
+
+fn rig_file(test: &str, from: &str, to: &str) -> std::path::PathBuf {
+    assert!(PAPER_RIG_TOML.contains(from), "fixture: {from}");
+    let path = std::env::temp_dir().join(format!("rig-{test}-{}.toml", std::process::id()));
+    std::fs::write(&path, PAPER_RIG_TOML.replacen(from, to, 1)).unwrap();
+    Rig::load(&path).expect("the edited rig is valid");
+    path
+}
+
+fn kind(v: &Verdict) -> VerdictKind {
+    v.kind().unwrap()
+}
+
+#[test]
+fn rates_over_the_supervisors_rated_speed_are_scaled_and_the_bus_obeys() {
+    // The supervisor believes the motors are rated at half the speed the simulator plans for.
+    let rig = rig_file(
+        "rate",
+        "rated_speed_rad_per_s = 5.759586531581287",
+        "rated_speed_rad_per_s = 2.8797932657906435",
+    );
+    let slow = Rig::load(&rig).unwrap().rated_actuator_speed_m_per_s();
+    let trio = Trio::start(
+        "rate",
+        &TrioOptions {
+            supervisor_rig: Some(rig.clone()),
+            ..Default::default()
+        },
+    );
+    let mut scaled = 0;
+    let found = Trio::watch(&trio.verdicts, WAIT, |v| {
+        if kind(v) == VerdictKind::Scaled && v.reasons().unwrap().contains(Reasons::RATE_LIMIT) {
+            let fastest = v.rates().iter().fold(0.0f64, |m, r| m.max(r.abs()));
+            assert!(
+                fastest <= slow * (1.0 + 1e-9),
+                "scaled verdict still {fastest} m/s"
+            );
+            scaled += 1;
+        }
+        scaled >= 10
+    });
+    assert!(found, "no rate-limited verdicts");
+    // The measured motion never beats the supervisor's rated speed (plus one encoder pulse).
+    let period = Rig::paper_default().control.period_s;
+    let mut last: Option<ActuatorState> = None;
+    let mut steps = 0;
+    Trio::watch(&trio.states, Duration::from_secs(5), |s| {
+        if let Some(p) = &last {
+            let dt = (s.header.step - p.header.step) as f64 * period;
+            for (a, b) in s.lengths().iter().zip(p.lengths()) {
+                assert!(
+                    (a - b).abs() <= slow * dt + 2.5e-5,
+                    "an axis moved {} m in {dt} s",
+                    (a - b).abs()
+                );
+            }
+            steps += 1;
+        }
+        last = Some(*s);
+        false
+    });
+    assert!(steps > 10);
+    let _ = std::fs::remove_file(rig);
+}
+
+#[test]
+fn a_command_beyond_the_supervisors_stroke_is_held_and_the_axis_stays_inside() {
+    let rig = rig_file(
+        "stroke",
+        "soft_max_length_m = 0.620",
+        "soft_max_length_m = 0.540",
+    );
+    let trio = Trio::start(
+        "stroke",
+        &TrioOptions {
+            supervisor_rig: Some(rig.clone()),
+            ..Default::default()
+        },
+    );
+    let held = Trio::watch(&trio.verdicts, Duration::from_secs(90), |v| {
+        kind(v) == VerdictKind::Held && v.reasons().unwrap().contains(Reasons::STROKE_MAX)
+    });
+    assert!(held, "no stroke hold");
+    let mut longest = 0.0f64;
+    Trio::watch(&trio.states, Duration::from_secs(3), |s| {
+        longest = s.lengths().iter().fold(longest, |m, l| m.max(*l));
+        false
+    });
+    assert!(
+        longest < 0.540 + 2e-3,
+        "an axis reached {longest} m past the held command"
+    );
+    let _ = std::fs::remove_file(rig);
+}
+
+#[test]
+fn a_stuck_axis_latches_an_emergency_stop_until_reset() {
+    let mut trio = Trio::start("stuck", &TrioOptions::default());
+    // Let it move first, then jam actuator 2.
+    assert!(Trio::watch(&trio.verdicts, WAIT, |v| kind(v)
+        == VerdictKind::Approved
+        && v.header.step > 20));
+    trio.emulator.send_line("stuck 2 on").unwrap();
+    let stopped = Trio::watch(&trio.verdicts, WAIT, |v| {
+        kind(v) == VerdictKind::EmergencyStop
+    });
+    assert!(stopped, "no emergency stop for a stuck axis");
+    let status = trio.latest_status(Duration::from_secs(2)).expect("status");
+    assert_eq!(status.mode().unwrap(), SupervisorMode::EmergencyStop);
+    let latched = status.latched_faults().unwrap();
+    assert!(
+        latched.contains(Reasons::FOLLOWING_ERROR) || latched.contains(Reasons::AXIS_FAULT),
+        "latched {latched}"
+    );
+    // Latched: still stopped a while later, and the axes are still.
+    std::thread::sleep(Duration::from_secs(1));
+    assert_eq!(
+        trio.latest_status(Duration::from_secs(1))
+            .unwrap()
+            .mode()
+            .unwrap(),
+        SupervisorMode::EmergencyStop
+    );
+    // Clear the jam and reset from another process, as an operator would.
+    trio.emulator.send_line("stuck 2 off").unwrap();
+    trio.emulator.send_line("clear").unwrap();
+    let out = Command::new(binary("vgt"))
+        .args(["reset", "--prefix", &trio.config.prefix().to_string()])
+        .args(["--domain", trio.config.domain().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let left = Trio::watch(&trio.status, WAIT, |s| {
+        s.mode().unwrap() != SupervisorMode::EmergencyStop
+    });
+    assert!(left, "the reset did not clear the latch");
+}
+
+#[test]
+fn broken_and_stale_commands_are_held_with_their_reasons() {
+    let trio = Trio::start("rogue", &TrioOptions::default());
+    assert!(Trio::watch(&trio.verdicts, WAIT, |v| kind(v)
+        == VerdictKind::Approved
+        && v.header.step > 5));
+    let mut rogue = trio.node.publisher::<JointRates>().unwrap();
+    // A command for a step long gone.
+    let mut stale = JointRates::new(1, monotonic_ns().unwrap(), 12);
+    stale.period_s = Rig::paper_default().control.period_s;
+    stale.predicted_lengths_m[..12].fill(0.51);
+    rogue.publish(&stale).unwrap();
+    // A NaN straight into shared memory, bypassing the contract's checks.
+    let mut nan = stale;
+    nan.header.step = u64::MAX / 2;
+    nan.rates_mps[0] = f64::NAN;
+    rogue.publisher().send_copy(nan).unwrap();
+    let _ = rogue.heartbeat();
+    let mut reasons = Reasons::default();
+    Trio::watch(&trio.verdicts, Duration::from_secs(5), |v| {
+        if kind(v) == VerdictKind::Held {
+            reasons = reasons | v.reasons().unwrap();
+        }
+        reasons.contains(Reasons::STALE_COMMAND) && reasons.contains(Reasons::NON_FINITE)
+    });
+    assert!(
+        reasons.contains(Reasons::STALE_COMMAND),
+        "held for {reasons}"
+    );
+    assert!(reasons.contains(Reasons::NON_FINITE), "held for {reasons}");
+}
+
+#[test]
+fn a_silent_simulator_holds_the_axes() {
+    let mut trio = Trio::start("silent", &TrioOptions::default());
+    assert!(Trio::watch(&trio.verdicts, WAIT, |v| kind(v)
+        == VerdictKind::Approved
+        && v.header.step > 30));
+    trio.simulator.kill_9().unwrap();
+    let holding = Trio::watch(&trio.status, Duration::from_secs(5), |s| {
+        s.mode().unwrap() == SupervisorMode::Holding
+            && s.last_reasons()
+                .unwrap()
+                .contains(Reasons::SIMULATOR_SILENT)
+    });
+    assert!(
+        holding,
+        "the supervisor did not notice the silent simulator"
+    );
+    // Nothing is approved any more, so the axes stand still.
+    std::thread::sleep(Duration::from_secs(1));
+    let mut first: Option<ActuatorState> = None;
+    let mut worst = 0.0f64;
+    Trio::watch(&trio.states, Duration::from_secs(2), |s| {
+        let f = first.get_or_insert(*s);
+        for (a, b) in s.lengths().iter().zip(f.lengths()) {
+            worst = worst.max((a - b).abs());
+        }
+        false
+    });
+    assert!(
+        first.is_some() && worst < 3e-5,
+        "axes moved {worst} m with nothing approved"
+    );
+}
+
+#[test]
+fn a_process_dying_under_launch_stops_the_run_and_names_it() {
+    let prefix = rt_tests::ipc::unique_prefix("die").to_string();
+    let domain = rt_tests::ipc::unique_domain();
+    let mut cmd = Command::new(binary("vgt"));
+    cmd.args([
+        "launch",
+        "--prefix",
+        &prefix,
+        "--domain",
+        &domain,
+        "--timeout-s",
+        "60",
+    ]);
+    let mut launch = ChildGuard::spawn("vgt launch", &mut cmd).unwrap();
+    launch
+        .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    // Find the supervisor of this run and kill it hard.
+    let pid = std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .find_map(|e| {
+            let pid: i32 = e.file_name().to_string_lossy().parse().ok()?;
+            let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+            let args: Vec<String> = cmdline
+                .split(|b| *b == 0)
+                .map(|a| String::from_utf8_lossy(a).into_owned())
+                .collect();
+            (args[0].ends_with("/supervisor")
+                && args
+                    .windows(2)
+                    .any(|w| w[0] == "--prefix" && w[1] == prefix))
+            .then_some(pid)
+        })
+        .expect("the run's supervisor");
+    unsafe {
+        libc::kill(pid, libc::SIGKILL);
+    }
+    let status = launch
+        .wait_timeout(Duration::from_secs(20))
+        .expect("the launcher stops");
+    assert_eq!(status.code(), Some(3), "{status}");
+    let mut lines = Vec::new();
+    while let Some(l) = launch.next_line(Duration::from_millis(100)) {
+        lines.push(l);
+    }
+    let text = lines.join("\n");
+    assert!(text.contains("supervisor exited unexpectedly"), "{text}");
+}
