@@ -21,7 +21,7 @@ use shared_types::transport::{
     Ipc, IpcConfig, IpcNode, TransportError,
 };
 use shared_types::{
-    ActuatorState, Control, JointRates, Prefix, Reasons, SupervisorStatus, Verdict, VerdictKind,
+    ActuatorState, Control, JointRates, Reasons, SupervisorStatus, Verdict, VerdictKind,
 };
 use tracing::{debug, error, info, warn};
 
@@ -108,29 +108,6 @@ fn wall_period(rig: &Rig, time_scale: f64) -> Result<Duration, String> {
     Duration::try_from_secs_f64(wall).map_err(|e| format!("--time-scale {time_scale}: {e}"))
 }
 
-/// Prefix and domain from the command line, else from the environment.
-fn ipc_config(cli: &Cli, period: Duration) -> Result<IpcConfig, TransportError> {
-    let prefix = match &cli.prefix {
-        Some(p) => Prefix::new(p)?,
-        None => transport::prefix_from_env()?,
-    };
-    let config = IpcConfig::new(prefix, period)?;
-    let domain = match &cli.domain {
-        Some(d) => Some(d.clone()),
-        None => match std::env::var(transport::DOMAIN_ENV) {
-            Ok(d) if !d.is_empty() => Some(d),
-            Ok(_) | Err(std::env::VarError::NotPresent) => None,
-            Err(std::env::VarError::NotUnicode(_)) => {
-                return Err(TransportError::EnvNotUnicode(transport::DOMAIN_ENV))
-            }
-        },
-    };
-    match domain {
-        Some(d) => config.with_domain(&d),
-        None => Ok(config),
-    }
-}
-
 fn main() -> ExitCode {
     init_logging();
     let cli = Cli::parse();
@@ -145,9 +122,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let config = match wall_period(&rig, cli.time_scale)
-        .and_then(|p| ipc_config(&cli, p).map_err(|e| e.to_string()))
-    {
+    let config = match wall_period(&rig, cli.time_scale).and_then(|p| {
+        IpcConfig::from_args(cli.prefix.as_deref(), cli.domain.as_deref(), p)
+            .map_err(|e| e.to_string())
+    }) {
         Ok(c) => c,
         Err(e) => {
             error!("{e}");
