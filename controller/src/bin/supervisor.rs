@@ -342,6 +342,9 @@ impl Inputs<'_, '_> {
         out: &mut Outputs,
     ) -> Result<(), TransportError> {
         loop {
+            // A command is published after the state it was computed from, so that state is
+            // in our queue by now even if it arrived after this wake's state drain.
+            self.drain_states(sup, out)?;
             let effects = match self.commands.receive() {
                 Ok(Some(sample)) => sup.on_command(sample.payload(), monotonic_ns()?),
                 Ok(None) => break,
