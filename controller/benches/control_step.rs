@@ -1,6 +1,7 @@
 //! One whole control step of stage 2 (forward chain from the measured lengths, generalized
 //! Jacobian, two-order task-priority solve with stroke and speed limits) for N = 4, 8, 16,
-//! next to its parts' baseline: the same step without the solve.
+//! next to its parts: the chain and Jacobian alone, and the model update alone (timed over
+//! two steps, there and back).
 
 use controller::control::Controller;
 use controller::linalg::TaskMatrix;
@@ -39,6 +40,25 @@ fn bench(c: &mut Criterion) {
             })
         });
         let model = rig.model();
+        let mut plant = controller::model::plant::Plant::new(&model, &lengths).unwrap();
+        let mut there = lengths.clone();
+        c.bench_with_input(
+            BenchmarkId::new("model_update_only", bays),
+            &bays,
+            |b, _| {
+                b.iter(|| {
+                    // The controller's model follows one step of motion (RK4 on the attitude).
+                    for x in there.iter_mut() {
+                        *x += 1e-6;
+                    }
+                    plant.advance_to(0.25, black_box(&there)).unwrap();
+                    for x in there.iter_mut() {
+                        *x -= 1e-6;
+                    }
+                    plant.advance_to(0.25, &there).unwrap();
+                })
+            },
+        );
         let warm = model.straight(0.5).unwrap();
         let port = scenario.docking_port.unwrap().port();
         c.bench_with_input(
