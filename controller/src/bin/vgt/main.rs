@@ -7,6 +7,7 @@ mod launch;
 mod model;
 mod reach;
 mod simulate;
+mod singularity;
 mod status;
 
 use clap::{Parser, Subcommand};
@@ -91,6 +92,46 @@ enum Command {
         #[arg(long)]
         timeout_s: Option<f64>,
     },
+    /// Classify a configuration as regular, kinematically or dynamically singular (§IV), and
+    /// with --search find where the rig is dynamically singular.
+    ///
+    /// Kinematically singular: the geometry itself loses a direction of the docking plane's
+    /// task, even with the free endplane held. Dynamically singular: only the free-floating
+    /// structure loses it; where that happens depends on the masses and inertia. Prints the
+    /// singular values of the three Jacobians of the task, in actuator rates: free floating
+    /// (J_gen, Eqs. 8-8c), free endplane held (J_fix) and only its attitude held (J_pk, the
+    /// J_d of Eq. 21a). With --search, looks for dynamic singularities inside the soft stroke
+    /// range and prints their lengths, ready to pass back as --lengths. Exit status 0:
+    /// analysed (whether or not anything singular was found); 2: bad input.
+    Singularity {
+        /// Rig description (TOML); default: the paper's 4-bay rig. The masses of its mass
+        /// section are those the free-floating Jacobian uses.
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+        /// Analyse a chain of this many bays instead of the rig's (same bay, masses, stroke).
+        #[arg(long, value_name = "N")]
+        bays: Option<usize>,
+        /// Which task: docking (position + normal, 5 rows, the paper's), centroid (position,
+        /// 3 rows) or pose (position + full rotation, 6 rows).
+        #[arg(long, value_enum, default_value = "docking")]
+        task: singularity::TaskArg,
+        /// Actuator lengths in metres, bay-major (bay 1 actuators 0,1,2, then bay 2, ...),
+        /// comma separated; default: every actuator at mid stroke (straight).
+        #[arg(long, value_name = "L1,L2,...", value_delimiter = ',', num_args = 1..)]
+        lengths: Option<Vec<f64>>,
+        /// Relative rank tolerance: a singular value counts as zero below this × σ_max.
+        #[arg(long, default_value = "1e-8")]
+        tolerance: f64,
+        /// Also search the stroke range for dynamic singularities of the task.
+        #[arg(long)]
+        search: bool,
+        /// Configurations sampled by --search.
+        #[arg(long, default_value_t = 4000, value_parser = clap::value_parser!(u64).range(1..))]
+        samples: u64,
+        /// Best samples refined to a singular point by --search.
+        #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u64).range(1..))]
+        starts: u64,
+    },
     /// Show a running trio: its processes, the supervisor's mode, step, counters and
     /// latched faults, the last actuator state and the simulator's stage.
     Status {
@@ -164,6 +205,25 @@ fn main() -> ExitCode {
             domain: run.domain,
             baud,
             timeout_s,
+        }),
+        Command::Singularity {
+            rig,
+            bays,
+            task,
+            lengths,
+            tolerance,
+            search,
+            samples,
+            starts,
+        } => singularity::run(&singularity::Args {
+            rig: rig.as_deref(),
+            bays,
+            task,
+            lengths: lengths.as_deref(),
+            tolerance,
+            search,
+            samples: samples as usize,
+            starts: starts as usize,
         }),
         Command::Status {
             run,
