@@ -292,7 +292,8 @@ pub struct JointRates {
     pub task_error: [f64; TASK_DIM],
     /// Smallest singular value of the task Jacobian (≥ 0).
     pub sigma_min_task: f64,
-    /// Smallest singular value of the generalized Jacobian J_d (≥ 0).
+    /// Smallest singular value of the task's fixed-base Jacobian (free endplane held), whose
+    /// rank loss is a kinematic singularity (≥ 0).
     pub sigma_min_jd: f64,
     /// Manipulability `sqrt(det(J Jᵀ))` of the task Jacobian (≥ 0).
     pub manipulability: f64,

@@ -116,7 +116,7 @@ pub struct Command {
     pub angle_error_rad: f64,
     /// Smallest singular value of the main task's generalized Jacobian (actuator rates).
     pub sigma_min: f64,
-    /// Smallest singular value of the main task's fixed-base J_d.
+    /// Smallest singular value of the main task's fixed-base Jacobian (free endplane held).
     pub sigma_min_fixed: f64,
     /// Manipulability of the main task's generalized Jacobian.
     pub manipulability: f64,

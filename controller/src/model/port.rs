@@ -121,7 +121,9 @@ impl Port {
 pub enum Reference {
     /// The generalized Jacobian (Eqs. 5-8c).
     FreeFloating,
-    /// The fixed-base J_d of Eq. 21a (free endplane held).
+    /// The free endplane held still (its twist zero): the kinematic Jacobian of a VGT on a
+    /// fixed base, whose rank loss is a kinematic singularity. (Eq. 21a's J_d also carries
+    /// the centre of mass's reaction; `control::solve` builds that one for Eq. 23.)
     FixedBase,
 }
 
