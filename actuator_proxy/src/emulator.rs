@@ -8,6 +8,18 @@
 //! writes the reply when its last byte would have left a real UART (`+ reply bytes x char
 //! time`). A master that is honest in the same way (see [`crate::master`]) then sees on a
 //! pty the same cycle time as on a real line.
+//!
+//! Two clocks. The line runs on the wall clock (the bytes keep their honest timing). The
+//! motors, the drives' watchdogs, the processors' reboots, the scheduled fault events and
+//! the structure run on the *emulated* clock, which goes [`Emulator::set_time_scale`] times
+//! faster than the wall clock: at time scale X a motor moves X times further per wall
+//! second, as a run sped up by X needs (its control period is the rig's divided by X).
+//! Every time in [`Truth`], [`ReleaseEvent`], [`StatusServe`] and the fault log is emulated
+//! time.
+//!
+//! Ground truth samples. With [`Emulator::set_truth_period`] the structure is also sampled
+//! once per period of emulated time (the structure is advanced to the sample's instant) and
+//! handed to [`EmulatorHooks::truth`] by [`Emulator::run_with`], e.g. to publish it.
 
 use crate::config::EmulatorConfig;
 use crate::faults::{FaultCommand, FaultEvent, LineFaults};
@@ -38,15 +50,49 @@ pub enum EmulatorError {
     Structure(String),
 }
 
+/// One sample of the structure's truth, taken once per truth period of emulated time.
+#[derive(Clone, Copy, Debug)]
+pub struct TruthSample<'a> {
+    /// Samples taken before this one (0 for the first).
+    pub step: u64,
+    /// Emulated time of the sample, seconds since the line loop started.
+    pub t_s: f64,
+    /// Inertial node positions (plane p, node j at 3p + j) at `t_s`.
+    pub nodes_m: &'a [[f64; 3]],
+    /// True actuator lengths at `t_s` (chain order).
+    pub lengths_m: &'a [f64],
+}
+
+/// What [`Emulator::run_with`] calls from the line loop. Both must return quickly: the line
+/// loop (and its reply timing) waits for them.
+pub trait EmulatorHooks {
+    /// A truth sample is due (see [`Emulator::set_truth_period`]).
+    fn truth(&mut self, _sample: &TruthSample<'_>) {}
+    /// Called once per loop iteration (at least every `emulator.tick_s`); `false` stops the
+    /// loop as [`EmulatorHandle::stop`] does.
+    fn keep_running(&mut self) -> bool {
+        true
+    }
+}
+
+/// No hooks.
+pub struct NoHooks;
+
+impl EmulatorHooks for NoHooks {}
+
 /// The ground truth the emulator keeps.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Truth {
-    /// Emulator time, seconds since start.
+    /// Emulated time, seconds since start.
     pub t_s: f64,
     /// True actuator lengths (chain order).
     pub lengths_m: Vec<f64>,
     /// What each encoder reads.
     pub encoders: Vec<i32>,
+    /// Each axis's MOTION_STATE register (`registers::MotionState` codes).
+    pub motion_states: Vec<u16>,
+    /// Each axis's STOP_CAUSE register (`registers::StopCause` codes).
+    pub stop_causes: Vec<u16>,
     /// Inertial node positions of the free-floating structure (plane p, node j at 3p + j),
     /// at `structure_t_s`; empty when the structure is off.
     pub nodes_m: Vec<[f64; 3]>,
@@ -226,11 +272,22 @@ pub struct Emulator {
     events: Vec<FaultEvent>,
     rng: StdRng,
     t0: Instant,
+    /// Emulated seconds per wall second.
+    time_scale: f64,
+    /// Wall time of the last motor advance.
     last_advance_s: f64,
     structure: Option<Plant>,
     structure_period_s: f64,
     structure_last_s: f64,
     lengths_scratch: Vec<f64>,
+    /// Truth sampling: period (emulated s), next sample time, samples taken, the sample.
+    truth_period_s: Option<f64>,
+    next_truth_s: f64,
+    truth_step: u64,
+    truth_ready: bool,
+    truth_t_s: f64,
+    truth_nodes: Vec<[f64; 3]>,
+    truth_lengths: Vec<f64>,
     shared: Arc<Shared>,
 }
 
@@ -312,10 +369,18 @@ impl Emulator {
             events,
             rng: StdRng::seed_from_u64(cfg.faults.seed),
             t0: Instant::now(),
+            time_scale: 1.0,
             last_advance_s: 0.0,
             structure,
             structure_period_s: e.structure_update_s,
             structure_last_s: 0.0,
+            truth_period_s: None,
+            next_truth_s: 0.0,
+            truth_step: 0,
+            truth_ready: false,
+            truth_t_s: 0.0,
+            truth_nodes: Vec::new(),
+            truth_lengths: lengths.clone(),
             lengths_scratch: lengths,
             shared,
         };
@@ -330,8 +395,35 @@ impl Emulator {
         }
     }
 
+    /// Makes the emulated clock (motors, drive watchdogs, reboots, scheduled fault events,
+    /// structure) run `time_scale` times faster than the wall clock; the line keeps wall
+    /// timing. Set it before [`Self::run`].
+    pub fn set_time_scale(&mut self, time_scale: f64) {
+        if time_scale.is_finite() && time_scale > 0.0 {
+            self.time_scale = time_scale;
+        }
+    }
+
+    /// Samples the structure's truth once per `period_s` of emulated time (the first sample
+    /// at time 0), for [`EmulatorHooks::truth`]. Needs the structure (`emulator.structure`).
+    pub fn set_truth_period(&mut self, period_s: f64) {
+        if period_s.is_finite() && period_s > 0.0 {
+            self.truth_period_s = Some(period_s);
+            self.next_truth_s = 0.0;
+            if let Some(p) = &self.structure {
+                self.truth_nodes = p.nodes().iter().map(|v| [v.x, v.y, v.z]).collect();
+            }
+        }
+    }
+
+    /// Wall seconds since the line loop started.
     fn now_s(&self) -> f64 {
         self.t0.elapsed().as_secs_f64()
+    }
+
+    /// Emulated time of wall time `wall_s`.
+    fn emulated(&self, wall_s: f64) -> f64 {
+        wall_s * self.time_scale
     }
 
     fn sleep_until(&self, t_s: f64) {
@@ -344,6 +436,15 @@ impl Emulator {
     /// Runs the line until [`EmulatorHandle::stop`]. The port must already be open and
     /// configured ([`crate::line::open`] for a real port; a pty needs nothing).
     pub fn run(&mut self, port: &mut dyn SerialPort) -> Result<(), EmulatorError> {
+        self.run_with(port, &mut NoHooks)
+    }
+
+    /// [`Self::run`] with hooks: truth samples, and a way to stop from the loop itself.
+    pub fn run_with(
+        &mut self,
+        port: &mut dyn SerialPort,
+        hooks: &mut dyn EmulatorHooks,
+    ) -> Result<(), EmulatorError> {
         self.t0 = Instant::now();
         self.last_advance_s = 0.0;
         self.structure_last_s = 0.0;
@@ -358,6 +459,19 @@ impl Emulator {
             "rig emulator running"
         );
         while !self.shared.stop.load(Ordering::SeqCst) {
+            if self.truth_ready {
+                self.truth_ready = false;
+                hooks.truth(&TruthSample {
+                    step: self.truth_step - 1,
+                    t_s: self.truth_t_s,
+                    nodes_m: &self.truth_nodes,
+                    lengths_m: &self.truth_lengths,
+                });
+            }
+            if !hooks.keep_running() {
+                self.shared.stop.store(true, Ordering::SeqCst);
+                break;
+            }
             let now = self.now_s();
             self.apply_control(now, port)?;
             let frame_end = if rx_len > 0 {
@@ -467,8 +581,9 @@ impl Emulator {
         end_s: f64,
         port: &mut dyn SerialPort,
     ) -> Result<(), EmulatorError> {
-        let now = self.now_s();
-        self.advance_to(now);
+        let wall = self.now_s();
+        self.advance_to(wall);
+        let now = self.emulated(wall);
         lock(&self.shared.log).frames_ok += 1;
         let unit = frame[0];
         let mut resp = FrameVec::new();
@@ -568,7 +683,7 @@ impl Emulator {
             resp[i] ^= flip;
             lock(&self.shared.log).replies_corrupted += 1;
         }
-        let start = f64::max(end_s + self.timing.t35_s, now) + self.turnaround_s + delay;
+        let start = f64::max(end_s + self.timing.t35_s, wall) + self.turnaround_s + delay;
         let reply_end = start + self.timing.wire_s(resp.len());
         if delay > 0.0 {
             // Keep the axes and the watchdog running while the reply is held back.
@@ -585,7 +700,8 @@ impl Emulator {
         Ok(())
     }
 
-    fn apply_control(&mut self, now: f64, port: &mut dyn SerialPort) -> Result<(), EmulatorError> {
+    fn apply_control(&mut self, wall: f64, port: &mut dyn SerialPort) -> Result<(), EmulatorError> {
+        let now = self.emulated(wall);
         let mut cmds: Vec<FaultCommand> = std::mem::take(&mut *lock(&self.shared.control));
         while let Some(e) = self.events.last() {
             if e.at_s > now {
@@ -677,12 +793,15 @@ impl Emulator {
         Ok(())
     }
 
-    fn advance_to(&mut self, now: f64) {
-        let dt = now - self.last_advance_s;
+    /// Advances the motors and the structure to wall time `wall` (emulated time
+    /// `wall x time_scale`).
+    fn advance_to(&mut self, wall: f64) {
+        let dt = (wall - self.last_advance_s) * self.time_scale;
         if dt <= 0.0 {
             return;
         }
-        self.last_advance_s = now;
+        self.last_advance_s = wall;
+        let now = self.emulated(wall);
         let mut stops = 0;
         for p in &mut self.procs {
             let before: usize = p
@@ -710,9 +829,10 @@ impl Emulator {
             self.lengths_scratch[i] = self.procs[u].axes()[a].true_length_m();
         }
         let mut structure_update = None;
+        let truth_due = self.truth_period_s.is_some() && now >= self.next_truth_s;
         if let Some(plant) = &mut self.structure {
             let dt = now - self.structure_last_s;
-            if dt >= self.structure_period_s {
+            if dt >= self.structure_period_s || (truth_due && dt > 0.0) {
                 self.structure_last_s = now;
                 let r = plant.advance_to(dt, &self.lengths_scratch);
                 structure_update = Some(r.map(|_| {
@@ -729,9 +849,29 @@ impl Emulator {
         t.lengths_m.clear();
         t.lengths_m.extend_from_slice(&self.lengths_scratch);
         t.encoders.clear();
+        t.motion_states.clear();
+        t.stop_causes.clear();
         for i in 0..self.axes {
             let (u, a) = crate::registers::actuator_location(i);
-            t.encoders.push(self.procs[u].axes()[a].encoder());
+            let axis = &self.procs[u].axes()[a];
+            t.encoders.push(axis.encoder());
+            let st = axis.status();
+            t.motion_states.push(st.motion_state);
+            t.stop_causes.push(st.stop_cause);
+        }
+        if let (true, Some(period), Some(plant)) = (truth_due, self.truth_period_s, &self.structure)
+        {
+            if !matches!(structure_update, Some(Err(_))) {
+                for (o, v) in self.truth_nodes.iter_mut().zip(plant.nodes()) {
+                    *o = [v.x, v.y, v.z];
+                }
+                self.truth_lengths.copy_from_slice(&self.lengths_scratch);
+                self.truth_t_s = now;
+                self.truth_step += 1;
+                self.truth_ready = true;
+                // The next sample on the fixed grid of periods (late samples do not drift).
+                self.next_truth_s = ((now / period).floor() + 1.0) * period;
+            }
         }
         match structure_update {
             Some(Ok(nodes)) => {

@@ -12,6 +12,8 @@
 //! - [`emulator`]: the processors on one line with honest timing, and the structure's truth.
 //! - [`master`]: the bus master (identify, load, release, read back, retries).
 //! - [`proxy`]: lengths and rates to pulses, fault detection, hold.
+//! - [`trio`]: the proxy in the process trio (verdicts in, actuator states out, holds,
+//!   emergency stop, the fixed step schedule).
 //! - [`config`], [`profile`]: TOML configuration and length profiles.
 
 pub mod config;
@@ -26,3 +28,4 @@ pub mod proxy;
 pub mod registers;
 pub mod rtu;
 pub mod slave;
+pub mod trio;

@@ -52,6 +52,12 @@ pub struct BusStats {
     pub resyncs: u64,
     /// Transactions that failed after all their retries.
     pub failures: u64,
+    /// Request frames written to the line (unicast and broadcast, retries included).
+    pub frames_sent: u64,
+    /// Valid reply frames received (CRC good and of the expected shape, exceptions included).
+    pub frames_received: u64,
+    /// The longest time from writing a request to having its valid reply, ns.
+    pub max_round_trip_ns: u64,
 }
 
 /// Something that went wrong on one attempt (kept for the step's report).
@@ -74,6 +80,8 @@ pub struct BusMaster<P: SerialPort + AsRawFd> {
     tx: FrameVec,
     rx: [u8; 2 * MAX_FRAME],
     line_free_at: Instant,
+    /// When the last request frame started to be written.
+    sent_at: Instant,
     stats: BusStats,
     events: heapless::Vec<BusEvent, MAX_EVENTS>,
     events_dropped: u32,
@@ -94,6 +102,7 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
             tx: FrameVec::new(),
             rx: [0; 2 * MAX_FRAME],
             line_free_at: Instant::now(),
+            sent_at: Instant::now(),
             stats: BusStats::default(),
             events: heapless::Vec::new(),
             events_dropped: 0,
@@ -141,6 +150,12 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
         }
     }
 
+    fn count_reply(&mut self) {
+        self.stats.frames_received += 1;
+        let rtt = u64::try_from(self.sent_at.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        self.stats.max_round_trip_ns = self.stats.max_round_trip_ns.max(rtt);
+    }
+
     fn wait_line_free(&self) {
         let now = Instant::now();
         if self.line_free_at > now {
@@ -166,6 +181,8 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
         self.wait_line_free();
         self.discard_input()?;
         let start = Instant::now();
+        self.sent_at = start;
+        self.stats.frames_sent += 1;
         self.port.write_all(&self.tx).map_err(|e| io(&e))?;
         let _ = self.port.flush();
         Ok(start + self.timing.wire(self.tx.len()))
@@ -243,6 +260,7 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
             foreign = f;
             match scan {
                 ReplyScan::Reply { start, len: l } => {
+                    self.count_reply();
                     if start > 0 {
                         self.stats.resyncs += 1;
                         self.stats.stray_bytes += start as u64;
@@ -251,6 +269,7 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
                     return Ok((start, l));
                 }
                 ReplyScan::Exception { code, .. } => {
+                    self.count_reply();
                     return Err(BusError::Exception { unit, code });
                 }
                 ReplyScan::Corrupt => {

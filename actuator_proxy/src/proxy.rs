@@ -265,6 +265,9 @@ pub struct ActuatorProxy<P: SerialPort + AsRawFd> {
     holding: bool,
     report: StepReport,
     t0: Instant,
+    /// Emulated seconds per wall second (1 on a real rig): the drives' clock, used where
+    /// the proxy reasons about motion over time (encoder plausibility).
+    time_scale: f64,
 }
 
 impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
@@ -309,6 +312,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             holding: false,
             report: StepReport::new(n_axes),
             t0: Instant::now(),
+            time_scale: 1.0,
         };
         for u in 0..n_units {
             let unit = registers::unit_id(u);
@@ -329,7 +333,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 identity: id,
                 boot_count: st.boot_count,
             });
-            let t = p.t0.elapsed().as_secs_f64();
+            let t = p.clock_s();
             for k in 0..AXES_PER_UNIT {
                 let i = first_axis + k;
                 if i < n_axes {
@@ -357,6 +361,38 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         }
         p.master.clear_events();
         Ok(p)
+    }
+
+    /// Runs the proxy against drives whose clock runs `time_scale` times faster than the wall
+    /// clock (an emulator at a time scale; 1 on a real rig). The control period stays the
+    /// rig's (in the drives' time); only the plausibility of encoder motion between two reads
+    /// needs to know how much drive time passed.
+    pub fn set_time_scale(&mut self, time_scale: f64) {
+        if time_scale.is_finite() && time_scale > 0.0 {
+            self.time_scale = time_scale;
+            let now = self.clock_s();
+            self.last_read_s[..self.n_axes].fill(now);
+        }
+    }
+
+    /// The time scale (see [`Self::set_time_scale`]).
+    pub fn time_scale(&self) -> f64 {
+        self.time_scale
+    }
+
+    /// Drive-clock seconds since the proxy connected.
+    fn clock_s(&self) -> f64 {
+        self.t0.elapsed().as_secs_f64() * self.time_scale
+    }
+
+    /// The soft length range `(min, max)` the proxy keeps every target in.
+    pub fn soft_range_m(&self) -> (f64, f64) {
+        (self.soft_min_m, self.soft_max_m)
+    }
+
+    /// Length of one encoder pulse.
+    pub fn metres_per_pulse(&self) -> f64 {
+        self.metres_per_pulse
     }
 
     /// The processors found by `connect`.
@@ -483,7 +519,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         let start = Instant::now();
         self.master.clear_events();
         self.report.seq = seq;
-        self.report.t_s = (start - self.t0).as_secs_f64();
+        self.report.t_s = (start - self.t0).as_secs_f64() * self.time_scale;
         self.report.faults.clear();
         self.report.faults_dropped = 0;
         self.report.released = false;
@@ -620,7 +656,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                     boot_count: st.boot_count,
                 });
             }
-            let now = self.t0.elapsed().as_secs_f64();
+            let now = self.clock_s();
             for k in 0..AXES_PER_UNIT {
                 let i = u * AXES_PER_UNIT + k;
                 if i >= self.n_axes {
@@ -721,18 +757,61 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         }; AXES_PER_UNIT]
     }
 
-    fn hold_inner(&mut self) {
-        self.holding = true;
+    /// DECEL_STOP to every processor that listens, at once (broadcast); then to each one, to
+    /// know who took it. Returns the number of processors that did not acknowledge.
+    fn decelerate_all(&mut self) -> usize {
         let blocks = self.stop_blocks(Command::DecelStop);
-        // Every processor that listens, at once; then each one, to know who took it.
         let _ = self.master.load(BROADCAST_UNIT, &blocks);
+        let mut missed = 0;
         for u in 0..self.n_units {
             let unit = registers::unit_id(u);
             if let Err(e) = self.master.load(unit, &blocks) {
-                tracing::error!(unit, "hold: DECEL_STOP not acknowledged: {e}");
+                missed += 1;
+                tracing::debug!(unit, "DECEL_STOP not acknowledged: {e}");
             }
         }
+        missed
+    }
+
+    fn hold_inner(&mut self) {
+        self.holding = true;
+        let missed = self.decelerate_all();
+        if missed > 0 {
+            tracing::error!(
+                missed,
+                "hold: DECEL_STOP not acknowledged by every processor"
+            );
+        }
         tracing::warn!("holding: every reachable axis decelerates to a stop");
+    }
+
+    /// One control step without a command to execute, not latched: every axis decelerates
+    /// to a stop (DECEL_STOP by broadcast, then to each processor), every processor is read
+    /// back, and the commanded lengths follow the measured ones, so the next executed step
+    /// starts from where the axes stand (not from a target they never reached). Used when no
+    /// approval came for the step; the next [`Self::step_rates`] moves again. A fatal fault
+    /// found on the way still latches the hold like any step's. While latched it only reads
+    /// back.
+    pub fn hold_step(&mut self) -> &StepReport {
+        if self.holding {
+            return self.read_back();
+        }
+        let seq = self.seq;
+        let start = self.begin_report(seq);
+        self.decelerate_all();
+        self.read_all(None);
+        for i in 0..self.n_axes {
+            let a = &mut self.report.axes[i];
+            if a.fresh {
+                self.target_pulses[i] = a.position_pulses;
+                self.cmd_length_m[i] =
+                    self.zero_length_m + f64::from(a.position_pulses) * self.metres_per_pulse;
+                self.stall[i] = 0;
+                a.target_pulses = a.position_pulses;
+            }
+        }
+        self.finish(start);
+        &self.report
     }
 
     /// Decelerates every reachable axis to a stop and holds until [`Self::reset`].
@@ -769,7 +848,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             self.master.configure(unit, self.watchdog_ms)?;
             let st = self.master.read_status(unit)?;
             self.boot_counts[u] = st.boot_count;
-            let now = self.t0.elapsed().as_secs_f64();
+            let now = self.clock_s();
             for k in 0..AXES_PER_UNIT {
                 let i = u * AXES_PER_UNIT + k;
                 if i < self.n_axes {

@@ -35,7 +35,8 @@ fn profile_on_twelve_axes_reads_back_within_one_pulse() {
         lengths.push(r.axes().iter().map(|a| a.length_m).collect());
     })
     .unwrap_or_else(|r| panic!("fatal fault: {:?}", r.faults));
-    assert!(steps >= 20, "only {steps} steps");
+    // 3 s of profile at the rig's 0.25 s period, then the settling steps.
+    assert!(steps >= 12, "only {steps} steps");
 
     // Every read-back equals what the processors reported, and is within one pulse of the
     // true length at the instant the processor answered.

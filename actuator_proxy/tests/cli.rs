@@ -1,5 +1,6 @@
-//! The two binaries as an operator runs them: help, clear errors on bad input, a profile
-//! driven over the emulator's pty, fault injection on the emulator's standard input.
+//! The two binaries as an operator runs them: help, clear errors on bad input, identifying
+//! the processors, a profile driven over the emulator's pty, fault injection on the
+//! emulator's standard input. (The trio mode, over shared memory: `tests/trio_ipc.rs`.)
 
 mod common;
 
@@ -86,6 +87,11 @@ fn help_texts_explain_the_binaries() {
         "--bus",
         "--profile",
         "--record",
+        "--identify",
+        "--prefix",
+        "--domain",
+        "--time-scale",
+        "holding: no approval for step k",
         "Exit status",
         "refuses to run",
     ] {
@@ -100,6 +106,9 @@ fn help_texts_explain_the_binaries() {
         "silent UNIT on|off",
         "reboot UNIT",
         "--truth-log",
+        "--time-scale",
+        "--prefix",
+        "ground truth",
     ] {
         assert!(out.contains(s), "emulator help lacks {s}:\n{out}");
     }
@@ -116,9 +125,24 @@ fn bad_input_gives_clear_errors() {
         err.contains("cannot open serial device /dev/nonexistent-tty-for-test"),
         "{err}"
     );
+    let (code, _, err) = run(&["--bus", "/dev/nonexistent-tty-for-test", "--identify"]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("cannot open serial device /dev/nonexistent-tty-for-test"),
+        "{err}"
+    );
     let (code, _, err) = run(&["--bus", "/dev/null", "--baud", "fast"]);
     assert_eq!(code, 2);
     assert!(err.contains("fast"), "{err}");
+    let (code, _, err) = run(&["--bus", "/dev/null", "--time-scale", "0"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("--time-scale"), "{err}");
+    let (code, _, err) = run(&["--bus", "/dev/null", "--identify", "--profile", "x.csv"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("--identify") && err.contains("--profile"),
+        "{err}"
+    );
     let cfg = tmp("bad.toml");
     std::fs::write(&cfg, "[master]\nretries = 3\ntimeout = 1\n").unwrap();
     let (code, _, err) = run(&["--bus", "/dev/null", "--config", cfg.to_str().unwrap()]);
@@ -143,6 +167,28 @@ fn bad_input_gives_clear_errors() {
 }
 
 #[test]
+fn identify_prints_every_processor_and_axis() {
+    let emu = Emu::start(&["--baud", "1000000"]);
+    let (code, out, err) = run(&["--bus", &emu.path, "--baud", "1000000", "--identify"]);
+    assert_eq!(code, 0, "stdout:\n{out}\nstderr:\n{err}");
+    for unit in 1..=6 {
+        assert!(
+            out.contains(&format!(
+                "processor {unit}: PMC-2(98)H id 0x2098, register map 1.0"
+            )),
+            "{out}"
+        );
+    }
+    // One line per actuator, stopped at the emulator's start length (0.51 m on the pulse
+    // grid).
+    let axes: Vec<&str> = out
+        .lines()
+        .filter(|l| l.contains(" 0.5100") && l.contains("stopped"))
+        .collect();
+    assert_eq!(axes.len(), 12, "{out}");
+}
+
+#[test]
 fn binaries_drive_a_profile_over_the_pty() {
     let mut emu = Emu::start(&["--baud", "1000000"]);
     let prof = profile("sine.csv", 1.5);
@@ -164,7 +210,8 @@ fn binaries_drive_a_profile_over_the_pty() {
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
     assert!(header.starts_with("t_s,seq,bus_cycle_s,released,holding,target0_m"));
-    assert!(lines.count() >= 12);
+    // 1.5 s of profile at the rig's 0.25 s period, then the settling steps.
+    assert!(lines.count() >= 6);
     // The emulator answers `status` with its truth.
     emu.send("status");
     let truth = emu
@@ -179,7 +226,7 @@ fn fault_commands_on_the_emulator_stop_the_proxy() {
     let mut emu = Emu::start(&["--baud", "1000000"]);
     emu.send("silent 2 on");
     std::thread::sleep(Duration::from_millis(300));
-    let (code, _, err) = run(&["--bus", &emu.path, "--baud", "1000000"]);
+    let (code, _, err) = run(&["--bus", &emu.path, "--baud", "1000000", "--identify"]);
     assert_eq!(code, 1);
     assert!(
         err.contains("processor 2") && err.contains("does not answer"),

@@ -6,8 +6,13 @@ use actuator_proxy::line::{self, Parity};
 use actuator_proxy::profile::Profile;
 use actuator_proxy::proxy::{ActuatorProxy, StepReport};
 use actuator_proxy::registers::{MotionState, StopCause};
+use actuator_proxy::trio::{Schedule, Trio};
 use clap::Parser;
 use controller::rig::Rig;
+use shared_types::transport::iceoryx2::prelude::CallbackProgression;
+use shared_types::transport::iceoryx2::waitset::WaitSetRunResult;
+use shared_types::transport::{monotonic_ns, CleanupScope, IpcConfig, IpcNode};
+use shared_types::{ActuatorState, Control, ControlCommand, Verdict};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,13 +24,24 @@ use std::time::{Duration, Instant};
 /// device printed by rig_emulator), identifies every control processor (unit ids 1..=6 for
 /// the 4-bay rig) and refuses to run if one is missing or speaks another register map.
 ///
-/// Without --profile it prints what it found and every actuator's length and state, then
+/// By default it joins the process trio over iceoryx2 shared memory (--prefix, --domain,
+/// --time-scale; docs/ipc.md): at every step boundary (the rig's control period divided by
+/// the time scale, on a fixed grid) it executes only the supervisor's verdict approved (or
+/// scaled) for exactly that step, else holds (decelerates every axis to a stop, logged once
+/// per episode as "holding: no approval for step k"); then it reads every axis back and
+/// publishes the step's actuator state. An emergency stop (the estop event or a Control
+/// emergency_stop) stops every axis at once and holds until a Control reset; a Control
+/// shutdown, SIGINT or SIGTERM stops the axes and exits.
+///
+/// With --identify it prints what it found and every actuator's length and state, then
 /// exits. With --profile it drives the length profile on all axes, one step per control
 /// period (targets loaded, released together by one broadcast, read back), holds on any
 /// fault, and prints (and with --record writes) the read-back.
 ///
-/// Exit status: 0 done, 1 could not start (bad arguments, configuration, device or a
-/// processor missing), 2 a fault stopped the run (the axes were decelerated to a stop).
+/// Exit status: 0 done (in the trio: after a shutdown request or a signal), 1 could not
+/// start (bad arguments, configuration, device, a processor missing, shared memory), 2 a
+/// fault stopped the run (the axes were decelerated to a stop; in the trio: the shared
+/// memory transport failed while running).
 #[derive(Parser, Debug)]
 #[command(name = "actuator_proxy", version)]
 struct Cli {
@@ -47,9 +63,24 @@ struct Cli {
     /// Stop bits: 1 or 2 (overrides bus.stop_bits; the default framing is 8N2).
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
     stop_bits: Option<u8>,
-    /// Length profile to drive (CSV: header t_s,l0_m,...,l11_m; lengths in metres).
-    #[arg(long, value_name = "FILE.csv")]
+    /// Length profile to drive (CSV: header t_s,l0_m,...,l11_m; lengths in metres)
+    /// instead of joining the trio.
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "identify")]
     profile: Option<PathBuf>,
+    /// Identify the processors, print every axis, and exit (no shared memory).
+    #[arg(long)]
+    identify: bool,
+    /// Service-name prefix of the run (default: $VGT_IPC_PREFIX or "vgt").
+    #[arg(long)]
+    prefix: Option<String>,
+    /// iceoryx2 domain, to keep runs apart on one host (default: $VGT_IPC_DOMAIN).
+    #[arg(long)]
+    domain: Option<String>,
+    /// Run this many times faster than the rig's real time: one step per control period
+    /// divided by this (the drives, or the emulator, must run at the same scale). 1 on a
+    /// real rig.
+    #[arg(long, default_value_t = 1.0)]
+    time_scale: f64,
     /// Record every step's targets and read-back to this CSV file.
     #[arg(long, value_name = "FILE.csv")]
     record: Option<PathBuf>,
@@ -125,6 +156,9 @@ fn main() -> ExitCode {
     if !(cli.settle_timeout_s.is_finite() && cli.settle_timeout_s >= 0.0) {
         return fail("--settle-timeout-s must be a duration >= 0");
     }
+    if !(cli.time_scale.is_finite() && cli.time_scale > 0.0) {
+        return fail(format!("--time-scale must be > 0, got {}", cli.time_scale));
+    }
     let rig = match &cli.rig {
         Some(p) => match Rig::load(p) {
             Ok(r) => r,
@@ -182,6 +216,16 @@ fn main() -> ExitCode {
         Ok(p) => p,
         Err(e) => return fail(format!("refusing to run: {e}")),
     };
+    if cli.profile.is_none() && !cli.identify {
+        return match run_trio(&cli, &rig, &mut proxy) {
+            Ok(code) => code,
+            Err(e) => {
+                proxy.hold();
+                eprintln!("actuator_proxy: {e}; the axes were decelerated to a stop");
+                ExitCode::from(e.exit_code)
+            }
+        };
+    }
     for p in proxy.processors() {
         println!(
             "processor {}: PMC-2(98)H id {:#06x}, register map {}.{}, firmware {}, boot {}",
@@ -344,4 +388,263 @@ fn main() -> ExitCode {
 
 fn proxy_length(pulses: i32, rig: &Rig) -> f64 {
     rig.actuator.min_length_m + f64::from(pulses) * rig.metres_per_pulse()
+}
+
+/// Why the trio loop ended early.
+struct TrioError {
+    message: String,
+    exit_code: u8,
+}
+
+impl std::fmt::Display for TrioError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+fn at_start(what: &str) -> impl FnOnce(shared_types::transport::TransportError) -> TrioError + '_ {
+    move |e| TrioError {
+        message: format!("cannot join the run: {what}: {e}"),
+        exit_code: 1,
+    }
+}
+
+fn running(what: &str) -> impl FnOnce(shared_types::transport::TransportError) -> TrioError + '_ {
+    move |e| TrioError {
+        message: format!("shared memory failed while running: {what}: {e}"),
+        exit_code: 2,
+    }
+}
+
+/// Counters of the loop (the trio's own are in [`Trio::counters`]).
+#[derive(Default)]
+struct LoopStats {
+    overruns: u64,
+    skipped: u64,
+    cycle_sum_s: f64,
+    cycle_max_s: f64,
+    work_max_s: f64,
+    verdict_deadlines_missed: u64,
+    state_deadlines_missed: u64,
+    rejected: u64,
+}
+
+/// The trio: one step per boundary of the fixed schedule, events handled in between.
+fn run_trio(
+    cli: &Cli,
+    rig: &Rig,
+    proxy: &mut ActuatorProxy<serialport::TTYPort>,
+) -> Result<ExitCode, TrioError> {
+    let scale = cli.time_scale;
+    let period_s = rig.control.period_s;
+    let wall_period = Duration::from_secs_f64(period_s / scale);
+    proxy.set_time_scale(scale);
+    let config = IpcConfig::from_args(cli.prefix.as_deref(), cli.domain.as_deref(), wall_period)
+        .map_err(at_start("configuration"))?;
+    let node = IpcNode::create(&config, "actuator_proxy").map_err(at_start("node"))?;
+    let cleaned = node
+        .remove_dead_nodes(CleanupScope::Prefix(config.prefix()))
+        .map_err(at_start("stale node cleanup"))?;
+    if cleaned.removed > 0 {
+        tracing::warn!(
+            removed = cleaned.removed,
+            "removed stale resources of dead processes"
+        );
+    }
+    let verdicts = node.subscriber::<Verdict>().map_err(at_start("verdicts"))?;
+    let control = node.subscriber::<Control>().map_err(at_start("control"))?;
+    let estop = node.estop_listener().map_err(at_start("estop"))?;
+    let mut states = node
+        .publisher::<ActuatorState>()
+        .map_err(at_start("actuator states"))?;
+    let waitset = node.waitset().map_err(at_start("waitset"))?;
+    let verdict_guard = verdicts.attach_to(&waitset).map_err(at_start("waitset"))?;
+    let control_guard = control.attach_to(&waitset).map_err(at_start("waitset"))?;
+    let estop_guard = estop.attach_to(&waitset).map_err(at_start("waitset"))?;
+
+    let mut trio = Trio::new(proxy, period_s);
+    let mut stats = LoopStats::default();
+    let mut shutdown = false;
+    let mut supervisor_silent = false;
+    let mut last_overrun_log: Option<Instant> = None;
+    let mut overruns_logged = 0u64;
+    tracing::info!(
+        prefix = %config.prefix(),
+        period_ms = wall_period.as_secs_f64() * 1e3,
+        time_scale = scale,
+        axes = proxy.axis_count(),
+        "actuator proxy joined the run"
+    );
+    let mut schedule = Schedule::new(Instant::now(), wall_period);
+    loop {
+        if let Some(due) = schedule.take(Instant::now()) {
+            if due.skipped > 0 {
+                stats.skipped += due.skipped;
+                tracing::warn!(
+                    step = due.step,
+                    skipped = due.skipped,
+                    "step boundaries missed entirely (the host stalled); their steps are skipped"
+                );
+            }
+            // Verdicts already here whose events the next wait takes.
+            drain_verdicts(&verdicts, &mut trio, &mut stats, &mut supervisor_silent);
+            let step = trio.step(proxy, due.step, || monotonic_ns().unwrap_or(0));
+            stats.cycle_sum_s += step.bus_cycle_s;
+            stats.cycle_max_s = stats.cycle_max_s.max(step.bus_cycle_s);
+            match states.publish(trio.state()) {
+                Ok(p) if p.missed_deadline => stats.state_deadlines_missed += 1,
+                Ok(_) => {}
+                Err(e) => return Err(running("publishing the actuator state")(e)),
+            }
+            let done = Instant::now();
+            let work = done.saturating_duration_since(schedule.boundary(due.step));
+            stats.work_max_s = stats.work_max_s.max(work.as_secs_f64());
+            if done > schedule.boundary(due.step + 1) {
+                stats.overruns += 1;
+                let quiet = last_overrun_log.is_some_and(|t| t.elapsed() < Duration::from_secs(1));
+                if !quiet {
+                    tracing::warn!(
+                        step = due.step,
+                        overruns = stats.overruns,
+                        since_last_log = stats.overruns - overruns_logged,
+                        "step overran the period: {:.1} ms from its boundary (bus cycle {:.1} ms), period {:.1} ms",
+                        work.as_secs_f64() * 1e3,
+                        step.bus_cycle_s * 1e3,
+                        wall_period.as_secs_f64() * 1e3
+                    );
+                    last_overrun_log = Some(done);
+                    overruns_logged = stats.overruns;
+                }
+            }
+            continue;
+        }
+        let timeout = schedule.until_next(Instant::now());
+        let result = waitset.wait_and_process_once_with_timeout(
+            |id| {
+                if id.has_event_from(&estop_guard) {
+                    if let Ok(ev) = estop.take_events() {
+                        if ev.emergency_stops > 0 {
+                            trio.emergency_stop(proxy, "estop event");
+                        }
+                    }
+                }
+                if id.has_event_from(&control_guard) {
+                    let _ = control.take_events();
+                    loop {
+                        match control.receive() {
+                            Ok(Some(c)) => match c.payload().command() {
+                                Ok(ControlCommand::EmergencyStop) => {
+                                    trio.emergency_stop(proxy, "control request");
+                                }
+                                Ok(ControlCommand::Reset) => {
+                                    trio.reset(proxy);
+                                }
+                                Ok(ControlCommand::Shutdown) => {
+                                    tracing::info!(
+                                        origin_pid = c.payload().origin_pid,
+                                        "shutdown requested"
+                                    );
+                                    shutdown = true;
+                                    return CallbackProgression::Stop;
+                                }
+                                Err(_) => {}
+                            },
+                            Ok(None) => break,
+                            Err(e) if e.contract_violation().is_some() => {
+                                stats.rejected += 1;
+                                tracing::warn!("control request rejected: {e}");
+                            }
+                            Err(e) => {
+                                tracing::error!("control requests: {e}");
+                                break;
+                            }
+                        }
+                    }
+                }
+                if id.has_event_from(&verdict_guard) {
+                    let _ = verdicts.take_events();
+                    drain_verdicts(&verdicts, &mut trio, &mut stats, &mut supervisor_silent);
+                }
+                if id.has_missed_deadline(&verdict_guard) {
+                    stats.verdict_deadlines_missed += 1;
+                    if !supervisor_silent {
+                        supervisor_silent = true;
+                        tracing::warn!(
+                            "no verdict within two periods: is the supervisor running? (holding)"
+                        );
+                    }
+                }
+                CallbackProgression::Continue
+            },
+            timeout,
+        );
+        match result {
+            Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
+                tracing::info!("termination signal");
+                break;
+            }
+            Ok(WaitSetRunResult::StopRequest) if shutdown => break,
+            Ok(_) => {}
+            Err(e) => {
+                return Err(TrioError {
+                    message: format!("shared memory failed while running: waitset: {e:?}"),
+                    exit_code: 2,
+                })
+            }
+        }
+    }
+    let r = proxy.hold();
+    let faults = r.faults.len();
+    let c = *trio.counters();
+    let steps = c.steps.max(1) as f64;
+    println!(
+        "actuator_proxy: stopped after {} steps: executed {}, held {} ({} episodes), emergency stops {}, resets {}, refused {}, overruns {}, skipped {}; bus cycle mean {:.1} ms, max {:.1} ms; step work max {:.1} ms of {:.1} ms; verdict deadlines missed {}, state deadlines missed {}; the axes were decelerated to a stop",
+        c.steps,
+        c.executed,
+        c.held,
+        c.hold_episodes,
+        c.emergency_stops,
+        c.resets,
+        c.refused,
+        stats.overruns,
+        stats.skipped,
+        stats.cycle_sum_s / steps * 1e3,
+        stats.cycle_max_s * 1e3,
+        stats.work_max_s * 1e3,
+        wall_period.as_secs_f64() * 1e3,
+        stats.verdict_deadlines_missed,
+        stats.state_deadlines_missed,
+    );
+    if faults > 0 {
+        tracing::warn!(faults, "faults seen while stopping");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn drain_verdicts(
+    verdicts: &shared_types::transport::ContractSubscriber<Verdict>,
+    trio: &mut Trio,
+    stats: &mut LoopStats,
+    supervisor_silent: &mut bool,
+) {
+    loop {
+        match verdicts.receive() {
+            Ok(Some(v)) => {
+                trio.offer_verdict(v.payload());
+                if *supervisor_silent {
+                    *supervisor_silent = false;
+                    tracing::info!("verdicts arrive again");
+                }
+            }
+            Ok(None) => break,
+            Err(e) if e.contract_violation().is_some() => {
+                stats.rejected += 1;
+                tracing::warn!("verdict rejected: {e}");
+            }
+            Err(e) => {
+                tracing::error!("verdicts: {e}");
+                break;
+            }
+        }
+    }
 }

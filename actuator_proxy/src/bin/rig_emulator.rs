@@ -2,11 +2,15 @@
 //! structure, on a serial line. See `docs/bus.md`.
 
 use actuator_proxy::config::EmulatorConfig;
-use actuator_proxy::emulator::{Emulator, EmulatorHandle};
+use actuator_proxy::emulator::{Emulator, EmulatorHandle, EmulatorHooks, NoHooks, TruthSample};
 use actuator_proxy::faults::FaultCommand;
 use actuator_proxy::line::{self, Parity};
 use clap::Parser;
 use controller::rig::Rig;
+use shared_types::transport::{
+    monotonic_ns, CleanupScope, ContractPublisher, IpcConfig, IpcNode, TransportError,
+};
+use shared_types::GroundTruth;
 use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,6 +28,12 @@ use std::time::Duration;
 /// late RATE [DELAY_S] | silent UNIT on|off | stuck AXIS on|off | alarm AXIS |
 /// glitch AXIS PULSES | reboot UNIT [DOWN_S] | garbage N | clear | status | quit.
 /// Units are 1..=6, axes (actuators) 0..=11.
+///
+/// With --time-scale X the motors, the drives (their watchdog included) and the structure
+/// run X times faster than the wall clock (the line keeps its real timing), for a proxy
+/// run at the same time scale. With --prefix it also publishes the structure's ground
+/// truth over iceoryx2 shared memory (service ground_truth, docs/ipc.md) once per control
+/// period of emulated time, and stops cleanly on SIGINT/SIGTERM.
 #[derive(Parser, Debug)]
 #[command(name = "rig_emulator", version)]
 struct Cli {
@@ -52,6 +62,68 @@ struct Cli {
     /// Also print the pty path alone on the first line (for scripts).
     #[arg(long)]
     print_path: bool,
+    /// Emulated seconds per wall second (motors, drives, structure); 1 is real time.
+    #[arg(long, default_value_t = 1.0)]
+    time_scale: f64,
+    /// Publish the ground truth over iceoryx2 under this run prefix (docs/ipc.md).
+    #[arg(long)]
+    prefix: Option<String>,
+    /// iceoryx2 domain of the run (default: $VGT_IPC_DOMAIN); only with --prefix.
+    #[arg(long, requires = "prefix")]
+    domain: Option<String>,
+}
+
+/// Publishes every truth sample as a GroundTruth; stops the line loop on SIGINT/SIGTERM.
+struct TruthPublisher {
+    node: IpcNode,
+    publisher: ContractPublisher<GroundTruth>,
+    payload: GroundTruth,
+    failures: u64,
+}
+
+impl TruthPublisher {
+    fn new(cli: &Cli, rig: &Rig) -> Result<Self, TransportError> {
+        let period = Duration::from_secs_f64(rig.control.period_s / cli.time_scale);
+        let config = IpcConfig::from_args(cli.prefix.as_deref(), cli.domain.as_deref(), period)?;
+        let node = IpcNode::create(&config, "rig_emulator")?;
+        let cleaned = node.remove_dead_nodes(CleanupScope::Prefix(config.prefix()))?;
+        if cleaned.removed > 0 {
+            tracing::warn!(
+                removed = cleaned.removed,
+                "removed stale resources of dead processes"
+            );
+        }
+        let publisher = node.publisher::<GroundTruth>()?;
+        let nodes = shared_types::nodes_for_bays(rig.bays) as u32;
+        Ok(Self {
+            node,
+            publisher,
+            payload: GroundTruth::new(0, 0, nodes),
+            failures: 0,
+        })
+    }
+}
+
+impl EmulatorHooks for TruthPublisher {
+    fn truth(&mut self, s: &TruthSample<'_>) {
+        let p = &mut self.payload;
+        p.header.step = s.step;
+        p.header.stamp_ns = monotonic_ns().unwrap_or(0);
+        p.time_s = s.t_s.max(0.0);
+        let n = (p.node_count as usize).min(s.nodes_m.len());
+        p.nodes_m[..n].copy_from_slice(&s.nodes_m[..n]);
+        if let Err(e) = self.publisher.publish(p) {
+            self.failures += 1;
+            if self.failures == 1 {
+                tracing::error!("cannot publish the ground truth: {e}");
+            }
+        }
+    }
+
+    fn keep_running(&mut self) -> bool {
+        // Returns an error once SIGINT or SIGTERM arrived (the node catches them).
+        self.node.node().wait(Duration::ZERO).is_ok()
+    }
 }
 
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
@@ -98,9 +170,30 @@ fn main() -> ExitCode {
     if let Err(e) = cfg.validate("command line", &rig) {
         return fail(e);
     }
+    if !(cli.time_scale.is_finite() && cli.time_scale > 0.0) {
+        return fail(format!("--time-scale must be > 0, got {}", cli.time_scale));
+    }
     let mut emu = match Emulator::new(&rig, &cfg) {
         Ok(e) => e,
         Err(e) => return fail(e),
+    };
+    emu.set_time_scale(cli.time_scale);
+    let mut truth = match cli.prefix {
+        Some(_) => {
+            if !cfg.emulator.structure {
+                return fail(
+                    "--prefix needs the structure (emulator.structure = true) for its ground truth",
+                );
+            }
+            match TruthPublisher::new(&cli, &rig) {
+                Ok(t) => {
+                    emu.set_truth_period(rig.control.period_s);
+                    Some(t)
+                }
+                Err(e) => return fail(format!("cannot join the run: {e}")),
+            }
+        }
+        None => None,
     };
     let handle = emu.handle();
     let units = actuator_proxy::registers::units_for(rig.actuator_count());
@@ -134,7 +227,11 @@ fn main() -> ExitCode {
             Err(e) => return fail(format!("cannot create {}: {e}", p.display())),
         }
     }
-    match emu.run(&mut port) {
+    let result = match truth.as_mut() {
+        Some(t) => emu.run_with(&mut port, t),
+        None => emu.run_with(&mut port, &mut NoHooks),
+    };
+    match result {
         Ok(()) => {
             let log = handle.log();
             println!(
@@ -161,6 +258,17 @@ fn print_status(h: &EmulatorHandle) {
     for (i, (l, e)) in t.lengths_m.iter().zip(&t.encoders).enumerate() {
         s.push_str(&format!(" l{i}_m={l:.6}(enc {e})"));
     }
+    let join = |v: &[u16]| {
+        v.iter()
+            .map(|c| c.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    s.push_str(&format!(
+        " motion_states={} stop_causes={}",
+        join(&t.motion_states),
+        join(&t.stop_causes)
+    ));
     if let Some(e) = &t.structure_error {
         s.push_str(&format!(" structure_error=\"{e}\""));
     }

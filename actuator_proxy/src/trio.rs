@@ -1,0 +1,479 @@
+//! The actuator proxy in the process trio (`../shared/design/ARCHITECTURE.md`,
+//! `docs/ipc.md`): what it executes at each step boundary, and what it reports.
+//!
+//! At the boundary of step k the proxy executes the command for step k, and only the newest
+//! [`Verdict`] whose `header.step` is k and whose kind is approved or scaled (its
+//! `rates_mps`). Anything else (no verdict, a verdict for another step, held, emergency
+//! stop, the wrong axis count, rates the proxy refuses) makes it hold: every axis
+//! decelerates to a stop ([`ActuatorProxy::hold_step`]); the hold is logged once per
+//! episode ("holding: no approval for step k"). Then every axis is read back and the step's
+//! [`ActuatorState`] is filled (measured lengths, [`AxisStatus`] bits, bus counters).
+//!
+//! An emergency stop ([`Trio::emergency_stop`]: the `estop` event or a Control
+//! EmergencyStop) stops every axis at once and latches until [`Trio::reset`] (a Control
+//! Reset), as does a fatal bus or drive fault ([`crate::proxy::Fault::is_fatal`]).
+//!
+//! [`Schedule`] puts the boundaries on a fixed grid (`t0 + k x period`): a late step never
+//! shifts the following ones; a boundary missed entirely is skipped (counted), so the step
+//! number always says which period the state belongs to.
+//!
+//! Nothing here allocates per step (tested with a counting allocator), except the log
+//! lines written when an episode starts or ends.
+
+use crate::proxy::{ActuatorProxy, Fault, StepReport, MAX_AXES};
+use crate::registers::{self, axis_flags};
+use serialport::SerialPort;
+use shared_types::{ActuatorState, AxisStatus, BusHealth, Header, PayloadId, Verdict, VerdictKind};
+use std::os::fd::AsRawFd;
+use std::time::{Duration, Instant};
+
+const _: () = assert!(MAX_AXES <= shared_types::MAX_AXES);
+
+/// Why a step was not executed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum HoldReason {
+    /// No verdict arrived yet.
+    NoVerdict,
+    /// The newest verdict is for another step.
+    WrongStep { verdict_step: u64 },
+    /// The newest verdict for this step is held or an emergency stop.
+    NotApproved { kind: VerdictKind },
+    /// The verdict is for another number of axes.
+    AxisCount { got: u32 },
+    /// The proxy refused the approved rates (too fast, non-finite, out of the soft range).
+    Refused { actuator: usize },
+    /// An emergency stop is latched (until a reset).
+    EmergencyStopLatched,
+    /// A fatal bus or drive fault is latched (until a reset).
+    FaultLatched,
+}
+
+impl std::fmt::Display for HoldReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            HoldReason::NoVerdict => f.write_str("no verdict arrived"),
+            HoldReason::WrongStep { verdict_step } => {
+                write!(f, "the newest verdict is for step {verdict_step}")
+            }
+            HoldReason::NotApproved { kind } => write!(f, "the verdict is {kind}"),
+            HoldReason::AxisCount { got } => write!(f, "the verdict has {got} axes"),
+            HoldReason::Refused { actuator } => {
+                write!(f, "the approved rate of actuator {actuator} was refused")
+            }
+            HoldReason::EmergencyStopLatched => f.write_str("emergency stop latched"),
+            HoldReason::FaultLatched => f.write_str("a fault is latched"),
+        }
+    }
+}
+
+/// Counters since the start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TrioCounters {
+    /// Steps run (executed or held).
+    pub steps: u64,
+    /// Steps whose approved command was released on the bus.
+    pub executed: u64,
+    /// Steps held.
+    pub held: u64,
+    /// Hold episodes (a run of held steps).
+    pub hold_episodes: u64,
+    /// Approved commands the proxy refused.
+    pub refused: u64,
+    /// Verdicts offered.
+    pub verdicts: u64,
+    /// Emergency stops.
+    pub emergency_stops: u64,
+    /// Resets that cleared a latch.
+    pub resets: u64,
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrioStep {
+    /// The step number.
+    pub step: u64,
+    /// The approved command was released on the bus.
+    pub executed: bool,
+    /// Why not, when not.
+    pub hold: Option<HoldReason>,
+    /// The bus cycle's duration, wall clock.
+    pub bus_cycle_s: f64,
+}
+
+/// The trio side of the proxy: verdicts in, bus steps, actuator states out.
+pub struct Trio {
+    n: usize,
+    period_s: f64,
+    soft_min_m: f64,
+    soft_max_m: f64,
+    half_pulse_m: f64,
+    latest: Option<Verdict>,
+    estop: bool,
+    episode: Option<u64>,
+    counters: TrioCounters,
+    state: ActuatorState,
+}
+
+impl Trio {
+    /// The trio side of `proxy`, stepping `period_s` (the rig's control period, in the
+    /// drives' time) per step.
+    pub fn new<P: SerialPort + AsRawFd>(proxy: &ActuatorProxy<P>, period_s: f64) -> Self {
+        let n = proxy.axis_count();
+        let (lo, hi) = proxy.soft_range_m();
+        let mut state = ActuatorState::new(0, 0, n as u32);
+        for (o, a) in state.lengths_m.iter_mut().zip(proxy.report().axes()) {
+            *o = a.length_m;
+        }
+        Self {
+            n,
+            period_s,
+            soft_min_m: lo,
+            soft_max_m: hi,
+            half_pulse_m: proxy.metres_per_pulse() / 2.0,
+            latest: None,
+            estop: false,
+            episode: None,
+            counters: TrioCounters::default(),
+            state,
+        }
+    }
+
+    /// A verdict arrived: the newest one is kept.
+    pub fn offer_verdict(&mut self, v: &Verdict) {
+        self.latest = Some(*v);
+        self.counters.verdicts += 1;
+    }
+
+    /// The newest verdict.
+    pub fn latest_verdict(&self) -> Option<&Verdict> {
+        self.latest.as_ref()
+    }
+
+    /// What step `k` may execute: the approved rates, or why it holds (latches excluded).
+    pub fn decide(&self, k: u64) -> Result<&[f64], HoldReason> {
+        let Some(v) = &self.latest else {
+            return Err(HoldReason::NoVerdict);
+        };
+        if v.header.step != k {
+            return Err(HoldReason::WrongStep {
+                verdict_step: v.header.step,
+            });
+        }
+        match v.kind() {
+            Ok(VerdictKind::Approved | VerdictKind::Scaled) => {}
+            Ok(kind) => return Err(HoldReason::NotApproved { kind }),
+            // Validated on receipt; a bad kind cannot get here, but never execute one.
+            Err(_) => {
+                return Err(HoldReason::NotApproved {
+                    kind: VerdictKind::Held,
+                })
+            }
+        }
+        if v.axis_count as usize != self.n {
+            return Err(HoldReason::AxisCount { got: v.axis_count });
+        }
+        Ok(&v.rates_mps[..self.n])
+    }
+
+    /// Runs step `k` on the bus and fills its actuator state ([`Self::state`]), stamped
+    /// with `stamp_ns()` taken once the axes were read back.
+    pub fn step<P: SerialPort + AsRawFd>(
+        &mut self,
+        proxy: &mut ActuatorProxy<P>,
+        k: u64,
+        stamp_ns: impl FnOnce() -> u64,
+    ) -> TrioStep {
+        let n = self.n;
+        let decision = if self.estop {
+            Err(HoldReason::EmergencyStopLatched)
+        } else if proxy.holding() {
+            Err(HoldReason::FaultLatched)
+        } else {
+            self.decide(k).map(|r| {
+                let mut rates = [0.0; MAX_AXES];
+                rates[..n].copy_from_slice(r);
+                rates
+            })
+        };
+        let mut hold = decision.err();
+        let mut executed = false;
+        if let Ok(rates) = &decision {
+            match proxy.step_rates(&rates[..n], self.period_s) {
+                Ok(r) => executed = r.released,
+                Err(e) => {
+                    self.counters.refused += 1;
+                    let actuator = match e {
+                        crate::error::ProxyError::TooFast { actuator, .. }
+                        | crate::error::ProxyError::NonFinite { actuator }
+                        | crate::error::ProxyError::OutOfRange { actuator, .. } => actuator,
+                        _ => 0,
+                    };
+                    tracing::error!(step = k, "approved command refused: {e}");
+                    hold = Some(HoldReason::Refused { actuator });
+                }
+            }
+        }
+        if hold.is_some() {
+            proxy.hold_step();
+        } else if !executed {
+            // Loaded but not released (a processor did not take its load): the proxy latched
+            // the fault and decelerated the axes.
+            hold = Some(HoldReason::FaultLatched);
+        }
+        self.counters.steps += 1;
+        match hold {
+            Some(reason) => {
+                self.counters.held += 1;
+                if self.episode.is_none() {
+                    self.episode = Some(k);
+                    self.counters.hold_episodes += 1;
+                    tracing::warn!(step = k, "holding: no approval for step {k} ({reason})");
+                }
+            }
+            None => {
+                self.counters.executed += 1;
+                if let Some(since) = self.episode.take() {
+                    tracing::info!(
+                        step = k,
+                        held = k - since,
+                        "executing approved commands again from step {k}"
+                    );
+                }
+            }
+        }
+        let report = proxy.report();
+        let bus_cycle_s = report.bus_cycle_s;
+        self.fill_state(report, k, stamp_ns(), executed);
+        TrioStep {
+            step: k,
+            executed,
+            hold,
+            bus_cycle_s,
+        }
+    }
+
+    /// Emergency stop: every axis stops at once (STOP_NOW), latched until [`Self::reset`].
+    pub fn emergency_stop<P: SerialPort + AsRawFd>(
+        &mut self,
+        proxy: &mut ActuatorProxy<P>,
+        origin: &str,
+    ) {
+        if !self.estop {
+            self.counters.emergency_stops += 1;
+            tracing::error!(
+                "emergency stop ({origin}): every axis stopped at once; held until a reset"
+            );
+        }
+        self.estop = true;
+        proxy.stop_now();
+    }
+
+    /// A reset: clears a latched emergency stop or fault (the drives' alarms are reset and
+    /// the processors re-read, see [`ActuatorProxy::reset`]). Returns false when the proxy
+    /// could not reset (it stays latched).
+    pub fn reset<P: SerialPort + AsRawFd>(&mut self, proxy: &mut ActuatorProxy<P>) -> bool {
+        if !self.estop && !proxy.holding() {
+            tracing::info!("reset: nothing latched");
+            return true;
+        }
+        match proxy.reset() {
+            Ok(_) => {
+                self.estop = false;
+                self.counters.resets += 1;
+                tracing::warn!("reset: latch cleared; approved commands run again");
+                true
+            }
+            Err(e) => {
+                tracing::error!("reset failed, still holding: {e}");
+                false
+            }
+        }
+    }
+
+    /// True while an emergency stop is latched.
+    pub fn emergency_stopped(&self) -> bool {
+        self.estop
+    }
+
+    /// True while in a hold episode.
+    pub fn holding(&self) -> bool {
+        self.episode.is_some()
+    }
+
+    /// The last step's actuator state (`header.sequence` is left to the publisher).
+    pub fn state(&self) -> &ActuatorState {
+        &self.state
+    }
+
+    /// Counters.
+    pub fn counters(&self) -> &TrioCounters {
+        &self.counters
+    }
+
+    fn fill_state(&mut self, report: &StepReport, k: u64, stamp_ns: u64, executed: bool) {
+        self.state.header = Header::new(PayloadId::ActuatorState, k, stamp_ns);
+        self.state.axis_count = self.n as u32;
+        for (i, a) in report.axes().iter().enumerate() {
+            let mut s = AxisStatus::EMPTY;
+            let valid = a.length_m.is_finite() && a.length_m > 0.0;
+            if a.fresh && valid {
+                self.state.lengths_m[i] = a.length_m;
+                let f = a.status.flags;
+                let has = |bit| f & bit != 0;
+                if !has(axis_flags::ALARM) {
+                    s |= AxisStatus::ENABLED;
+                }
+                if has(axis_flags::MOVING) {
+                    s |= AxisStatus::MOVING;
+                }
+                if has(axis_flags::IN_POSITION) {
+                    s |= AxisStatus::IN_POSITION;
+                }
+                if has(axis_flags::OVERFLOW) {
+                    s |= AxisStatus::OVERFLOW | AxisStatus::FOLLOWING_ERROR;
+                }
+                if has(axis_flags::ALARM) {
+                    s |= AxisStatus::ALARM;
+                }
+                if has(axis_flags::LIMIT) {
+                    let mid = 0.5 * (self.soft_min_m + self.soft_max_m);
+                    s |= if a.length_m > mid {
+                        AxisStatus::AT_MAX
+                    } else {
+                        AxisStatus::AT_MIN
+                    };
+                }
+            } else {
+                // The last known length stays (the contract wants a positive one).
+                s |= AxisStatus::STALE;
+            }
+            let l = self.state.lengths_m[i];
+            if l <= self.soft_min_m + self.half_pulse_m {
+                s |= AxisStatus::AT_MIN;
+            }
+            if l >= self.soft_max_m - self.half_pulse_m {
+                s |= AxisStatus::AT_MAX;
+            }
+            if !executed {
+                s |= AxisStatus::HOLDING;
+            }
+            if self.estop {
+                s |= AxisStatus::STOPPED_BY_ESTOP;
+            }
+            let (u, _) = registers::actuator_location(i);
+            let unit = registers::unit_id(u);
+            for fault in &report.faults {
+                match *fault {
+                    Fault::UnitUnreachable { unit: f, .. } if f == unit => {
+                        s |= AxisStatus::COMM_TIMEOUT;
+                    }
+                    Fault::Stalled { actuator } | Fault::FollowingError { actuator }
+                        if actuator == i =>
+                    {
+                        s |= AxisStatus::FOLLOWING_ERROR;
+                    }
+                    _ => {}
+                }
+            }
+            self.state.axis_status[i] = s.bits();
+        }
+        let b = &report.stats;
+        self.state.bus = BusHealth {
+            frames_sent: b.frames_sent,
+            frames_received: b.frames_received,
+            crc_errors: b.crc_errors,
+            timeouts: b.timeouts,
+            retries: b.retries,
+            max_round_trip_ns: b.max_round_trip_ns,
+        };
+    }
+}
+
+/// Step boundaries on a fixed grid: boundary k at `t0 + k x period`.
+#[derive(Clone, Copy, Debug)]
+pub struct Schedule {
+    t0: Instant,
+    period: Duration,
+    next: u64,
+}
+
+/// A step that is due.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Due {
+    /// Its number (the latest boundary passed).
+    pub step: u64,
+    /// Boundaries passed without a step since the last one.
+    pub skipped: u64,
+    /// How late it starts.
+    pub late: Duration,
+}
+
+impl Schedule {
+    /// Boundary 0 at `t0`.
+    pub fn new(t0: Instant, period: Duration) -> Self {
+        Self {
+            t0,
+            period,
+            next: 0,
+        }
+    }
+
+    /// The instant of boundary `k`.
+    pub fn boundary(&self, k: u64) -> Instant {
+        let ns = self.period.as_nanos().saturating_mul(u128::from(k));
+        self.t0 + Duration::from_nanos(u64::try_from(ns).unwrap_or(u64::MAX))
+    }
+
+    /// The next step to run.
+    pub fn next_step(&self) -> u64 {
+        self.next
+    }
+
+    /// Time left until the next boundary (zero when it passed).
+    pub fn until_next(&self, now: Instant) -> Duration {
+        self.boundary(self.next).saturating_duration_since(now)
+    }
+
+    /// The step due at `now`, if a boundary passed: the latest one (earlier ones never run).
+    pub fn take(&mut self, now: Instant) -> Option<Due> {
+        if now < self.boundary(self.next) {
+            return None;
+        }
+        let elapsed = now.duration_since(self.t0).as_nanos();
+        let k = u64::try_from(elapsed / self.period.as_nanos().max(1))
+            .unwrap_or(u64::MAX)
+            .max(self.next);
+        let due = Due {
+            step: k,
+            skipped: k - self.next,
+            late: now.duration_since(self.boundary(k)),
+        };
+        self.next = k + 1;
+        Some(due)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schedule_keeps_a_fixed_grid_and_skips_missed_boundaries() {
+        let t0 = Instant::now();
+        let p = Duration::from_millis(100);
+        let mut s = Schedule::new(t0, p);
+        let due = s.take(t0).unwrap();
+        assert_eq!((due.step, due.skipped), (0, 0));
+        assert!(s.take(t0 + Duration::from_millis(99)).is_none());
+        assert_eq!(s.until_next(t0 + Duration::from_millis(40)), p * 6 / 10);
+        // Late by 30 ms: step 1, and the next boundary stays at 200 ms.
+        let due = s.take(t0 + Duration::from_millis(130)).unwrap();
+        assert_eq!((due.step, due.skipped), (1, 0));
+        assert_eq!(due.late, Duration::from_millis(30));
+        assert_eq!(s.boundary(s.next_step()), t0 + Duration::from_millis(200));
+        // Boundaries 2 and 3 missed: step 4 runs, two skipped.
+        let due = s.take(t0 + Duration::from_millis(410)).unwrap();
+        assert_eq!((due.step, due.skipped), (4, 2));
+        assert_eq!(s.next_step(), 5);
+    }
+}
