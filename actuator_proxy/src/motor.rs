@@ -22,6 +22,11 @@ use crate::registers::{
 
 /// Longest integration step of the axis model.
 pub const MAX_SUBSTEP_S: f64 = 1e-3;
+/// The servo settles (holds the commanded position exactly) once it is this close, in
+/// pulses (1.2 nm): a real servo has no endless exponential tail, and the structure's truth
+/// is then exactly still at rest (sub-nanometre creeping motion only makes noise in the
+/// momentum audit of the truth).
+pub const SERVO_SETTLED_PULSES: f64 = 1e-4;
 
 /// Physical and drive parameters of one axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -408,7 +413,11 @@ impl Axis {
         if self.servo_on && !self.stuck {
             let k = 1.0 - (-h / self.p.servo_time_constant_s).exp();
             let goal = self.gen_pos - self.count_offset as f64;
-            self.motor_pos += (goal - self.motor_pos) * k;
+            if (goal - self.motor_pos).abs() <= SERVO_SETTLED_PULSES {
+                self.motor_pos = goal;
+            } else {
+                self.motor_pos += (goal - self.motor_pos) * k;
+            }
         }
         let lo = self.p.pulses_of(self.p.lower_limit_m);
         let hi = self.p.pulses_of(self.p.upper_limit_m);

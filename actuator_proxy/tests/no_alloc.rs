@@ -8,20 +8,22 @@ use actuator_proxy::faults::FaultCommand;
 use common::*;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
     static COUNTING: Cell<bool> = const { Cell::new(false) };
+    // Per thread: the tests of this file run in parallel.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
 }
 
 fn counted() {
-    if COUNTING.with(Cell::get) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-    }
+    // `try_with`: the allocator may run while a thread's locals are torn down.
+    let _ = COUNTING.try_with(|c| {
+        if c.get() {
+            let _ = ALLOCATIONS.try_with(|a| a.set(a.get() + 1));
+        }
+    });
 }
 
 unsafe impl GlobalAlloc for Counting {
@@ -46,11 +48,11 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = ALLOCATIONS.with(Cell::get);
     COUNTING.with(|c| c.set(true));
     let r = f();
     COUNTING.with(|c| c.set(false));
-    (r, ALLOCATIONS.load(Ordering::SeqCst) - before)
+    (r, ALLOCATIONS.with(Cell::get) - before)
 }
 
 #[test]
@@ -106,4 +108,125 @@ fn proxy_step_does_not_allocate() {
     });
     assert!(holding);
     assert_eq!(n, 0, "{n} allocations on the fault and hold path");
+}
+
+/// The trio's step (verdict offered, decision, bus step or hold, actuator state filled)
+/// does not allocate; neither do the emergency stop and the latched steps after it.
+///
+/// iceoryx2 0.10 does, and this test pins down how much: publishing a sample allocates once
+/// (the loan creates a reference-counted shared state for the sample); receiving does not.
+/// The WaitSet's wake-up allocates too (a vector of the triggered
+/// descriptors; not measured here). So does a log line, written when a hold episode starts
+/// or ends (no tracing subscriber is installed in this test).
+#[test]
+fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
+    use actuator_proxy::trio::Trio;
+    use shared_types::transport::{IpcConfig, IpcNode};
+    use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
+
+    let emu = spawn(&emu_config(1_000_000));
+    let mut proxy = connect(&emu, &proxy_config(1_000_000));
+    let period = proxy.period_s();
+    let domain = format!("vgtapna{}_", std::process::id());
+    let config = IpcConfig::from_args(
+        Some(&format!("ap-noalloc-{}", std::process::id())),
+        Some(&domain),
+        std::time::Duration::from_millis(250),
+    )
+    .unwrap();
+    let node = IpcNode::create(&config, "actuator_proxy").unwrap();
+    let mut states = node.publisher::<ActuatorState>().unwrap();
+    let verdict_sub = node.subscriber::<Verdict>().unwrap();
+    let mut verdict_pub = node.publisher::<Verdict>().unwrap();
+    let mut trio = Trio::new(&proxy, period);
+    let mut approved = Verdict::new(0, 1, 12, VerdictKind::Approved, Reasons::EMPTY);
+    for (i, r) in approved.rates_mps[..12].iter_mut().enumerate() {
+        *r = if i % 2 == 0 { 0.0003 } else { -0.0003 };
+    }
+    let held = Verdict::new(0, 1, 12, VerdictKind::Held, Reasons::NO_COMMAND);
+    // Warm up every path once: executed, held, publish.
+    approved.header.step = 0;
+    trio.offer_verdict(&approved);
+    trio.step(&mut proxy, 0, || 1);
+    states.publish(trio.state()).unwrap();
+    trio.step(&mut proxy, 1, || 1);
+    states.publish(trio.state()).unwrap();
+    verdict_pub.publish(&approved).unwrap();
+    while verdict_sub.receive().unwrap().is_some() {}
+
+    let (executed, n) = count(|| {
+        let mut executed = 0;
+        for k in 2..12u64 {
+            let mut v = approved;
+            v.header.step = k;
+            trio.offer_verdict(&v);
+            if trio.step(&mut proxy, k, || k).executed {
+                executed += 1;
+            }
+        }
+        // Held verdict, wrong step, no verdict.
+        let mut v = held;
+        v.header.step = 12;
+        trio.offer_verdict(&v);
+        assert!(!trio.step(&mut proxy, 12, || 12).executed);
+        let mut v = approved;
+        v.header.step = 20;
+        trio.offer_verdict(&v);
+        assert!(!trio.step(&mut proxy, 13, || 13).executed);
+        executed
+    });
+    assert_eq!(executed, 10);
+    assert_eq!(n, 0, "{n} allocations in the trio's steps");
+
+    let (_, n) = count(|| {
+        trio.emergency_stop(&mut proxy, "test");
+        for k in 14..17u64 {
+            let mut v = approved;
+            v.header.step = k;
+            trio.offer_verdict(&v);
+            assert!(!trio.step(&mut proxy, k, || k).executed);
+        }
+    });
+    assert!(trio.emergency_stopped());
+    assert_eq!(
+        n, 0,
+        "{n} allocations in the emergency stop and the latched steps"
+    );
+
+    // iceoryx2: one allocation per sample published, none per sample received.
+    let (_, n) = count(|| {
+        for _ in 0..10 {
+            states.publish(trio.state()).unwrap();
+        }
+    });
+    assert_eq!(n, 10, "iceoryx2 publish: {n} allocations for 10 samples");
+    let (received, n) = count(|| {
+        for k in 0..5 {
+            let mut v = approved;
+            v.header.step = 100 + k;
+            verdict_pub.publish(&v).unwrap();
+        }
+        let mut received = 0;
+        while let Some(v) = verdict_sub.receive().unwrap() {
+            trio.offer_verdict(v.payload());
+            received += 1;
+        }
+        received
+    });
+    assert_eq!(received, 5);
+    assert_eq!(
+        n, 5,
+        "iceoryx2 publish + receive: {n} allocations for 5 samples"
+    );
+    drop(verdict_sub);
+    drop(verdict_pub);
+    drop(states);
+    drop(node);
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&domain) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
 }
