@@ -163,6 +163,8 @@ pub struct AxisReport {
     pub status: AxisStatusRegs,
     /// Read back in this step.
     pub fresh: bool,
+    /// Drive time from this step's release to this read, s (0 when nothing was released).
+    pub since_release_s: f64,
 }
 
 impl AxisReport {
@@ -268,6 +270,8 @@ pub struct ActuatorProxy<P: SerialPort + AsRawFd> {
     /// Emulated seconds per wall second (1 on a real rig): the drives' clock, used where
     /// the proxy reasons about motion over time (encoder plausibility).
     time_scale: f64,
+    /// Drive time of the last release.
+    released_at_s: Option<f64>,
 }
 
 impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
@@ -313,6 +317,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             report: StepReport::new(n_axes),
             t0: Instant::now(),
             time_scale: 1.0,
+            released_at_s: None,
         };
         for u in 0..n_units {
             let unit = registers::unit_id(u);
@@ -348,6 +353,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                         target_pulses: pos,
                         status: st.axes[k],
                         fresh: true,
+                        since_release_s: 0.0,
                     };
                 }
             }
@@ -575,6 +581,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             match self.master.release_all(seq) {
                 Ok(()) => {
                     self.report.released = true;
+                    self.released_at_s = Some(self.clock_s());
                     self.target_pulses[..self.n_axes].copy_from_slice(&targets[..self.n_axes]);
                 }
                 Err(e) => self.fault(Fault::UnitUnreachable {
@@ -657,12 +664,17 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 });
             }
             let now = self.clock_s();
+            let since = match (applied, self.released_at_s) {
+                (Some(_), Some(t)) => (now - t).max(0.0),
+                _ => 0.0,
+            };
             for k in 0..AXES_PER_UNIT {
                 let i = u * AXES_PER_UNIT + k;
                 if i >= self.n_axes {
                     continue;
                 }
                 self.check_axis(i, &st.axes[k], applied, now);
+                self.report.axes[i].since_release_s = since;
             }
         }
     }
@@ -742,6 +754,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             target_pulses: self.target_pulses[i],
             status: *s,
             fresh: true,
+            since_release_s: 0.0,
         };
     }
 

@@ -112,6 +112,8 @@ pub struct Trio {
     episode: Option<u64>,
     counters: TrioCounters,
     state: ActuatorState,
+    /// The rates released this step (zero when held).
+    running: [f64; MAX_AXES],
 }
 
 impl Trio {
@@ -135,6 +137,7 @@ impl Trio {
             episode: None,
             counters: TrioCounters::default(),
             state,
+            running: [0.0; MAX_AXES],
         }
     }
 
@@ -197,9 +200,15 @@ impl Trio {
         };
         let mut hold = decision.err();
         let mut executed = false;
+        self.running = [0.0; MAX_AXES];
         if let Ok(rates) = &decision {
             match proxy.step_rates(&rates[..n], self.period_s) {
-                Ok(r) => executed = r.released,
+                Ok(r) => {
+                    executed = r.released;
+                    if executed {
+                        self.running = *rates;
+                    }
+                }
                 Err(e) => {
                     self.counters.refused += 1;
                     let actuator = match e {
@@ -317,7 +326,12 @@ impl Trio {
             let mut s = AxisStatus::EMPTY;
             let valid = a.length_m.is_finite() && a.length_m > 0.0;
             if a.fresh && valid {
-                self.state.lengths_m[i] = a.length_m;
+                // The bus reads an axis some way into the step it just released; the state
+                // is that of the step's start (the simulator plans one step ahead from it),
+                // so the reading is referred back along the command being executed. What
+                // the axis did differently from the command stays in the length.
+                let travelled = self.running[i] * a.since_release_s.min(self.period_s);
+                self.state.lengths_m[i] = a.length_m - travelled;
                 let f = a.status.flags;
                 let has = |bit| f & bit != 0;
                 if !has(axis_flags::ALARM) {

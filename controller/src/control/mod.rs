@@ -137,6 +137,8 @@ pub struct Limits {
     pub soft_max_m: f64,
     pub rated_speed_m_per_s: f64,
     pub period_s: f64,
+    /// What the encoders resolve (one pulse): measured lengths are no closer than this.
+    pub length_resolution_m: f64,
 }
 
 impl Limits {
@@ -147,6 +149,7 @@ impl Limits {
             soft_max_m: rig.actuator.soft_max_length_m,
             rated_speed_m_per_s: rig.rated_actuator_speed_m_per_s(),
             period_s: rig.control.period_s,
+            length_resolution_m: rig.metres_per_pulse(),
         }
     }
 }
@@ -277,7 +280,10 @@ impl Controller {
             .iter()
             .zip(l)
             .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-        if far < 1e-9 {
+        // Within one step's travel the plan is reached: stage 2's feedback takes it from
+        // there (measured lengths come in encoder pulses, and chasing the last of them in
+        // joint space would only dither).
+        if far <= (v * dt).max(2.0 * self.limits.length_resolution_m) {
             return false;
         }
         let speed = (far / dt).min(v);
