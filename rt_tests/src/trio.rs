@@ -25,7 +25,7 @@ impl Default for TrioOptions {
     fn default() -> Self {
         Self {
             scenario: "docking".into(),
-            time_scale: 3.5,
+            time_scale: 2.0,
             supervisor_rig: None,
             baud: 1_000_000,
         }

@@ -104,9 +104,12 @@ fn launch_docks_and_its_log_passes_the_checks() {
         .filter(|&i| nodes[i] != nodes[i - 1])
         .collect();
     assert!(moving.len() > 50, "the structure barely moved");
+    // The rows sample the truth once per control step while the drives ramp inside it, so
+    // the midpoint rule is only good to ~1e-5 here (offline, with constant rates per step,
+    // the same audit reaches 1e-8); a structure that ignored its reaction would be at ~1.
     let a = audit(&rig.model().mass, &times, &nodes);
     assert!(
-        a.p_residual < 1e-6 && a.l_residual < 1e-6,
+        a.p_residual < 1e-4 && a.l_residual < 1e-4,
         "momentum audit {a:?}"
     );
     // The simulator's model and the emulator's truth agree.

@@ -117,6 +117,9 @@ pub fn reset(
         );
         return Ok(ExitCode::from(1));
     }
+    // The sample lives in this process's shared memory: stay until the peers have read it
+    // (they wake on its event within a period).
+    std::thread::sleep(node.config().period() * 4);
     println!("reset sent to run {}", node.config().prefix());
     Ok(ExitCode::SUCCESS)
 }
