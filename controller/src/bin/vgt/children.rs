@@ -49,6 +49,17 @@ impl Process {
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "warn");
         }
+        // A child must not outlive the launcher, however the launcher ends (kill -9
+        // included): the kernel sends it SIGTERM when its parent dies.
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
         let mut child = cmd.spawn()?;
         if let Some(core) = core {
             pin(child.id(), core);
