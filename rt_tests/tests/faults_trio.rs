@@ -183,7 +183,7 @@ fn broken_and_stale_commands_are_held_with_their_reasons() {
     let mut reasons = Reasons::default();
     Trio::watch(&trio.verdicts, Duration::from_secs(5), |v| {
         if kind(v) == VerdictKind::Held {
-            reasons = reasons | v.reasons().unwrap();
+            reasons |= v.reasons().unwrap();
         }
         reasons.contains(Reasons::STALE_COMMAND) && reasons.contains(Reasons::NON_FINITE)
     });
@@ -279,4 +279,36 @@ fn a_process_dying_under_launch_stops_the_run_and_names_it() {
     }
     let text = lines.join("\n");
     assert!(text.contains("supervisor exited unexpectedly"), "{text}");
+}
+
+#[test]
+fn a_task_jacobian_near_its_singularity_is_slowed() {
+    // The supervisor is told the docking task's Jacobian gets too weak already at σ 0.5
+    // (stopping at 0.2): the real one runs at 0.23..0.34 in stage 2, so the commands are
+    // scaled, by (σ − 0.2)/0.3.
+    let text = PAPER_RIG_TOML
+        .replacen("sigma_task_slow = 0.02", "sigma_task_slow = 0.5", 1)
+        .replacen("sigma_task_stop = 0.004", "sigma_task_stop = 0.2", 1);
+    let rig = std::env::temp_dir().join(format!("rig-sigma-{}.toml", std::process::id()));
+    std::fs::write(&rig, text).unwrap();
+    Rig::load(&rig).expect("the edited rig is valid");
+    let trio = Trio::start(
+        "sigma",
+        &TrioOptions {
+            supervisor_rig: Some(rig.clone()),
+            time_scale: 3.5,
+            ..Default::default()
+        },
+    );
+    let mut scaled = false;
+    let found = Trio::watch(&trio.verdicts, Duration::from_secs(90), |v| {
+        let low = v.reasons().unwrap().contains(Reasons::SIGMA_TASK_LOW);
+        if low && kind(v) == VerdictKind::Scaled {
+            assert!(v.scale > 0.0 && v.scale < 1.0, "scale {}", v.scale);
+            scaled = true;
+        }
+        scaled
+    });
+    assert!(found, "no verdict scaled for a weak task Jacobian");
+    let _ = std::fs::remove_file(rig);
 }
