@@ -57,7 +57,8 @@ fn proxy_drives_a_pymodbus_server() {
     assert_eq!(proxy.processors().count(), 6);
     assert!(proxy.processors().all(|p| p.identity.firmware == 7));
     let mut released = 0;
-    drive(&mut proxy, 2.0, 10.0, sine_lengths, |r| {
+    // 3 s at the rig's 0.25 s period: 12 released steps.
+    drive(&mut proxy, 3.0, 10.0, sine_lengths, |r| {
         assert!(r.faults.is_empty(), "{:?}", r.faults);
         released += usize::from(r.released);
     })
