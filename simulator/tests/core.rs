@@ -1,0 +1,138 @@
+//! The simulator's one-step-ahead bookkeeping, without transport: what step k runs decides
+//! where step k+1 starts, out-of-order and malformed states are refused, and a step after
+//! the first allocates nothing.
+
+use controller::rig::Rig;
+use controller::scenario::Scenario;
+use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
+use simulator::{SimulatorCore, SimulatorError};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn state(step: u64, lengths: &[f64]) -> ActuatorState {
+    let mut s = ActuatorState::new(step, 0, lengths.len() as u32);
+    s.lengths_m[..lengths.len()].copy_from_slice(lengths);
+    s
+}
+
+fn approved(step: u64, rates: &[f64]) -> Verdict {
+    let mut v = Verdict::new(
+        step,
+        0,
+        rates.len() as u32,
+        VerdictKind::Approved,
+        Reasons::default(),
+    );
+    v.rates_mps[..rates.len()].copy_from_slice(rates);
+    v
+}
+
+#[test]
+fn the_next_step_starts_where_the_approved_command_of_this_one_ends() {
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("dual-docking", &rig).unwrap(); // straight to stage 2
+    let t = rig.control.period_s;
+    let mut core = SimulatorCore::new(&rig, &scenario);
+    let l0 = vec![0.51; 12];
+    let first = core.on_state(&state(0, &l0), None, 1).unwrap();
+    assert_eq!((first.header.step, first.source_step), (1, 0));
+    // Nothing ran in step 0: step 1 starts at the measured lengths.
+    for i in 0..12 {
+        let expect = l0[i] + first.rates_mps[i] * t;
+        assert!((first.predicted_lengths_m[i] - expect).abs() < 1e-15);
+    }
+    // Step 1 runs the approved rates: step 2 starts after them.
+    let v = approved(1, &first.rates_mps[..12]);
+    let l1: Vec<f64> = (0..12).map(|i| l0[i] + first.rates_mps[i] * t).collect();
+    let second = core.on_state(&state(1, &l1), Some(&v), 2).unwrap();
+    assert_eq!((second.header.step, second.source_step), (2, 1));
+    for i in 0..12 {
+        let start_of_2 = l1[i] + first.rates_mps[i] * t;
+        let expect = start_of_2 + second.rates_mps[i] * t;
+        assert!(
+            (second.predicted_lengths_m[i] - expect).abs() < 1e-15,
+            "axis {i}"
+        );
+    }
+    // A verdict for another step, or a held one, runs nothing.
+    for v in [approved(9, &second.rates_mps[..12]), {
+        let mut h = approved(2, &[0.0; 12]);
+        h.kind = VerdictKind::Held.raw();
+        h
+    }] {
+        let mut c = SimulatorCore::new(&rig, &scenario);
+        c.on_state(&state(1, &l1), None, 0).unwrap();
+        let out = c.on_state(&state(2, &l1), Some(&v), 0).unwrap();
+        for i in 0..12 {
+            let expect = l1[i] + out.rates_mps[i] * t;
+            assert!((out.predicted_lengths_m[i] - expect).abs() < 1e-15);
+        }
+    }
+}
+
+#[test]
+fn stale_and_malformed_states_are_refused() {
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("dual-docking", &rig).unwrap();
+    let mut core = SimulatorCore::new(&rig, &scenario);
+    let l = vec![0.51; 12];
+    core.on_state(&state(5, &l), None, 0).unwrap();
+    assert!(matches!(
+        core.on_state(&state(5, &l), None, 0),
+        Err(SimulatorError::OutOfOrder { last: 5, got: 5 })
+    ));
+    assert!(matches!(
+        core.on_state(&state(3, &l), None, 0),
+        Err(SimulatorError::OutOfOrder { .. })
+    ));
+    assert!(matches!(
+        core.on_state(&state(6, &l[..9]), None, 0),
+        Err(SimulatorError::AxisCount {
+            expected: 12,
+            got: 9
+        })
+    ));
+}
+
+#[test]
+fn a_step_after_the_first_allocates_nothing() {
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("docking", &rig).unwrap();
+    let mut core = SimulatorCore::new(&rig, &scenario);
+    let mut l = vec![0.51; 12];
+    let mut verdict = None;
+    core.on_state(&state(0, &l), None, 0).unwrap();
+    for k in 1..200 {
+        let s = state(k, &l);
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let out = core.on_state(&s, verdict.as_ref(), 0).unwrap();
+        assert_eq!(
+            ALLOCATIONS.load(Ordering::SeqCst),
+            before,
+            "step {k} allocated"
+        );
+        if let Some(v) = &verdict {
+            let v: &Verdict = v;
+            for (x, r) in l.iter_mut().zip(v.rates()) {
+                *x += r * rig.control.period_s;
+            }
+        }
+        verdict = Some(approved(k + 1, &out.rates_mps[..12]));
+    }
+}
