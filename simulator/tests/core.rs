@@ -2,6 +2,9 @@
 //! where step k+1 starts, out-of-order and malformed states are refused, and a step after
 //! the first allocates nothing.
 
+// Index loops compare several arrays axis by axis; iterator chains would hide that.
+#![allow(clippy::needless_range_loop)]
+
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
