@@ -28,6 +28,23 @@ pub struct Summary {
     pub momentum_residual: f64,
 }
 
+impl Summary {
+    /// Before the first step: nothing met yet, no outcome yet (a run cut short times out).
+    pub fn start() -> Self {
+        Summary {
+            outcome: Outcome::Timeout,
+            steps: 0,
+            simulated_s: 0.0,
+            position_error_m: f64::NAN,
+            angle_error_rad: f64::NAN,
+            tightest_stroke_margin_m: f64::INFINITY,
+            smallest_sigma: f64::INFINITY,
+            fastest_rate_m_per_s: 0.0,
+            momentum_residual: 0.0,
+        }
+    }
+}
+
 /// Folds one step into the run's summary figures.
 pub fn account(summary: &mut Summary, rig: &Rig, lengths: &[f64], cmd: &Command) {
     let (lo, hi) = (
@@ -88,17 +105,7 @@ pub fn simulate(
     let mut controller = Controller::new(rig, scenario, &lengths)?;
     let mut auditor = Auditor::new(&rig.model().mass);
     let period = rig.control.period_s;
-    let mut summary = Summary {
-        outcome: Outcome::Timeout,
-        steps: 0,
-        simulated_s: 0.0,
-        position_error_m: f64::NAN,
-        angle_error_rad: f64::NAN,
-        tightest_stroke_margin_m: f64::INFINITY,
-        smallest_sigma: f64::INFINITY,
-        fastest_rate_m_per_s: 0.0,
-        momentum_residual: 0.0,
-    };
+    let mut summary = Summary::start();
     let mut next = vec![0.0; lengths.len()];
     loop {
         let t = summary.steps as f64 * period;

@@ -5,24 +5,9 @@
 use controller::control::Controller;
 use controller::rig::Rig;
 use controller::scenario::{Scenario, SHIPPED};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::allocations;
 
 #[test]
 fn control_steps_do_not_allocate() {
@@ -33,9 +18,9 @@ fn control_steps_do_not_allocate() {
         let mut controller = Controller::new(&rig, &scenario, &lengths).unwrap();
         let mut stages = [false; 3];
         for _ in 0..1200 {
-            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let before = allocations();
             let cmd = controller.step(&lengths).unwrap();
-            let after = ALLOCATIONS.load(Ordering::SeqCst);
+            let after = allocations();
             assert_eq!(
                 after - before,
                 0,
@@ -56,5 +41,5 @@ fn control_steps_do_not_allocate() {
         );
     }
     let probe = std::hint::black_box(vec![1u8]);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > 0 && probe[0] == 1);
+    assert!(allocations() > 0 && probe[0] == 1);
 }

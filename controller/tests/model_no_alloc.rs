@@ -8,24 +8,9 @@ use controller::model::port::{Port, Reference};
 use controller::rig::Rig;
 use controller::MAX_JOINTS;
 use nalgebra::{Matrix3, Vector3};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::allocations;
 
 #[test]
 fn forward_chain_and_generalized_jacobians_do_not_allocate() {
@@ -40,7 +25,7 @@ fn forward_chain_and_generalized_jacobians_do_not_allocate() {
         let d: Vec<Vector3<f64>> = warm.governing_vectors().collect();
         let port = Port::new(Vector3::new(0.2, 0.1, 2.0), &Vector3::z());
 
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = allocations();
         let chain = model
             .chain_from_lengths(&Matrix3::identity(), &Vector3::zeros(), &lengths, &warm)
             .unwrap();
@@ -57,7 +42,7 @@ fn forward_chain_and_generalized_jacobians_do_not_allocate() {
         let free_end = free.free_endplane(&chain);
         let mid = free.point(&chain, bays / 2, chain.plane_origin(bays / 2));
         let (h0, hd) = free.momentum_split(&chain);
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        let after = allocations();
 
         assert_eq!(
             after - before,

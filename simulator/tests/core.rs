@@ -9,24 +9,9 @@ use controller::rig::Rig;
 use controller::scenario::Scenario;
 use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
 use simulator::{SimulatorCore, SimulatorError};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "../../controller/tests/support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::allocations;
 
 fn state(step: u64, lengths: &[f64]) -> ActuatorState {
     let mut s = ActuatorState::new(step, 0, lengths.len() as u32);
@@ -123,13 +108,9 @@ fn a_step_after_the_first_allocates_nothing() {
     core.on_state(&state(0, &l), None, 0).unwrap();
     for k in 1..200 {
         let s = state(k, &l);
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = allocations();
         let out = core.on_state(&s, verdict.as_ref(), 0).unwrap();
-        assert_eq!(
-            ALLOCATIONS.load(Ordering::SeqCst),
-            before,
-            "step {k} allocated"
-        );
+        assert_eq!(allocations(), before, "step {k} allocated");
         if let Some(v) = &verdict {
             let v: &Verdict = v;
             for (x, r) in l.iter_mut().zip(v.rates()) {
