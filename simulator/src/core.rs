@@ -4,7 +4,7 @@
 //! plus what the approved command for step k does over the period; the controller plans
 //! step k+1 from them. Nothing here allocates after construction.
 
-use controller::control::{Command, ControlError, Controller, Outcome, Stage};
+use controller::control::{ControlError, Controller, Outcome, Stage};
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use controller::MAX_JOINTS;
@@ -29,7 +29,6 @@ pub struct SimulatorCore {
     controller: Option<Controller>,
     last_step: Option<u64>,
     outcome: Option<Outcome>,
-    last: Option<Command>,
 }
 
 impl SimulatorCore {
@@ -41,7 +40,6 @@ impl SimulatorCore {
             controller: None,
             last_step: None,
             outcome: None,
-            last: None,
         }
     }
 
@@ -115,23 +113,12 @@ impl SimulatorCore {
         out.sigma_min_task = finite_or(cmd.sigma_min, f64::MAX);
         out.sigma_min_jd = finite_or(cmd.sigma_min_fixed, f64::MAX);
         out.manipulability = finite_or(cmd.manipulability, 0.0);
-        self.last = Some(cmd);
         Ok(out)
     }
 
     /// How the scenario ended, once it has.
     pub fn outcome(&self) -> Option<Outcome> {
         self.outcome
-    }
-
-    /// The last step's command (errors, singular values) for logs and summaries.
-    pub fn last_command(&self) -> Option<&Command> {
-        self.last.as_ref()
-    }
-
-    /// The controller, once the first state arrived.
-    pub fn controller(&self) -> Option<&Controller> {
-        self.controller.as_ref()
     }
 }
 
