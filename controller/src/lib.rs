@@ -8,6 +8,7 @@
 pub mod audit;
 pub mod control;
 pub mod ik;
+pub mod keys;
 pub mod linalg;
 pub mod model;
 pub mod offline;

@@ -1,6 +1,7 @@
 //! Validation of a rig description: every rule names the key it checks.
 
 use super::Rig;
+use crate::keys::{self, non_negative, positive, InvalidKey};
 use crate::model::bay::BayGeometry;
 use crate::model::ModelError;
 use crate::MAX_BAYS;
@@ -22,11 +23,17 @@ pub enum RigError {
     Invalid { key: &'static str, reason: String },
 }
 
-fn invalid(key: &'static str, reason: impl Into<String>) -> RigError {
-    RigError::Invalid {
-        key,
-        reason: reason.into(),
+impl From<InvalidKey> for RigError {
+    fn from(e: InvalidKey) -> Self {
+        RigError::Invalid {
+            key: e.key,
+            reason: e.reason,
+        }
     }
+}
+
+fn invalid(key: &'static str, reason: impl Into<String>) -> RigError {
+    keys::invalid(key, reason).into()
 }
 
 const SOFT_RANGE: &str = "actuator.soft_min_length_m..actuator.soft_max_length_m";
@@ -36,28 +43,6 @@ fn singular(at_lengths: &str) -> RigError {
         SOFT_RANGE,
         format!("a bay meets its own singularity (dl/dd loses rank) at lengths {at_lengths} inside the soft range"),
     )
-}
-
-fn positive(key: &'static str, value: f64) -> Result<(), RigError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(
-            key,
-            format!("must be a finite number > 0, got {value}"),
-        ))
-    }
-}
-
-fn non_negative(key: &'static str, value: f64) -> Result<(), RigError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(
-            key,
-            format!("must be a finite number >= 0, got {value}"),
-        ))
-    }
 }
 
 impl Rig {

@@ -1,6 +1,7 @@
 //! Validation of a scenario: every rule names the key it checks.
 
 use super::{Kind, Scenario};
+use crate::keys::{self, positive, InvalidKey};
 use crate::rig::Rig;
 
 /// Why a scenario is refused.
@@ -16,22 +17,17 @@ pub enum ScenarioError {
     Invalid { key: &'static str, reason: String },
 }
 
-fn invalid(key: &'static str, reason: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid {
-        key,
-        reason: reason.into(),
+impl From<InvalidKey> for ScenarioError {
+    fn from(e: InvalidKey) -> Self {
+        ScenarioError::Invalid {
+            key: e.key,
+            reason: e.reason,
+        }
     }
 }
 
-fn positive(key: &'static str, value: f64) -> Result<(), ScenarioError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(
-            key,
-            format!("must be a finite number > 0, got {value}"),
-        ))
-    }
+fn invalid(key: &'static str, reason: impl Into<String>) -> ScenarioError {
+    keys::invalid(key, reason).into()
 }
 
 fn finite3(key: &'static str, v: &[f64; 3]) -> Result<(), ScenarioError> {
