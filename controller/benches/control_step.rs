@@ -19,6 +19,10 @@ fn bench(c: &mut Criterion) {
         // Docking with the free endplane held: a two-order solve (docking, then the hold).
         let mut scenario = Scenario::load("docking-obstacle", &rig).unwrap();
         scenario.approach = None;
+        // The bench repeats one step from the same lengths: no stall or time limit may end
+        // the run under it (a finished controller skips the solve).
+        scenario.ik.stall_window_s = 1e12;
+        scenario.time_limit_s = 1e15;
         scenario.obstacles[0].centre_m = [5.0, 5.0, 5.0];
         let lengths: Vec<f64> = (0..3 * bays)
             .map(|i| 0.48 + 0.01 * (i % 5) as f64)
@@ -33,6 +37,7 @@ fn bench(c: &mut Criterion) {
                     *x += 1e-6;
                 }
                 let cmd = controller.step(black_box(&l)).unwrap();
+                assert!(cmd.finished.is_none());
                 for x in l.iter_mut() {
                     *x -= 1e-6;
                 }

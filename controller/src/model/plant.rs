@@ -182,9 +182,18 @@ impl Plant {
         )?;
         let local_centre = MassProperties::new(&self.model.mass, self.body.nodes()).centre;
         let origin = self.centre - rotation * local_centre;
-        self.chain =
-            self.model
-                .chain_from_lengths(&rotation, &origin, &self.lengths[..n], &self.body)?;
+        // Same shape, other base pose: the body's governing vectors in closed form, no
+        // second Newton solve.
+        let mut d = [Vector3::zeros(); crate::MAX_BAYS];
+        for (dk, b) in d.iter_mut().zip(self.body.governing_vectors()) {
+            *dk = b;
+        }
+        self.chain = ChainPose::from_governing_vectors(
+            &self.model.geometry,
+            &rotation,
+            &origin,
+            &d[..n / 3],
+        )?;
         Ok(())
     }
 
