@@ -321,15 +321,9 @@ fn assert_consecutive(states: &[ActuatorState]) {
 }
 
 /// In steady motion (from the fourth executed step after a start from rest on: the drives
-/// ramp up, then catch up), each axis moves at its commanded rate between two read-backs:
-/// by rate x the emulated time between them (the read-back's timing jitters by a few ms
-/// from step to step; at rate x period per step on average), within 2 pulses.
-fn assert_moved_as_commanded(
-    states: &[ActuatorState],
-    rates: &[f64; AXES],
-    time_scale: f64,
-    what: &str,
-) {
+/// ramp up, then catch up), each axis moves at its commanded rate from one state to the
+/// next: by rate x period, within 2 pulses.
+fn assert_moved_as_commanded(states: &[ActuatorState], rates: &[f64; AXES], what: &str) {
     let mut run = 0;
     let mut checked = 0;
     let mut moved_total = [0.0f64; AXES];
@@ -339,7 +333,10 @@ fn assert_moved_as_commanded(
         if run < 4 {
             continue;
         }
-        let dt = (w[1].header.stamp_ns - w[0].header.stamp_ns) as f64 * 1e-9 * time_scale;
+        // A state is the axes at its step's start (the proxy refers each read-back there
+        // along the executing command), so consecutive states are one period apart in the
+        // drives' time, however the read-back's own timing jitters.
+        let dt = (w[1].header.step - w[0].header.step) as f64 * PERIOD_S;
         for (i, r) in rates.iter().enumerate() {
             let moved = w[1].lengths_m[i] - w[0].lengths_m[i];
             let want = r * dt;
@@ -434,7 +431,7 @@ fn proxy_executes_only_approved_commands() {
         a[0].header.step
     );
     assert!(a[1..].iter().all(executed), "an approved step was held");
-    assert_moved_as_commanded(&a, &rates, 1.0, "approved");
+    assert_moved_as_commanded(&a, &rates, "approved");
     for (i, r) in rates.iter().enumerate() {
         let moved = a[9].lengths_m[i] - l0.lengths_m[i];
         assert!(moved * r.signum() > 0.0, "axis {i} moved the wrong way");
@@ -453,7 +450,7 @@ fn proxy_executes_only_approved_commands() {
         Some(approved(s.header.step + 1, &rates))
     });
     assert!(c[1..].iter().all(executed), "an approved step was held");
-    assert_moved_as_commanded(&c, &rates, 1.0, "approved after a hold");
+    assert_moved_as_commanded(&c, &rates, "approved after a hold");
 
     // Held verdicts for the right steps: hold.
     let d = run.states(6, &mut truths, |s| Some(held(s.header.step + 1)));
@@ -522,7 +519,7 @@ fn emergency_stop_stops_the_axes_until_a_reset() {
         assert!(back <= 2, "{how}: resumed only after {back} states");
         assert!(resumed[back..].iter().all(executed));
         assert!(!(0..AXES).any(|i| bits(&resumed[8], i).contains(AxisStatus::STOPPED_BY_ESTOP)));
-        assert_moved_as_commanded(&resumed[back..], &rates, 1.0, how);
+        assert_moved_as_commanded(&resumed[back..], &rates, how);
     }
     assert!(run.proxy_log.contains("reset: latch cleared"));
 }
@@ -585,13 +582,14 @@ fn ground_truth_matches_the_measured_lengths_at_the_launchers_time_scale() {
     );
     // At this time scale the motors move `scale` times faster per wall second, and the
     // proxy's steps stay one rig period of motion each.
-    assert_moved_as_commanded(&moving, &rates, scale, "time scale 3.5");
+    assert_moved_as_commanded(&moving, &rates, "time scale 3.5");
     assert_holds(&run, &rest, "time scale 3.5, no verdict");
 
     // Moving: each state against the truth sample nearest in time, allowing the motion in
-    // between (plus 2 pulses). A state is stamped when its read-back ended; the six
-    // processors are read one after the other over the ~28 ms (wall) before it.
-    let read_back_s = 0.035 * scale;
+    // between (plus 2 pulses). A state is stamped when its read-back ended, but it holds the
+    // axes at its step's start (the read-back is referred back along the command), up to a
+    // period earlier.
+    let read_back_s = PERIOD_S;
     let mut worst_moving = 0.0f64;
     for s in &moving {
         let t = truths
