@@ -50,6 +50,29 @@ impl Default for LineSettings {
 }
 
 impl LineSettings {
+    /// Applies the command line's overrides (`--baud`, `--parity none|even|odd`,
+    /// `--stop-bits`) on top of the configured line; clap has checked the parity's spelling.
+    pub fn override_with(
+        &mut self,
+        baud: Option<u32>,
+        parity: Option<&str>,
+        stop_bits: Option<u8>,
+    ) {
+        if let Some(b) = baud {
+            self.baud = b;
+        }
+        if let Some(p) = parity {
+            self.parity = match p {
+                "none" => Parity::None,
+                "odd" => Parity::Odd,
+                _ => Parity::Even,
+            };
+        }
+        if let Some(sb) = stop_bits {
+            self.stop_bits = sb;
+        }
+    }
+
     /// Checks the settings; the error names the offending key.
     pub fn validate(&self, section: &str) -> Result<(), LineError> {
         if !(300..=4_000_000).contains(&self.baud) {

@@ -2,7 +2,7 @@
 //! See `docs/bus.md`.
 
 use actuator_proxy::config::ProxyConfig;
-use actuator_proxy::line::{self, Parity};
+use actuator_proxy::line;
 use actuator_proxy::profile::Profile;
 use actuator_proxy::proxy::{ActuatorProxy, StepReport};
 use actuator_proxy::registers::{MotionState, StopCause};
@@ -173,19 +173,8 @@ fn main() -> ExitCode {
         },
         None => ProxyConfig::default(),
     };
-    if let Some(b) = cli.baud {
-        cfg.bus.baud = b;
-    }
-    if let Some(p) = &cli.parity {
-        cfg.bus.parity = match p.as_str() {
-            "none" => Parity::None,
-            "odd" => Parity::Odd,
-            _ => Parity::Even,
-        };
-    }
-    if let Some(sb) = cli.stop_bits {
-        cfg.bus.stop_bits = sb;
-    }
+    cfg.bus
+        .override_with(cli.baud, cli.parity.as_deref(), cli.stop_bits);
     if let Err(e) = cfg.validate("command line") {
         return fail(e);
     }

@@ -4,7 +4,7 @@
 use actuator_proxy::config::EmulatorConfig;
 use actuator_proxy::emulator::{Emulator, EmulatorHandle, EmulatorHooks, NoHooks, TruthSample};
 use actuator_proxy::faults::FaultCommand;
-use actuator_proxy::line::{self, Parity};
+use actuator_proxy::line;
 use clap::Parser;
 use controller::rig::Rig;
 use shared_types::transport::{
@@ -154,19 +154,8 @@ fn main() -> ExitCode {
         },
         None => EmulatorConfig::default(),
     };
-    if let Some(b) = cli.baud {
-        cfg.bus.baud = b;
-    }
-    if let Some(p) = &cli.parity {
-        cfg.bus.parity = match p.as_str() {
-            "none" => Parity::None,
-            "odd" => Parity::Odd,
-            _ => Parity::Even,
-        };
-    }
-    if let Some(sb) = cli.stop_bits {
-        cfg.bus.stop_bits = sb;
-    }
+    cfg.bus
+        .override_with(cli.baud, cli.parity.as_deref(), cli.stop_bits);
     if let Err(e) = cfg.validate("command line", &rig) {
         return fail(e);
     }
