@@ -7,6 +7,7 @@ use controller::control::Controller;
 use controller::linalg::TaskMatrix;
 use controller::model::jacobian::FreeFloating;
 use controller::model::port::Reference;
+use controller::model::tracker::Tracker;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
@@ -45,22 +46,22 @@ fn bench(c: &mut Criterion) {
             })
         });
         let model = rig.model();
-        let mut plant = controller::model::plant::Plant::new(&model, &lengths).unwrap();
+        let mut tracker = Tracker::new(&model, &lengths).unwrap();
         let mut there = lengths.clone();
         c.bench_with_input(
             BenchmarkId::new("model_update_only", bays),
             &bays,
             |b, _| {
                 b.iter(|| {
-                    // The controller's model follows one step of motion (RK4 on the attitude).
+                    // The controller's model follows one step of motion.
                     for x in there.iter_mut() {
                         *x += 1e-6;
                     }
-                    plant.advance_to(0.25, black_box(&there)).unwrap();
+                    tracker.advance_to(0.25, black_box(&there)).unwrap();
                     for x in there.iter_mut() {
                         *x -= 1e-6;
                     }
-                    plant.advance_to(0.25, &there).unwrap();
+                    tracker.advance_to(0.25, &there).unwrap();
                 })
             },
         );

@@ -5,6 +5,7 @@ use controller::linalg::BoundedMatrix;
 use controller::model::chain::ChainPose;
 use controller::model::jacobian::FreeFloating;
 use controller::model::port::{Port, Reference};
+use controller::model::tracker::Tracker;
 use controller::rig::Rig;
 use controller::MAX_JOINTS;
 use nalgebra::{Matrix3, Vector3};
@@ -13,7 +14,7 @@ mod counting_allocator;
 use counting_allocator::allocations;
 
 #[test]
-fn forward_chain_and_generalized_jacobians_do_not_allocate() {
+fn forward_chain_generalized_jacobians_and_tracker_do_not_allocate() {
     for bays in [1, 4, 16] {
         let mut rig = Rig::paper_default();
         rig.bays = bays;
@@ -43,6 +44,16 @@ fn forward_chain_and_generalized_jacobians_do_not_allocate() {
         let mid = free.point(&chain, bays / 2, chain.plane_origin(bays / 2));
         let (h0, hd) = free.momentum_split(&chain);
         let after = allocations();
+        let mut tracker = Tracker::new(&model, &lengths).unwrap();
+        let moved: Vec<f64> = lengths.iter().map(|l| l + 2e-4).collect();
+        let tracking = allocations();
+        tracker.advance_to(0.25, &moved).unwrap();
+        tracker.advance_to(0.25, &lengths).unwrap();
+        assert_eq!(
+            allocations(),
+            tracking,
+            "{bays} bays: the tracker allocates"
+        );
 
         assert_eq!(
             after - before,

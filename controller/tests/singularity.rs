@@ -260,7 +260,7 @@ fn pseudokinematic_jacobian_ignores_rotational_inertia_but_not_mass_distribution
     let moved = with_masses(&paper, &batten_mass_to_hinges(&paper_masses(), 1.0)).unwrap();
     // Battens' rod mass moved into the hinges: every node mass μ_n is unchanged...
     let (mu_a, mu_b) = (paper.mass.node_masses(), moved.mass.node_masses());
-    for (a, b) in mu_a.iter().zip(&mu_b) {
+    for (a, b) in mu_a.iter().zip(mu_b) {
         assert!((a - b).abs() < 1e-14, "μ_n {a} vs {b}");
     }
     for chain in [singular, &bent] {

@@ -13,15 +13,15 @@ pub mod approach;
 pub mod solve;
 pub mod tasks;
 
-use crate::model::jacobian::FreeFloating;
 use crate::model::plant::Plant;
 use crate::model::port::Port;
+use crate::model::tracker::Tracker;
 use crate::model::ModelError;
 use crate::rig::Rig;
 use crate::scenario::{Kind, Scenario};
 use crate::MAX_JOINTS;
 use approach::{ApproachGoal, ApproachLimits, ApproachPlan};
-use solve::Holds;
+use solve::{Holds, Workspace};
 
 /// Most obstacles a scenario may list.
 pub const MAX_OBSTACLES: usize = 4;
@@ -159,11 +159,12 @@ impl Limits {
 pub struct Controller {
     scenario: Scenario,
     limits: Limits,
-    model: Plant,
+    model: Tracker,
     steps: u64,
     stage: Stage,
     plan: Option<ApproachPlan>,
     held: Holds,
+    workspace: Workspace,
     /// Error metric's best value and when it was last improved by 1%.
     progress: (f64, f64),
     singular_steps: usize,
@@ -174,7 +175,7 @@ impl Controller {
     /// A controller for `scenario` on `rig`, starting from `lengths` with the structure at
     /// rest (free endplane at the identity). Plans stage 1 here, before the first step.
     pub fn new(rig: &Rig, scenario: &Scenario, lengths: &[f64]) -> Result<Self, ControlError> {
-        let model = Plant::new(&rig.model(), lengths)?;
+        let model = Tracker::new(&rig.model(), lengths)?;
         let limits = Limits::of(rig);
         let chain = model.chain();
         let n = rig.bays;
@@ -208,8 +209,9 @@ impl Controller {
                 margin_m: scenario.ik.stroke_margin_m,
                 obstacles: &scenario.obstacles,
             };
+            let start = Plant::new(&rig.model(), lengths)?;
             let p =
-                approach::plan(&model, &goals, &approach_limits).ok_or(ControlError::NoApproach)?;
+                approach::plan(&start, &goals, &approach_limits).ok_or(ControlError::NoApproach)?;
             tracing::info!(cost = p.cost, "stage 1 planned");
             plan = Some(p);
             stage = Stage::Approach;
@@ -222,6 +224,7 @@ impl Controller {
             stage,
             plan,
             held,
+            workspace: Workspace::default(),
             progress: (f64::INFINITY, 0.0),
             singular_steps: 0,
             finished: None,
@@ -238,7 +241,7 @@ impl Controller {
         self.steps += 1;
         let n = self.model.lengths().len();
         let chain = self.model.chain();
-        let free = FreeFloating::new(&self.model.model().mass, chain)?;
+        let free = self.model.free_floating();
         let mut cmd = solve::assess(&self.scenario, chain, &self.held, t);
         cmd.joints = n;
         cmd.stage = self.stage;
@@ -263,11 +266,12 @@ impl Controller {
             &self.scenario,
             &self.limits,
             chain,
-            &free,
+            free,
             self.model.lengths(),
             &self.held,
             t,
             &mut cmd,
+            &mut self.workspace,
         )?;
         self.watch(t, cmd)
     }
@@ -330,7 +334,7 @@ impl Controller {
     }
 
     /// The controller's model of the structure (its own estimate, fed by the lengths).
-    pub fn model(&self) -> &Plant {
+    pub fn model(&self) -> &Tracker {
         &self.model
     }
 

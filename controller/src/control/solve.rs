@@ -9,9 +9,9 @@ use super::tasks::{self, Level};
 use super::{Command, ControlError, Limits, Outcome, Stage};
 use crate::ik::limits::{scale_to_rated_speed, stroke_limit_rate, StrokeAvoidance, StrokeRange};
 use crate::ik::pinv::DampingConfig;
-use crate::ik::priority::{solve_priority, PriorityConfig, Task};
+use crate::ik::priority::{PriorityConfig, PrioritySolver, Task};
 use crate::ik::pseudokinematic::{solve_pseudokinematic, PseudokinematicProblem};
-use crate::linalg::{JointVector, Svd, TaskMatrix, TaskVector, Tolerance};
+use crate::linalg::{JointVector, Svd, TaskMatrix, TaskVector, Tolerance, MAX_TASK_ROWS};
 use crate::model::chain::ChainPose;
 use crate::model::jacobian::FreeFloating;
 use crate::model::port::{Port, Reference};
@@ -21,6 +21,19 @@ use nalgebra::Vector3;
 
 /// Passes of holding actuators at their limits and solving again.
 const CLAMP_PASSES: usize = 4;
+
+/// Everything stage 2 writes while it solves, kept by the controller from step to step:
+/// the task matrices have the 16-bay capacity, and building them afresh every step would
+/// cost more memory traffic than the arithmetic on a 4-bay chain.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    levels: [Level; 3],
+    /// The levels' Jacobians with the held actuators' columns removed.
+    held: [TaskMatrix; 3],
+    solver: PrioritySolver<MAX_TASK_ROWS, MAX_JOINTS>,
+    fixed: TaskMatrix,
+    svd: Svd<MAX_TASK_ROWS, MAX_JOINTS>,
+}
 
 /// What the controller must hold: a plane kept still (the free endplane in
 /// docking-obstacle), or planes' centroids and normals as ports at their start poses
@@ -93,8 +106,12 @@ fn build_levels(
     holds: &Holds,
     t: f64,
     levels: &mut [Level; 3],
-) -> Result<usize, ControlError> {
+) -> Result<heapless::Vec<usize, 3>, ControlError> {
     let n = chain.bays();
+    for level in levels.iter_mut() {
+        level.clear(3 * n);
+    }
+    let all = |count: usize| (0..count).collect();
     let ik = &scenario.ik;
     let rows = ControlError::TooManyTaskRows;
     let docking = scenario.docking_port.map(|p| p.port());
@@ -102,7 +119,7 @@ fn build_levels(
         Kind::Docking | Kind::Pseudokinematic => {
             let port = docking.ok_or(ControlError::MissingPort)?;
             tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
-            Ok(1)
+            Ok(all(1))
         }
         Kind::DockingObstacle => {
             let port = docking.ok_or(ControlError::MissingPort)?;
@@ -113,14 +130,7 @@ fn build_levels(
                 tasks::push_hold(&mut levels[2], chain, free, plane).ok_or(rows)?;
             }
             // Levels without rows (no plane near an obstacle, no hold) drop out.
-            let mut count = 1;
-            for i in 1..3 {
-                if levels[i].rows() > 0 {
-                    levels.swap(count, i);
-                    count += 1;
-                }
-            }
-            Ok(count)
+            Ok((0..3).filter(|&i| i == 0 || levels[i].rows() > 0).collect())
         }
         Kind::DualDocking => {
             let port = docking.ok_or(ControlError::MissingPort)?;
@@ -130,7 +140,7 @@ fn build_levels(
                 .port();
             tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
             tasks::push_docking(&mut levels[1], chain, free, 0, &other, ik).ok_or(rows)?;
-            Ok(2)
+            Ok(all(2))
         }
         Kind::SelfMotion => {
             let pattern = scenario.pattern.as_ref().ok_or(ControlError::MissingPort)?;
@@ -142,31 +152,32 @@ fn build_levels(
             let axis = Vector3::from(pattern.axis);
             tasks::push_plane_component(&mut levels[2], chain, free, pattern.plane, &axis, speed)
                 .ok_or(rows)?;
-            Ok(3)
+            Ok(all(3))
         }
     }
 }
 
-/// Singular values of the main task: (σ_min, manipulability) of the generalized Jacobian
-/// and σ_min of the fixed-base J_d, both in actuator rates.
-fn main_task_measures(
+/// σ_min of the main task's fixed-base Jacobian J_d (free endplane held), in actuator
+/// rates; infinite for a scenario without a port-bound main task.
+fn fixed_base_sigma_min(
     scenario: &Scenario,
     chain: &ChainPose,
     free: &FreeFloating,
-    main: &TaskMatrix,
     holds: &Holds,
-) -> Result<(f64, f64, f64), ControlError> {
-    let svd = Svd::new(main).map_err(crate::ik::IkError::from)?;
+    ws: &mut Workspace,
+) -> Result<f64, ControlError> {
     let (plane, port) = match (scenario.docking_port, holds.ports[0]) {
         (Some(p), _) => (chain.bays(), p.port()),
         (None, Some(h)) => h,
-        (None, None) => return Ok((svd.sigma_min(), svd.manipulability(), f64::INFINITY)),
+        (None, None) => return Ok(f64::INFINITY),
     };
-    let mut fixed = TaskMatrix::zeros(5, main.cols());
-    port.task_jacobian(chain, free, plane, Reference::FixedBase, &mut fixed, 0);
-    free.columns_to_actuator_rates(&mut fixed);
-    let svd_fixed = Svd::new(&fixed).map_err(crate::ik::IkError::from)?;
-    Ok((svd.sigma_min(), svd.manipulability(), svd_fixed.sigma_min()))
+    ws.fixed.reset(5, 3 * chain.bays());
+    port.task_jacobian(chain, free, plane, Reference::FixedBase, &mut ws.fixed, 0);
+    free.columns_to_actuator_rates(&mut ws.fixed);
+    ws.svd
+        .compute(&ws.fixed)
+        .map_err(crate::ik::IkError::from)?;
+    Ok(ws.svd.sigma_min())
 }
 
 /// Stage 2: fills `cmd.rates` and the measures behind them.
@@ -180,19 +191,15 @@ pub fn inverse_kinematics(
     holds: &Holds,
     t: f64,
     cmd: &mut Command,
+    ws: &mut Workspace,
 ) -> Result<(), ControlError> {
     let joints = lengths.len();
     let ik = &scenario.ik;
-    let mut levels = [Level::new(joints), Level::new(joints), Level::new(joints)];
-    let count = build_levels(scenario, chain, free, holds, t, &mut levels)?;
-    for level in &mut levels[..count] {
-        free.columns_to_actuator_rates(&mut level.jacobian);
+    let order = build_levels(scenario, chain, free, holds, t, &mut ws.levels)?;
+    for &i in &order {
+        free.columns_to_actuator_rates(&mut ws.levels[i].jacobian);
     }
-    let (sigma_min, manipulability, sigma_min_fixed) =
-        main_task_measures(scenario, chain, free, &levels[0].jacobian, holds)?;
-    cmd.sigma_min = sigma_min;
-    cmd.manipulability = manipulability;
-    cmd.sigma_min_fixed = sigma_min_fixed;
+    cmd.sigma_min_fixed = fixed_base_sigma_min(scenario, chain, free, holds, ws)?;
 
     let ranges = [StrokeRange {
         lo: limits.soft_min_m,
@@ -214,17 +221,23 @@ pub fn inverse_kinematics(
     let mut locked = [false; MAX_JOINTS];
     let mut rates = JointVector::zeros(joints, 1);
     let mut main_scale = 1.0;
-    for _ in 0..CLAMP_PASSES {
+    for pass in 0..CLAMP_PASSES {
         let inc = solve_once(
-            scenario,
-            chain,
-            free,
-            &levels[..count],
-            &push,
-            &locked,
-            damping,
-            t,
+            scenario, chain, free, &order, &push, &locked, damping, t, ws,
         )?;
+        if pass == 0 {
+            // The main task's singular values with every actuator free.
+            let sigma = if scenario.kind == Kind::Pseudokinematic {
+                ws.svd
+                    .compute(&ws.levels[0].jacobian)
+                    .map_err(crate::ik::IkError::from)?;
+                ws.svd.singular_values()
+            } else {
+                ws.solver.solution().main_singular_values()
+            };
+            cmd.sigma_min = sigma.last().copied().unwrap_or(0.0);
+            cmd.manipulability = sigma.iter().product();
+        }
         (rates, main_scale) = fit_to_speed(&inc, limits.rated_speed_m_per_s)?;
         let mut newly = false;
         for i in 0..joints {
@@ -297,53 +310,61 @@ fn fit_to_speed(inc: &Increments, rated: f64) -> Result<(JointVector, f64), Cont
     Ok((rates, main_scale))
 }
 
-/// One solve with the locked actuators' columns removed.
+/// One solve of the levels `order` names (highest first) with the locked actuators'
+/// columns removed.
 #[allow(clippy::too_many_arguments)]
 fn solve_once(
     scenario: &Scenario,
     chain: &ChainPose,
     free: &FreeFloating,
-    levels: &[Level],
+    order: &[usize],
     push: &JointVector,
     locked: &[bool; MAX_JOINTS],
     damping: [DampingConfig; 2],
     t: f64,
+    ws: &mut Workspace,
 ) -> Result<Increments, ControlError> {
     let joints = push.len();
     let mut d_r = *push;
-    let mut jac = [
-        levels[0].jacobian,
-        TaskMatrix::zeros(0, joints),
-        TaskMatrix::zeros(0, joints),
-    ];
-    for (j, level) in jac.iter_mut().zip(levels) {
-        *j = level.jacobian;
-    }
-    for i in (0..joints).filter(|&i| locked[i]) {
-        d_r[(i, 0)] = 0.0;
-        for j in jac.iter_mut().take(levels.len()) {
-            for r in 0..j.rows() {
-                j[(r, i)] = 0.0;
+    let any_locked = locked[..joints].iter().any(|&x| x);
+    if any_locked {
+        for (held, &i) in ws.held.iter_mut().zip(order) {
+            held.assign(&ws.levels[i].jacobian);
+        }
+        for i in (0..joints).filter(|&i| locked[i]) {
+            d_r[(i, 0)] = 0.0;
+            for j in ws.held.iter_mut().take(order.len()) {
+                for r in 0..j.rows() {
+                    j[(r, i)] = 0.0;
+                }
             }
         }
     }
+    let main = &ws.levels[order[0]];
     if scenario.kind == Kind::Pseudokinematic {
-        return pseudokinematic(scenario, chain, free, &levels[0].rate, &d_r, locked, t);
+        return pseudokinematic(scenario, chain, free, &main.rate, &d_r, locked, t);
     }
-    let mut list: heapless::Vec<Task<'_, { crate::linalg::MAX_TASK_ROWS }, MAX_JOINTS>, 3> =
-        heapless::Vec::new();
-    for (i, (j, level)) in jac.iter().zip(levels).enumerate() {
+    let mut list: heapless::Vec<Task<'_, MAX_TASK_ROWS, MAX_JOINTS>, 3> = heapless::Vec::new();
+    for (k, &i) in order.iter().enumerate() {
+        let level = &ws.levels[i];
+        let j = if any_locked {
+            &ws.held[k]
+        } else {
+            &level.jacobian
+        };
         // Every level is damped near its singularities. A lower level's projected Jacobian
         // loses rank whenever the higher levels use up its freedom, and there its residual
         // is large (it asks for what the freedom left cannot give), so it takes the
         // stronger damping. Damping a level never disturbs the higher ones.
-        let _ = list.push(Task::new(j, &level.rate).damped(damping[usize::from(i > 0)]));
+        let _ = list.push(Task::new(j, &level.rate).damped(damping[usize::from(k > 0)]));
     }
-    let sol = solve_priority(&list, Some(&d_r), &PriorityConfig::default())?;
-    let mut count = levels.len() + 1;
+    let sol = ws
+        .solver
+        .solve(&list, Some(&d_r), &PriorityConfig::default())?;
+    let mut count = order.len() + 1;
     let mut parts = [JointVector::zeros(joints, 1); 4];
     parts[..count].copy_from_slice(&sol.increments[..count]);
-    if levels.len() > 1 && levels[1].fitted_with_main {
+    if order.len() > 1 && ws.levels[order[1]].fitted_with_main {
         let corrective = parts[1];
         parts[0].axpy(1.0, &corrective);
         parts.copy_within(2..count, 1);

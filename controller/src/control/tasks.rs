@@ -11,7 +11,7 @@ use crate::scenario::{IkSettings, Obstacle};
 use nalgebra::Vector3;
 
 /// One level under construction: `rows × 3N` Jacobian and its task rate.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Level {
     pub jacobian: TaskMatrix,
     pub rate: TaskVector,
@@ -22,13 +22,11 @@ pub struct Level {
 }
 
 impl Level {
-    /// An empty level for `joints` joint rates.
-    pub fn new(joints: usize) -> Self {
-        Self {
-            jacobian: TaskMatrix::zeros(0, joints),
-            rate: TaskVector::zeros(0, 1),
-            fitted_with_main: false,
-        }
+    /// Empties this level for `joints` joint rates, reusing its storage.
+    pub fn clear(&mut self, joints: usize) {
+        self.jacobian.reset(0, joints);
+        self.rate.reset(0, 1);
+        self.fitted_with_main = false;
     }
 
     /// Number of rows so far.

@@ -114,6 +114,50 @@ pub struct PrioritySolution<const C: usize> {
     /// step lies in the null space of every higher level, so scaling it down (to respect a
     /// speed limit, say) never disturbs the higher levels.
     pub increments: [BoundedVector<C>; MAX_PRIORITY_LEVELS + 1],
+    /// Singular values of the main task's Jacobian (level 0, unprojected), descending:
+    /// the solve has them anyway, and singularity monitoring needs them.
+    main_sigma: [f64; C],
+    main_sigma_len: usize,
+}
+
+impl<const C: usize> PrioritySolution<C> {
+    /// An empty solution for `n` joints (what a [`PrioritySolver`] fills in place).
+    fn empty(n: usize) -> Self {
+        Self {
+            rates: BoundedVector::zeros(n, 1),
+            projector: BoundedMatrix::identity(n),
+            levels: 0,
+            level_ranks: [0; MAX_PRIORITY_LEVELS],
+            lambda_sq: [0.0; MAX_PRIORITY_LEVELS],
+            increments: [BoundedVector::zeros(n, 1); MAX_PRIORITY_LEVELS + 1],
+            main_sigma: [0.0; C],
+            main_sigma_len: 0,
+        }
+    }
+
+    /// Singular values of the main task's Jacobian J_e, descending.
+    pub fn main_singular_values(&self) -> &[f64] {
+        &self.main_sigma[..self.main_sigma_len]
+    }
+}
+
+/// The solver with its workspace: a control loop keeps one and solves every step in place,
+/// so no step copies or zeroes the capacity-sized projector and decompositions again.
+#[derive(Clone, Debug)]
+pub struct PrioritySolver<const R: usize, const C: usize> {
+    svd: Svd<R, C>,
+    j_hat: BoundedMatrix<R, C>,
+    solution: PrioritySolution<C>,
+}
+
+impl<const R: usize, const C: usize> Default for PrioritySolver<R, C> {
+    fn default() -> Self {
+        Self {
+            svd: Svd::default(),
+            j_hat: BoundedMatrix::default(),
+            solution: PrioritySolution::empty(0),
+        }
+    }
 }
 
 /// Solves the levels in priority order, then adds `P_last ḋ_r` when `d_r` is given.
@@ -122,78 +166,98 @@ pub fn solve_priority<const R: usize, const C: usize>(
     d_r: Option<&BoundedVector<C>>,
     cfg: &PriorityConfig,
 ) -> Result<PrioritySolution<C>, IkError> {
-    let Some(first) = tasks.first() else {
-        return Err(IkError::InvalidParameter {
-            what: "task list is empty",
-        });
-    };
-    if tasks.len() > MAX_PRIORITY_LEVELS {
-        return Err(IkError::InvalidParameter {
-            what: "more than MAX_PRIORITY_LEVELS tasks",
-        });
+    PrioritySolver::<R, C>::default()
+        .solve(tasks, d_r, cfg)
+        .cloned()
+}
+
+impl<const R: usize, const C: usize> PrioritySolver<R, C> {
+    /// The last solution (empty before the first solve).
+    pub fn solution(&self) -> &PrioritySolution<C> {
+        &self.solution
     }
-    let n = first.jacobian.cols();
-    for t in tasks {
-        expect_dim("task jacobian cols", n, t.jacobian.cols())?;
-        expect_dim("task rate rows", t.jacobian.rows(), t.rate.len())?;
-        expect_finite("task rate", t.rate)?;
-        if let Some(c) = &t.damping {
-            c.validate()?;
-        }
-    }
-    if let Some(d_r) = d_r {
-        expect_dim("d_r rows", n, d_r.len())?;
-        expect_finite("d_r", d_r)?;
-    }
-    let mut sol = PrioritySolution {
-        rates: BoundedVector::zeros(n, 1),
-        projector: BoundedMatrix::identity(n),
-        levels: tasks.len(),
-        level_ranks: [0; MAX_PRIORITY_LEVELS],
-        lambda_sq: [0.0; MAX_PRIORITY_LEVELS],
-        increments: [BoundedVector::zeros(n, 1); MAX_PRIORITY_LEVELS + 1],
-    };
-    let mut svd = Svd::new(&BoundedMatrix::<R, C>::zeros(0, 0))?;
-    let mut j_hat = BoundedMatrix::<R, C>::zeros(0, 0);
-    for (i, t) in tasks.iter().enumerate() {
-        if i == 0 {
-            svd.compute(t.jacobian)?; // P_{−1} = I
-        } else {
-            ops::mul_into(&mut j_hat, t.jacobian, &sol.projector)?;
-            svd.compute(&j_hat)?;
-        }
-        let thr = level_threshold(t.jacobian, cfg.tolerance)?;
-        let r = svd.rank(Tolerance::Absolute(thr))?;
-        // Residual ċ_i − J_ci ḋ_{i−1} of this level before its own step.
-        let mut res = *t.rate;
-        ops::gemv_into(&mut res, -1.0, t.jacobian, &sol.rates, 1.0)?;
-        let step = match &t.damping {
-            None => apply_filter(&svd, &res, r, |s| 1.0 / s),
-            Some(c) => {
-                let l2 = if r > 0 {
-                    c.lambda_sq_for(svd.singular_values()[r - 1])
-                } else {
-                    0.0
-                };
-                sol.lambda_sq[i] = l2;
-                apply_filter(&svd, &res, r, |s| s / (s * s + l2))
-            }
+
+    /// As [`solve_priority`], into this solver's storage.
+    pub fn solve(
+        &mut self,
+        tasks: &[Task<'_, R, C>],
+        d_r: Option<&BoundedVector<C>>,
+        cfg: &PriorityConfig,
+    ) -> Result<&PrioritySolution<C>, IkError> {
+        let Some(first) = tasks.first() else {
+            return Err(IkError::InvalidParameter {
+                what: "task list is empty",
+            });
         };
-        sol.rates.axpy(1.0, &step);
-        sol.increments[i] = step;
-        sol.level_ranks[i] = r;
-        match cfg.form {
-            ProjectorForm::Sum => subtract_row_space(&mut sol.projector, &svd, r),
-            ProjectorForm::Product => multiply_complement(&mut sol.projector, &svd, r),
+        if tasks.len() > MAX_PRIORITY_LEVELS {
+            return Err(IkError::InvalidParameter {
+                what: "more than MAX_PRIORITY_LEVELS tasks",
+            });
         }
+        let n = first.jacobian.cols();
+        for t in tasks {
+            expect_dim("task jacobian cols", n, t.jacobian.cols())?;
+            expect_dim("task rate rows", t.jacobian.rows(), t.rate.len())?;
+            expect_finite("task rate", t.rate)?;
+            if let Some(c) = &t.damping {
+                c.validate()?;
+            }
+        }
+        if let Some(d_r) = d_r {
+            expect_dim("d_r rows", n, d_r.len())?;
+            expect_finite("d_r", d_r)?;
+        }
+        let (svd, j_hat, sol) = (&mut self.svd, &mut self.j_hat, &mut self.solution);
+        sol.rates.reset(n, 1);
+        sol.projector.set_identity(n);
+        sol.levels = tasks.len();
+        sol.level_ranks = [0; MAX_PRIORITY_LEVELS];
+        sol.lambda_sq = [0.0; MAX_PRIORITY_LEVELS];
+        for inc in &mut sol.increments {
+            inc.reset(n, 1);
+        }
+        for (i, t) in tasks.iter().enumerate() {
+            if i == 0 {
+                svd.compute(t.jacobian)?; // P_{−1} = I
+                let sigma = svd.singular_values();
+                sol.main_sigma[..sigma.len()].copy_from_slice(sigma);
+                sol.main_sigma_len = sigma.len();
+            } else {
+                ops::mul_into(j_hat, t.jacobian, &sol.projector)?;
+                svd.compute(j_hat)?;
+            }
+            let thr = level_threshold(t.jacobian, cfg.tolerance)?;
+            let r = svd.rank(Tolerance::Absolute(thr))?;
+            // Residual ċ_i − J_ci ḋ_{i−1} of this level before its own step.
+            let mut res = *t.rate;
+            ops::gemv_into(&mut res, -1.0, t.jacobian, &sol.rates, 1.0)?;
+            let step = match &t.damping {
+                None => apply_filter(svd, &res, r, |s| 1.0 / s),
+                Some(c) => {
+                    let l2 = if r > 0 {
+                        c.lambda_sq_for(svd.singular_values()[r - 1])
+                    } else {
+                        0.0
+                    };
+                    sol.lambda_sq[i] = l2;
+                    apply_filter(svd, &res, r, |s| s / (s * s + l2))
+                }
+            };
+            sol.rates.axpy(1.0, &step);
+            sol.increments[i] = step;
+            sol.level_ranks[i] = r;
+            match cfg.form {
+                ProjectorForm::Sum => subtract_row_space(&mut sol.projector, svd, r),
+                ProjectorForm::Product => multiply_complement(&mut sol.projector, svd, r),
+            }
+        }
+        if let Some(d_r) = d_r {
+            let h = &mut sol.increments[tasks.len()];
+            ops::mul_into(h, &sol.projector, d_r)?;
+            sol.rates.axpy(1.0, h);
+        }
+        Ok(&self.solution)
     }
-    if let Some(d_r) = d_r {
-        let mut h = BoundedVector::<C>::zeros(n, 1);
-        ops::mul_into(&mut h, &sol.projector, d_r)?;
-        sol.rates.axpy(1.0, &h);
-        sol.increments[tasks.len()] = h;
-    }
-    Ok(sol)
 }
 
 /// Absolute truncation threshold of a level, scaled by the unprojected ‖J_ci‖_F.

@@ -67,9 +67,26 @@ impl<const R: usize, const C: usize> BoundedMatrix<R, C> {
         self.cols
     }
 
-    /// Changes the used size, zeroing everything (keeps the zero-outside invariant).
+    /// Changes the used size and zeroes the used corner, as `zeros` would; only the old and
+    /// new corners are touched (everything outside is zero already), so reusing a matrix
+    /// costs what its used size costs, not its capacity.
     pub fn reset(&mut self, rows: usize, cols: usize) {
-        *self = Self::zeros(rows, cols);
+        self.resize(rows, cols);
+        self.view_mut().fill(0.0);
+    }
+
+    /// Makes this the identity of order `n`, touching only the used corners.
+    pub fn set_identity(&mut self, n: usize) {
+        self.reset(n, n);
+        for i in 0..n {
+            self.data[(i, i)] = 1.0;
+        }
+    }
+
+    /// Makes this a copy of `other`, touching only the used corners.
+    pub fn assign(&mut self, other: &Self) {
+        self.resize(other.rows, other.cols);
+        self.view_mut().copy_from(&other.view());
     }
 
     /// Entry (i, j) of the used corner.
@@ -192,6 +209,13 @@ impl<const R: usize> BoundedMatrix<R, 1> {
         for (y, &x) in self.as_mut_slice().iter_mut().zip(x.as_slice()) {
             *y += a * x;
         }
+    }
+}
+
+impl<const R: usize, const C: usize> Default for BoundedMatrix<R, C> {
+    /// The 0×0 matrix.
+    fn default() -> Self {
+        Self::zeros(0, 0)
     }
 }
 

@@ -43,16 +43,21 @@ pub struct Svd<const R: usize, const C: usize> {
 impl<const R: usize, const C: usize> Svd<R, C> {
     /// Decomposes `a`. Fails on non-finite entries (never panics on data).
     pub fn new(a: &BoundedMatrix<R, C>) -> Result<Self, LinalgError> {
-        let mut svd = Self {
+        let mut svd = Self::empty();
+        svd.compute(a)?;
+        Ok(svd)
+    }
+
+    /// The decomposition of the 0×0 matrix: storage for [`Svd::compute`] to fill.
+    pub fn empty() -> Self {
+        Self {
             u: BoundedMatrix::zeros(0, 0),
             v: BoundedMatrix::zeros(0, 0),
             sigma: [0.0; C],
             rows: 0,
             cols: 0,
             sweeps: 0,
-        };
-        svd.compute(a)?;
-        Ok(svd)
+        }
     }
 
     /// Decomposes `a` into this (reused) storage.
@@ -178,6 +183,12 @@ impl<const R: usize, const C: usize> Svd<R, C> {
     /// for m ≤ n (`sqrt(det(AᵀA))` for m ≥ n); zero when rank-deficient, 1 when empty.
     pub fn manipulability(&self) -> f64 {
         self.singular_values().iter().product()
+    }
+}
+
+impl<const R: usize, const C: usize> Default for Svd<R, C> {
+    fn default() -> Self {
+        Self::empty()
     }
 }
 

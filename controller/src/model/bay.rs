@@ -166,7 +166,32 @@ impl BayGeometry {
                 what: "actuator lengths",
             });
         }
-        let mut pose = self.pose(start, bay)?;
+        self.newton(lengths, self.pose(start, bay)?, bay)
+    }
+
+    /// As [`BayGeometry::solve_lengths`], from a pose already known (the last step's): its
+    /// lengths and ∂l/∂d give the first Newton step without evaluating the start again.
+    pub fn solve_lengths_from(
+        &self,
+        lengths: &Vector3<f64>,
+        start: &BayPose,
+        bay: usize,
+    ) -> Result<BayPose, ModelError> {
+        if !lengths.iter().all(|l| l.is_finite()) {
+            return Err(ModelError::NonFinite {
+                what: "actuator lengths",
+            });
+        }
+        self.newton(lengths, *start, bay)
+    }
+
+    fn newton(
+        &self,
+        lengths: &Vector3<f64>,
+        start: BayPose,
+        bay: usize,
+    ) -> Result<BayPose, ModelError> {
+        let mut pose = start;
         let mut residual = pose.lengths - lengths;
         for iteration in 0..NEWTON_MAX_ITERATIONS {
             let err = residual.amax();

@@ -5,7 +5,7 @@
 //! passive plane p/2; odd p = 2k−1: active plane of bay k), node j = 0..2, index 3p + j.
 
 use super::bay::{BayGeometry, BayPose};
-use super::ModelError;
+use super::{check_lengths, ModelError};
 use crate::{MAX_BAYS, MAX_NODES};
 use nalgebra::{Matrix3, Vector3};
 
@@ -59,13 +59,7 @@ impl ChainPose {
         warm: &ChainPose,
     ) -> Result<Self, ModelError> {
         let bays = warm.bays;
-        if lengths.len() != 3 * bays {
-            return Err(ModelError::WrongLength {
-                what: "actuator lengths",
-                expected: 3 * bays,
-                got: lengths.len(),
-            });
-        }
+        check_lengths(3 * bays, lengths.len())?;
         let mut bay = [placeholder_bay(); MAX_BAYS];
         for k in 0..bays {
             let l = Vector3::new(lengths[3 * k], lengths[3 * k + 1], lengths[3 * k + 2]);
@@ -80,6 +74,54 @@ impl ChainPose {
         ))
     }
 
+    /// Re-solves this chain in place for new actuator lengths (bay-major), by Newton from
+    /// its own bays, keeping its base pose: the control step's path, which copies nothing.
+    /// On error the chain is left as it was.
+    pub fn update_lengths(
+        &mut self,
+        geometry: &BayGeometry,
+        lengths: &[f64],
+    ) -> Result<(), ModelError> {
+        let bays = self.bays;
+        check_lengths(3 * bays, lengths.len())?;
+        let mut previous = [Vector3::zeros(); MAX_BAYS];
+        for (p, b) in previous.iter_mut().zip(&self.bay[..bays]) {
+            *p = b.d;
+        }
+        for k in 0..bays {
+            let l = Vector3::new(lengths[3 * k], lengths[3 * k + 1], lengths[3 * k + 2]);
+            match geometry.solve_lengths_from(&l, &self.bay[k], k + 1) {
+                Ok(pose) => self.bay[k] = pose,
+                Err(e) => {
+                    // The bays before k were valid at their previous vectors a moment ago.
+                    for (j, d) in previous[..k].iter().enumerate() {
+                        if let Ok(pose) = geometry.pose(d, j + 1) {
+                            self.bay[j] = pose;
+                        }
+                    }
+                    return Err(e);
+                }
+            }
+        }
+        let (rotation, origin) = (self.plane_rotation[0], self.plane_origin[0]);
+        self.place(geometry, &rotation, &origin);
+        Ok(())
+    }
+
+    /// Makes this chain `shape`'s bays placed at another free-endplane pose, in place
+    /// (rigid motion needs no bay solved again).
+    pub fn place_shape(
+        &mut self,
+        geometry: &BayGeometry,
+        shape: &ChainPose,
+        base_rotation: &Matrix3<f64>,
+        base_origin: &Vector3<f64>,
+    ) {
+        self.bays = shape.bays;
+        self.bay[..shape.bays].copy_from_slice(&shape.bay[..shape.bays]);
+        self.place(geometry, base_rotation, base_origin);
+    }
+
     fn assemble(
         geometry: &BayGeometry,
         base_rotation: &Matrix3<f64>,
@@ -87,32 +129,40 @@ impl ChainPose {
         bays: usize,
         bay: [BayPose; MAX_BAYS],
     ) -> Self {
-        let mut plane_rotation = [Matrix3::identity(); MAX_BAYS + 1];
-        let mut plane_origin = [Vector3::zeros(); MAX_BAYS + 1];
-        let mut nodes = [Vector3::zeros(); MAX_NODES];
-        plane_rotation[0] = *base_rotation;
-        plane_origin[0] = *base_origin;
-        for k in 1..=bays {
-            let (r, o) = (plane_rotation[k - 1], plane_origin[k - 1]);
-            let b = &bay[k - 1];
-            for j in 0..3 {
-                nodes[node_index(2 * k - 1, j)] = o + r * b.active_nodes[j];
-            }
-            plane_rotation[k] = r * b.top_rotation;
-            plane_origin[k] = o + r * b.d;
-        }
-        for i in 0..=bays {
-            for j in 0..3 {
-                nodes[node_index(2 * i, j)] =
-                    plane_origin[i] + plane_rotation[i] * geometry.passive_nodes[j];
-            }
-        }
-        Self {
+        let mut chain = Self {
             bays,
             bay,
-            plane_rotation,
-            plane_origin,
-            nodes,
+            plane_rotation: [Matrix3::identity(); MAX_BAYS + 1],
+            plane_origin: [Vector3::zeros(); MAX_BAYS + 1],
+            nodes: [Vector3::zeros(); MAX_NODES],
+        };
+        chain.place(geometry, base_rotation, base_origin);
+        chain
+    }
+
+    /// Plane poses and nodes from the bays and the free endplane's pose.
+    fn place(
+        &mut self,
+        geometry: &BayGeometry,
+        base_rotation: &Matrix3<f64>,
+        base_origin: &Vector3<f64>,
+    ) {
+        self.plane_rotation[0] = *base_rotation;
+        self.plane_origin[0] = *base_origin;
+        for k in 1..=self.bays {
+            let (r, o) = (self.plane_rotation[k - 1], self.plane_origin[k - 1]);
+            let b = &self.bay[k - 1];
+            for j in 0..3 {
+                self.nodes[node_index(2 * k - 1, j)] = o + r * b.active_nodes[j];
+            }
+            self.plane_rotation[k] = r * b.top_rotation;
+            self.plane_origin[k] = o + r * b.d;
+        }
+        for i in 0..=self.bays {
+            for j in 0..3 {
+                self.nodes[node_index(2 * i, j)] =
+                    self.plane_origin[i] + self.plane_rotation[i] * geometry.passive_nodes[j];
+            }
         }
     }
 

@@ -133,15 +133,63 @@ impl FreeFloating {
     /// Mass properties and the reaction for this configuration.
     pub fn new(model: &MassModel, chain: &ChainPose) -> Result<Self, ModelError> {
         let bays = chain.bays();
-        let nodes = chain.nodes();
-        let mass = MassProperties::new(model, nodes);
-        let c = mass.centre;
+        let mut free = Self {
+            bays,
+            mass: MassProperties::new(model, chain.nodes()),
+            relative_angular: [Matrix3::zeros(); MAX_BAYS],
+            inverse_length_jacobian: [Matrix3::zeros(); MAX_BAYS],
+            linear_momentum: BlockRow::zeros(bays),
+            angular_momentum: BlockRow::zeros(bays),
+            reaction_angular: BlockRow::zeros(bays),
+            reaction_linear: BlockRow::zeros(bays),
+        };
+        free.fill(chain)?;
+        Ok(free)
+    }
 
-        let mut relative_angular = [Matrix3::zeros(); MAX_BAYS];
-        let mut inverse_length_jacobian = [Matrix3::zeros(); MAX_BAYS];
+    /// Recomputes everything for a new configuration of the same structure, in place (the
+    /// control step's path). After an error the contents are meaningless: update again.
+    pub fn update(&mut self, model: &MassModel, chain: &ChainPose) -> Result<(), ModelError> {
+        self.bays = chain.bays();
+        self.mass.update(model, chain.nodes());
+        self.fill(chain)
+    }
+
+    /// `body`'s reaction after the whole structure moves rigidly by x ↦ R x + t: every
+    /// vector quantity turns with R (the reaction is equivariant), ∂l/∂d stays.
+    pub fn move_from(&mut self, body: &Self, rotation: &Matrix3<f64>, translation: &Vector3<f64>) {
+        let bays = body.bays;
+        self.bays = bays;
+        self.mass.move_from(&body.mass, rotation, translation);
+        for (w, b) in self.relative_angular[..bays]
+            .iter_mut()
+            .zip(&body.relative_angular)
+        {
+            *w = rotation * b;
+        }
+        self.inverse_length_jacobian[..bays].copy_from_slice(&body.inverse_length_jacobian[..bays]);
+        for (out, from) in [
+            (&mut self.linear_momentum, &body.linear_momentum),
+            (&mut self.angular_momentum, &body.angular_momentum),
+            (&mut self.reaction_angular, &body.reaction_angular),
+            (&mut self.reaction_linear, &body.reaction_linear),
+        ] {
+            out.bays = bays;
+            for (o, b) in out.blocks[..bays].iter_mut().zip(&from.blocks) {
+                *o = rotation * b;
+            }
+        }
+    }
+
+    /// Everything but the mass properties, which are current.
+    fn fill(&mut self, chain: &ChainPose) -> Result<(), ModelError> {
+        let bays = self.bays;
+        let nodes = chain.nodes();
+        let mass = &self.mass;
+        let c = mass.centre;
         for k in 1..=bays {
-            relative_angular[k - 1] = chain.plane_rotation(k - 1) * chain.bay(k).angular_map;
-            inverse_length_jacobian[k - 1] = chain
+            self.relative_angular[k - 1] = chain.plane_rotation(k - 1) * chain.bay(k).angular_map;
+            self.inverse_length_jacobian[k - 1] = chain
                 .bay(k)
                 .length_jacobian
                 .try_inverse()
@@ -168,11 +216,22 @@ impl FreeFloating {
             (sum_g[p], sum_gr[p], sum_m[p], sum_mr[p]) = (g, gr, m, mr);
         }
 
-        let mut linear_momentum = BlockRow::zeros(bays);
-        let mut angular_momentum = BlockRow::zeros(bays);
+        let inertia_inverse = mass
+            .inertia
+            .try_inverse()
+            .ok_or(ModelError::NonFinite { what: "inertia" })?;
+        let inverse_mass = -1.0 / mass.total_kg;
+        for out in [
+            &mut self.linear_momentum,
+            &mut self.angular_momentum,
+            &mut self.reaction_angular,
+            &mut self.reaction_linear,
+        ] {
+            out.bays = bays;
+        }
         for k in 1..=bays {
             let r = chain.plane_rotation(k - 1);
-            let w = relative_angular[k - 1];
+            let w = self.relative_angular[k - 1];
             // Pivot of the rigid motion above bay k, relative to c.
             let pivot = (chain.plane_origin(k) - c).cross_matrix();
             let above = 2 * k;
@@ -185,27 +244,12 @@ impl FreeFloating {
                 lin += mass.node_mass[n] * dm;
                 ang += mass.lever[n].cross_matrix() * dm;
             }
-            *linear_momentum.block_mut(k) = lin;
-            *angular_momentum.block_mut(k) = ang;
+            *self.linear_momentum.block_mut(k) = lin;
+            *self.angular_momentum.block_mut(k) = ang;
+            *self.reaction_angular.block_mut(k) = -(inertia_inverse * ang);
+            *self.reaction_linear.block_mut(k) = inverse_mass * lin;
         }
-
-        let inertia_inverse = mass
-            .inertia
-            .try_inverse()
-            .ok_or(ModelError::NonFinite { what: "inertia" })?;
-        let reaction_angular = angular_momentum.premultiply(&(-inertia_inverse));
-        let reaction_linear =
-            linear_momentum.premultiply(&Matrix3::from_diagonal_element(-1.0 / mass.total_kg));
-        Ok(Self {
-            bays,
-            mass,
-            relative_angular,
-            inverse_length_jacobian,
-            linear_momentum,
-            angular_momentum,
-            reaction_angular,
-            reaction_linear,
-        })
+        Ok(())
     }
 
     /// Number of bays.

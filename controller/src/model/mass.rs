@@ -39,6 +39,9 @@ pub struct MassModel {
     members: [Member; MAX_MEMBERS],
     member_count: usize,
     hinge_kg: f64,
+    /// μ_n and the total, fixed by the members: computed once, read every control step.
+    node_mass: [f64; MAX_NODES],
+    total_kg: f64,
 }
 
 impl MassModel {
@@ -90,12 +93,30 @@ impl MassModel {
                 }
             }
         }
-        Self {
+        let mut model = Self {
             bays,
             members,
             member_count: count,
             hinge_kg: masses.hinge_kg,
+            node_mass: [0.0; MAX_NODES],
+            total_kg: 0.0,
+        };
+        let nodes = model.node_count();
+        for n in model.node_mass.iter_mut().take(nodes) {
+            *n = model.hinge_kg;
         }
+        for m in &model.members[..count] {
+            let half = (m.rod_kg + m.midpoint_kg) / 2.0;
+            model.node_mass[m.a] += half;
+            model.node_mass[m.b] += half;
+        }
+        let members: f64 = model
+            .members()
+            .iter()
+            .map(|m| m.rod_kg + m.midpoint_kg)
+            .sum();
+        model.total_kg = members + model.hinge_kg * model.node_count() as f64;
+        model
     }
 
     /// Number of bays.
@@ -120,27 +141,13 @@ impl MassModel {
 
     /// Total mass.
     pub fn total_kg(&self) -> f64 {
-        let members: f64 = self
-            .members()
-            .iter()
-            .map(|m| m.rod_kg + m.midpoint_kg)
-            .sum();
-        members + self.hinge_kg * self.node_count() as f64
+        self.total_kg
     }
 
     /// μ_n: the mass that moves with node n in the linear momentum (half of every member
     /// touching it, plus its hinge).
-    pub fn node_masses(&self) -> [f64; MAX_NODES] {
-        let mut mu = [0.0; MAX_NODES];
-        for n in mu.iter_mut().take(self.node_count()) {
-            *n = self.hinge_kg;
-        }
-        for m in self.members() {
-            let half = (m.rod_kg + m.midpoint_kg) / 2.0;
-            mu[m.a] += half;
-            mu[m.b] += half;
-        }
-        mu
+    pub fn node_masses(&self) -> &[f64; MAX_NODES] {
+        &self.node_mass
     }
 }
 

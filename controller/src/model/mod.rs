@@ -7,6 +7,7 @@
 //! - [`jacobian`]: fixed-base and generalized Jacobians of planes, points and the docking task.
 //! - [`port`]: a docking port, the five-DOF docking control vector (Eqs. 24-25).
 //! - [`plant`]: the integrator that advances the true free-floating motion.
+//! - [`tracker`]: the controller's own model, following the measured lengths step by step.
 
 pub mod bay;
 pub mod chain;
@@ -16,6 +17,7 @@ pub mod mass;
 pub mod momentum;
 pub mod plant;
 pub mod port;
+pub mod tracker;
 
 pub use error::ModelError;
 
@@ -64,6 +66,15 @@ impl VgtModel {
         )
     }
 
+    /// The shape for actuator lengths (bay-major) with the free endplane at the identity,
+    /// by Newton from the straight chain at their mean: where a plant or tracker starts.
+    pub fn body_from_lengths(&self, lengths: &[f64]) -> Result<ChainPose, ModelError> {
+        let n = 3 * self.bays();
+        check_lengths(n, lengths.len())?;
+        let start = self.straight(lengths.iter().sum::<f64>() / n as f64)?;
+        self.chain_from_lengths(&Matrix3::identity(), &Vector3::zeros(), lengths, &start)
+    }
+
     /// The chain for actuator lengths (bay-major) from a free endplane pose, by Newton from
     /// `warm`.
     pub fn chain_from_lengths(
@@ -74,5 +85,18 @@ impl VgtModel {
         warm: &ChainPose,
     ) -> Result<ChainPose, ModelError> {
         ChainPose::from_lengths(&self.geometry, base_rotation, base_origin, lengths, warm)
+    }
+}
+
+/// An error unless `got` actuator lengths are the `expected` 3N.
+pub(crate) fn check_lengths(expected: usize, got: usize) -> Result<(), ModelError> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(ModelError::WrongLength {
+            what: "actuator lengths",
+            expected,
+            got,
+        })
     }
 }

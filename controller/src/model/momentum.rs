@@ -30,35 +30,54 @@ pub struct MassProperties {
 impl MassProperties {
     /// Mass properties of the structure whose nodes are `nodes` (chain order).
     pub fn new(model: &MassModel, nodes: &[Vector3<f64>]) -> Self {
+        let mut props = Self {
+            total_kg: model.total_kg(),
+            centre: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+            node_mass: *model.node_masses(),
+            lever: [Vector3::zeros(); MAX_NODES],
+        };
+        props.update(model, nodes);
+        props
+    }
+
+    /// Recomputes these mass properties for new node positions of the same structure, in
+    /// place (the control step keeps one and never copies it).
+    pub fn update(&mut self, model: &MassModel, nodes: &[Vector3<f64>]) {
         let count = model.node_count();
         debug_assert_eq!(nodes.len(), count);
-        let node_mass = model.node_masses();
-        let total_kg = model.total_kg();
-        let centre = nodes
+        self.total_kg = model.total_kg();
+        self.node_mass = *model.node_masses();
+        self.centre = nodes
             .iter()
-            .zip(&node_mass)
+            .zip(&self.node_mass)
             .fold(Vector3::zeros(), |acc, (x, m)| acc + *m * x)
-            / total_kg;
-        let mut lever = [Vector3::zeros(); MAX_NODES];
-        for (n, g) in lever.iter_mut().enumerate().take(count) {
-            *g = model.hinge_kg() * (nodes[n] - centre);
+            / self.total_kg;
+        let centre = self.centre;
+        for (g, x) in self.lever.iter_mut().zip(nodes) {
+            *g = model.hinge_kg() * (x - centre);
         }
         for m in model.members() {
             let (ra, rb) = (nodes[m.a] - centre, nodes[m.b] - centre);
             let point = m.midpoint_kg / 4.0 * (ra + rb);
-            lever[m.a] += m.rod_kg * (ra / 3.0 + rb / 6.0) + point;
-            lever[m.b] += m.rod_kg * (rb / 3.0 + ra / 6.0) + point;
+            self.lever[m.a] += m.rod_kg * (ra / 3.0 + rb / 6.0) + point;
+            self.lever[m.b] += m.rod_kg * (rb / 3.0 + ra / 6.0) + point;
         }
-        let mut inertia = Matrix3::zeros();
-        for n in 0..count {
-            inertia -= lever[n].cross_matrix() * (nodes[n] - centre).cross_matrix();
+        self.inertia = Matrix3::zeros();
+        for (g, x) in self.lever.iter().zip(nodes) {
+            self.inertia -= g.cross_matrix() * (x - centre).cross_matrix();
         }
-        Self {
-            total_kg,
-            centre,
-            inertia,
-            node_mass,
-            lever,
+    }
+
+    /// `body`'s mass properties after the structure moves rigidly by x ↦ R x + t: the
+    /// centre moves, the levers turn and the inertia becomes R I Rᵀ.
+    pub fn move_from(&mut self, body: &Self, rotation: &Matrix3<f64>, translation: &Vector3<f64>) {
+        self.total_kg = body.total_kg;
+        self.centre = rotation * body.centre + translation;
+        self.inertia = rotation * body.inertia * rotation.transpose();
+        self.node_mass = body.node_mass;
+        for (g, b) in self.lever.iter_mut().zip(&body.lever) {
+            *g = rotation * b;
         }
     }
 }

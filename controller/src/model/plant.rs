@@ -11,7 +11,7 @@
 use super::chain::ChainPose;
 use super::jacobian::FreeFloating;
 use super::momentum::MassProperties;
-use super::{ModelError, VgtModel};
+use super::{check_lengths, ModelError, VgtModel};
 use crate::MAX_JOINTS;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
@@ -40,17 +40,7 @@ impl Plant {
     /// and centred at the origin; the centre of mass stays where that puts it.
     pub fn new(model: &VgtModel, lengths: &[f64]) -> Result<Self, ModelError> {
         let n = 3 * model.bays();
-        if lengths.len() != n {
-            return Err(ModelError::WrongLength {
-                what: "actuator lengths",
-                expected: n,
-                got: lengths.len(),
-            });
-        }
-        let mean = lengths.iter().sum::<f64>() / n as f64;
-        let start = model.straight(mean)?;
-        let body =
-            model.chain_from_lengths(&Matrix3::identity(), &Vector3::zeros(), lengths, &start)?;
+        let body = model.body_from_lengths(lengths)?;
         let centre = MassProperties::new(&model.mass, body.nodes()).centre;
         let mut l = [0.0; MAX_JOINTS];
         l[..n].copy_from_slice(lengths);
@@ -69,13 +59,7 @@ impl Plant {
     /// Moves every length linearly to `new_lengths` over `dt_s` (constant actuator rates).
     pub fn advance_to(&mut self, dt_s: f64, new_lengths: &[f64]) -> Result<(), ModelError> {
         let n = 3 * self.model.bays();
-        if new_lengths.len() != n {
-            return Err(ModelError::WrongLength {
-                what: "actuator lengths",
-                expected: n,
-                got: new_lengths.len(),
-            });
-        }
+        check_lengths(n, new_lengths.len())?;
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(ModelError::NonFinite { what: "time step" });
         }
