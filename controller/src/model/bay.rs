@@ -198,9 +198,11 @@ impl BayGeometry {
             if err <= NEWTON_TOLERANCE_M {
                 return Ok(pose);
             }
-            let Some(step) = pose.length_jacobian.lu().solve(&residual) else {
+            // 3×3: the closed-form inverse is exact enough and far cheaper than an LU.
+            let Some(inverse) = pose.length_jacobian.try_inverse() else {
                 return Err(ModelError::BaySingular { bay });
             };
+            let step = inverse * residual;
             let mut scale = 1.0;
             loop {
                 let trial = pose.d - scale * step;

@@ -209,7 +209,9 @@ impl FreeFloating {
                 let n = node_index(p, j);
                 let rho = nodes[n] - c;
                 g += mass.lever[n];
-                gr += mass.lever[n].cross_matrix() * rho.cross_matrix();
+                // [g]×[ρ]× = ρ gᵀ − (g·ρ) I.
+                gr += rho * mass.lever[n].transpose();
+                gr -= Matrix3::from_diagonal_element(mass.lever[n].dot(&rho));
                 m += mass.node_mass[n];
                 mr += mass.node_mass[n] * rho;
             }

@@ -30,6 +30,10 @@ pub struct Member {
     pub rod_kg: f64,
     /// Point mass at the midpoint (the actuator unit; zero for diagonals).
     pub midpoint_kg: f64,
+    /// This member's entries of the node weight matrix W (see `momentum`): W_aa = W_bb =
+    /// rod/3 + midpoint/4 and W_ab = rod/6 + midpoint/4.
+    pub own_weight_kg: f64,
+    pub cross_weight_kg: f64,
 }
 
 /// All members and hinge masses of an N-bay chain.
@@ -56,6 +60,8 @@ impl MassModel {
             b: 0,
             rod_kg: 0.0,
             midpoint_kg: 0.0,
+            own_weight_kg: 0.0,
+            cross_weight_kg: 0.0,
         };
         let mut members = [empty; MAX_MEMBERS];
         let mut count = 0;
@@ -65,6 +71,8 @@ impl MassModel {
                 b,
                 rod_kg,
                 midpoint_kg,
+                own_weight_kg: rod_kg / 3.0 + midpoint_kg / 4.0,
+                cross_weight_kg: rod_kg / 6.0 + midpoint_kg / 4.0,
             };
             count += 1;
         };

@@ -53,20 +53,23 @@ impl MassProperties {
             .zip(&self.node_mass)
             .fold(Vector3::zeros(), |acc, (x, m)| acc + *m * x)
             / self.total_kg;
-        let centre = self.centre;
-        for (g, x) in self.lever.iter_mut().zip(nodes) {
-            *g = model.hinge_kg() * (x - centre);
+        let mut rho = [Vector3::zeros(); MAX_NODES];
+        for ((r, g), x) in rho.iter_mut().zip(&mut self.lever).zip(nodes) {
+            *r = x - self.centre;
+            *g = model.hinge_kg() * *r;
         }
         for m in model.members() {
-            let (ra, rb) = (nodes[m.a] - centre, nodes[m.b] - centre);
-            let point = m.midpoint_kg / 4.0 * (ra + rb);
-            self.lever[m.a] += m.rod_kg * (ra / 3.0 + rb / 6.0) + point;
-            self.lever[m.b] += m.rod_kg * (rb / 3.0 + ra / 6.0) + point;
+            let (ra, rb) = (rho[m.a], rho[m.b]);
+            self.lever[m.a] += m.own_weight_kg * ra + m.cross_weight_kg * rb;
+            self.lever[m.b] += m.own_weight_kg * rb + m.cross_weight_kg * ra;
         }
-        self.inertia = Matrix3::zeros();
-        for (g, x) in self.lever.iter().zip(nodes) {
-            self.inertia -= g.cross_matrix() * (x - centre).cross_matrix();
+        // −[g]×[ρ]× = (g·ρ) I − ρ gᵀ.
+        let (mut trace, mut outer) = (0.0, Matrix3::zeros());
+        for (g, r) in self.lever.iter().zip(&rho[..count]) {
+            trace += g.dot(r);
+            outer += r * g.transpose();
         }
+        self.inertia = Matrix3::from_diagonal_element(trace) - outer;
     }
 
     /// `body`'s mass properties after the structure moves rigidly by x ↦ R x + t: the
