@@ -13,7 +13,7 @@ use super::jacobian::FreeFloating;
 use super::momentum::MassProperties;
 use super::{check_lengths, ModelError, VgtModel};
 use crate::MAX_JOINTS;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 /// Largest length change of any actuator within one RK4 sub-step: the reaction varies with
 /// the shape on the scale of centimetres, so millimetre sub-steps keep RK4 far below the
@@ -31,6 +31,8 @@ pub struct Plant {
     chain: ChainPose,
     /// The same shape with the free endplane at the identity: Newton's warm start.
     body: ChainPose,
+    /// The reaction at `body`, updated in place at every RK4 stage.
+    body_free: FreeFloating,
     time_s: f64,
     max_substep_m: f64,
 }
@@ -41,7 +43,8 @@ impl Plant {
     pub fn new(model: &VgtModel, lengths: &[f64]) -> Result<Self, ModelError> {
         let n = 3 * model.bays();
         let body = model.body_from_lengths(lengths)?;
-        let centre = MassProperties::new(&model.mass, body.nodes()).centre;
+        let body_free = FreeFloating::new(&model.mass, &body)?;
+        let centre = body_free.mass.centre;
         let mut l = [0.0; MAX_JOINTS];
         l[..n].copy_from_slice(lengths);
         Ok(Self {
@@ -51,6 +54,7 @@ impl Plant {
             centre,
             chain: body.clone(),
             body,
+            body_free,
             time_s: 0.0,
             max_substep_m: MAX_SUBSTEP_LENGTH_M,
         })
@@ -141,16 +145,15 @@ impl Plant {
         lengths: &[f64],
         rates: &[f64],
     ) -> Result<Vector3<f64>, ModelError> {
-        self.body = self.model.chain_from_lengths(
-            &Matrix3::identity(),
-            &Vector3::zeros(),
-            lengths,
-            &self.body,
-        )?;
-        let free = FreeFloating::new(&self.model.mass, &self.body)?;
+        self.body.update_lengths(&self.model.geometry, lengths)?;
+        self.body_free.update(&self.model.mass, &self.body)?;
         let mut d_rates = [0.0; MAX_JOINTS];
-        free.governing_rates(rates, &mut d_rates[..rates.len()]);
-        Ok(free.reaction_angular.apply(&d_rates[..rates.len()]))
+        self.body_free
+            .governing_rates(rates, &mut d_rates[..rates.len()]);
+        Ok(self
+            .body_free
+            .reaction_angular
+            .apply(&d_rates[..rates.len()]))
     }
 
     /// Rebuilds the inertial chain: the attitude from q_0, the position from the fixed
@@ -158,26 +161,13 @@ impl Plant {
     fn refresh(&mut self) -> Result<(), ModelError> {
         let n = 3 * self.model.bays();
         let rotation = self.attitude.to_rotation_matrix().into_inner();
-        self.body = self.model.chain_from_lengths(
-            &Matrix3::identity(),
-            &Vector3::zeros(),
-            &self.lengths[..n],
-            &self.body,
-        )?;
+        self.body
+            .update_lengths(&self.model.geometry, &self.lengths[..n])?;
         let local_centre = MassProperties::new(&self.model.mass, self.body.nodes()).centre;
         let origin = self.centre - rotation * local_centre;
-        // Same shape, other base pose: the body's governing vectors in closed form, no
-        // second Newton solve.
-        let mut d = [Vector3::zeros(); crate::MAX_BAYS];
-        for (dk, b) in d.iter_mut().zip(self.body.governing_vectors()) {
-            *dk = b;
-        }
-        self.chain = ChainPose::from_governing_vectors(
-            &self.model.geometry,
-            &rotation,
-            &origin,
-            &d[..n / 3],
-        )?;
+        // Same shape, other base pose: no bay solved again.
+        self.chain
+            .place_shape(&self.model.geometry, &self.body, &rotation, &origin);
         Ok(())
     }
 
