@@ -162,6 +162,191 @@ fn svd_converges_quickly() {
     assert!(svd.sweeps() <= 15, "{} sweeps", svd.sweeps());
 }
 
+/// Random matrix with orthonormal columns (n×k, k ≤ n).
+fn orthonormal(rng: &mut StdRng, n: usize, k: usize) -> DMatrix<f64> {
+    let q = DMatrix::from_fn(n, k, |_, _| rng.random_range(-1.0..1.0))
+        .qr()
+        .q();
+    q.columns(0, k).into_owned()
+}
+
+/// Textbook one-sided Jacobi (all three inner products measured for every pair, `hypot`)
+/// on the columns of `w`: an independent reference for the singular values. Without the
+/// noise floor, so only for matrices of full numerical rank.
+fn reference_singular_values(mut w: DMatrix<f64>) -> Vec<f64> {
+    let tol = w.nrows() as f64 * f64::EPSILON;
+    for _ in 0..100 {
+        let mut rotated = false;
+        for i in 0..w.ncols() {
+            for j in i + 1..w.ncols() {
+                let alpha = w.column(i).norm_squared();
+                let beta = w.column(j).norm_squared();
+                let gamma = w.column(i).dot(&w.column(j));
+                if gamma.abs() <= tol * (alpha * beta).sqrt() {
+                    continue;
+                }
+                rotated = true;
+                let zeta = (beta - alpha) / (2.0 * gamma);
+                let t = zeta.signum() / (zeta.abs() + 1f64.hypot(zeta));
+                let c = 1.0 / (1.0 + t * t).sqrt();
+                let s = c * t;
+                for r in 0..w.nrows() {
+                    let (x, y) = (w[(r, i)], w[(r, j)]);
+                    w[(r, i)] = c * x - s * y;
+                    w[(r, j)] = s * x + c * y;
+                }
+            }
+        }
+        if !rotated {
+            let mut s: Vec<f64> = w.column_iter().map(|c| c.norm()).collect();
+            s.sort_by(|x, y| y.total_cmp(x));
+            return s;
+        }
+    }
+    panic!("reference Jacobi did not converge");
+}
+
+/// Singular values spanning 1e-12..1 with mixed (not graded) columns: rotations move
+/// almost all of a column's norm away, where the cached norms are measured again rather
+/// than updated (the update would cancel). The values must still come out to the
+/// absolute accuracy the data carry (forming U Σ Vᵀ perturbs them by a few ε), every gap
+/// must be resolved by the rank, and the factors must be as accurate as for any matrix.
+#[test]
+fn svd_ill_conditioned_spectrum() {
+    let mut rng = StdRng::seed_from_u64(5);
+    for &(m, n) in &[
+        (5, 12),
+        (6, 12),
+        (5, 48),
+        (11, 12),
+        (12, 5),
+        (24, 48),
+        (48, 48),
+    ] {
+        for _ in 0..5 {
+            let k = m.min(n);
+            let exact: Vec<f64> = (0..k)
+                .map(|i| 10f64.powf(-12.0 * i as f64 / (k - 1) as f64))
+                .collect();
+            let d = orthonormal(&mut rng, m, k)
+                * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&exact))
+                * orthonormal(&mut rng, n, k).transpose();
+            let a = M::<48, 48>::from_fn(m, n, |i, j| d[(i, j)]);
+            check_svd(&a);
+            let svd = Svd::new(&a).unwrap();
+            for (i, (s, e)) in svd.singular_values().iter().zip(&exact).enumerate() {
+                assert!((s - e).abs() < 1e-14, "{m}x{n} σ_{i}: {s:e} vs {e:e}");
+            }
+            assert_eq!(svd.rank(Tolerance::Default).unwrap(), k);
+            for i in 0..k - 1 {
+                let between = (exact[i] * exact[i + 1]).sqrt();
+                assert_eq!(svd.rank(Tolerance::Absolute(between)).unwrap(), i + 1);
+            }
+        }
+    }
+}
+
+/// Graded matrices (rows of a wide A, columns of a tall one, scaled down to 1e-12): their
+/// singular values are determined to high relative accuracy by the data, and one-sided
+/// Jacobi delivers it. The cached column norms must not cost any of it: every value,
+/// down to ~1e-12, agrees with the textbook algorithm to a few ε relative.
+#[test]
+fn svd_graded_keeps_relative_accuracy() {
+    let mut rng = StdRng::seed_from_u64(6);
+    for &(m, n) in &[(5, 12), (6, 12), (5, 48), (11, 12), (12, 5), (30, 12)] {
+        for _ in 0..5 {
+            let k = m.min(n);
+            let grade = |i: usize| 10f64.powf(-12.0 * i as f64 / (k - 1) as f64);
+            let b = DMatrix::from_fn(m, n, |_, _| rng.random_range(-1.0..1.0));
+            let d = if m < n {
+                DMatrix::from_fn(m, n, |i, j| b[(i, j)] * grade(i))
+            } else {
+                DMatrix::from_fn(m, n, |i, j| b[(i, j)] * grade(j))
+            };
+            let a = M::<48, 48>::from_fn(m, n, |i, j| d[(i, j)]);
+            check_svd(&a);
+            let svd = Svd::new(&a).unwrap();
+            let reference = reference_singular_values(if m < n { d.transpose() } else { d });
+            assert!(reference[k - 1] < 1e-11, "{reference:?}");
+            for (s, r) in svd.singular_values().iter().zip(&reference) {
+                assert!((s / r - 1.0).abs() < 1e-13, "{m}x{n}: {s:e} vs {r:e}");
+            }
+        }
+    }
+}
+
+/// `compute_values` gives the values `compute` does (the rotations of the working matrix
+/// do not depend on the accumulated ones), everything derived from them, and no stale
+/// vectors; the storage still serves a full decomposition afterwards.
+#[test]
+fn svd_values_only_matches_full() {
+    let mut rng = StdRng::seed_from_u64(7);
+    let mut values = Svd::new(&M::<24, 48>::zeros(0, 0)).unwrap();
+    let mut matrices: Vec<M<24, 48>> = Vec::new();
+    for &(m, n) in &[
+        (5, 12),
+        (6, 12),
+        (5, 24),
+        (5, 48),
+        (11, 12),
+        (24, 48),
+        (24, 5),
+        (1, 7),
+    ] {
+        for _ in 0..5 {
+            matrices.push(random(&mut rng, m, n));
+        }
+    }
+    for &(m, n, r) in &[(5, 12, 3), (6, 12, 5), (11, 48, 7), (12, 5, 2)] {
+        matrices.push(random_rank(&mut rng, m, n, r));
+    }
+    let mut noisy: M<24, 48> = random(&mut rng, 6, 12);
+    for j in 0..12 {
+        noisy[(5, j)] = rng.random_range(-1.0..1.0) * 1e-17;
+    }
+    matrices.push(noisy);
+    matrices.push(M::zeros(5, 12));
+    for a in &matrices {
+        let full = Svd::new(a).unwrap();
+        values.compute_values(a).unwrap();
+        let (s, f) = (values.singular_values(), full.singular_values());
+        assert_eq!(s.len(), f.len());
+        for (x, y) in s.iter().zip(f) {
+            assert!(
+                (x - y).abs() <= 1e-14 * y,
+                "{}x{}: {x:e} vs {y:e}",
+                a.rows(),
+                a.cols()
+            );
+        }
+        assert_eq!((values.u().rows(), values.u().cols()), (0, 0));
+        assert_eq!((values.v().rows(), values.v().cols()), (0, 0));
+        assert_eq!((values.rows(), values.cols()), (a.rows(), a.cols()));
+        assert_eq!(values.sweeps(), full.sweeps());
+        for tol in [Tolerance::Default, Tolerance::Relative(1e-3)] {
+            assert_eq!(values.rank(tol).unwrap(), full.rank(tol).unwrap());
+        }
+        let close = |x: f64, y: f64| x == y || (x - y).abs() <= 1e-13 * y.abs();
+        assert!(close(values.sigma_min(), full.sigma_min()));
+        assert!(close(values.sigma_max(), full.sigma_max()));
+        assert!(close(values.manipulability(), full.manipulability()));
+        assert!(close(values.condition_number(), full.condition_number()));
+    }
+    // The same storage decomposes fully again, and a bad input is refused.
+    let a = &matrices[0];
+    values.compute(a).unwrap();
+    let d = to_dmatrix(a);
+    let u = to_dmatrix(values.u());
+    let v = to_dmatrix(values.v());
+    let sigma = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(
+        values.singular_values(),
+    ));
+    assert!((u * sigma * v.transpose() - d).amax() < 1e-13);
+    let mut bad = *a;
+    bad[(0, 0)] = f64::NAN;
+    assert!(values.compute_values(&bad).is_err());
+}
+
 // ---------------------------------------------------------------------------------------
 // Shared helpers for the solver tests.
 

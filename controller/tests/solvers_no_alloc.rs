@@ -111,9 +111,18 @@ fn check_size(n: usize, seed: u64) {
     let tol = Tolerance::Default;
     let what = |s: &str| format!("{s} (n = {n})");
 
-    let cases: [(&str, usize); 12] = [
+    let mut reused = Svd::new(&stacked).unwrap();
+    let cases: [(&str, usize); 13] = [
         ("svd 5xn", allocations(|| Svd::new(&j_e).unwrap())),
         ("svd 11xn", allocations(|| Svd::new(&stacked).unwrap())),
+        (
+            "svd values",
+            allocations(|| {
+                reused.compute_values(&j_e).unwrap();
+                reused.compute_values(&stacked).unwrap();
+                reused.sigma_min()
+            }),
+        ),
         ("pinv", allocations(|| pinv(&stacked, tol).unwrap())),
         (
             "null projector",
