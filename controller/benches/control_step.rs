@@ -1,7 +1,8 @@
 //! One whole control step of stage 2 (forward chain from the measured lengths, generalized
 //! Jacobian, two-order task-priority solve with stroke and speed limits) for N = 4, 8, 16,
 //! next to its parts: the chain and Jacobian alone, and the model update alone (timed over
-//! two steps, there and back).
+//! two steps, there and back). `control_step` includes the model update: it is the whole
+//! of `Controller::step`.
 
 use controller::control::Controller;
 use controller::linalg::TaskMatrix;
@@ -29,39 +30,36 @@ fn bench(c: &mut Criterion) {
             .map(|i| 0.48 + 0.01 * (i % 5) as f64)
             .collect();
         let mut controller = Controller::new(&rig, &scenario, &lengths).unwrap();
-        let mut l = lengths.clone();
-        controller.step(&l).unwrap();
+        // Every step moves each actuator by one step's travel at rated speed, half of them
+        // out and half in, and the next step back: the shape, the Jacobians and their
+        // decompositions change between steps as much as they do in a run.
+        let travel = rig.rated_actuator_speed_m_per_s() * rig.control.period_s;
+        let there: Vec<f64> = lengths
+            .iter()
+            .enumerate()
+            .map(|(i, l)| l + if i % 2 == 0 { travel } else { -travel })
+            .collect();
+        controller.step(&lengths).unwrap();
         c.bench_with_input(BenchmarkId::new("control_step", bays), &bays, |b, _| {
+            let mut out = false;
             b.iter(|| {
-                // Lengths move a little every step, as they do in a run.
-                for x in l.iter_mut() {
-                    *x += 1e-6;
-                }
-                let cmd = controller.step(black_box(&l)).unwrap();
+                out = !out;
+                let l = if out { &there } else { &lengths };
+                let cmd = controller.step(black_box(l)).unwrap();
                 assert!(cmd.finished.is_none());
-                for x in l.iter_mut() {
-                    *x -= 1e-6;
-                }
                 cmd
             })
         });
         let model = rig.model();
         let mut tracker = Tracker::new(&model, &lengths).unwrap();
-        let mut there = lengths.clone();
         c.bench_with_input(
             BenchmarkId::new("model_update_only", bays),
             &bays,
             |b, _| {
                 b.iter(|| {
-                    // The controller's model follows one step of motion.
-                    for x in there.iter_mut() {
-                        *x += 1e-6;
-                    }
+                    // The controller's model follows one step of motion and back.
                     tracker.advance_to(0.25, black_box(&there)).unwrap();
-                    for x in there.iter_mut() {
-                        *x -= 1e-6;
-                    }
-                    tracker.advance_to(0.25, &there).unwrap();
+                    tracker.advance_to(0.25, &lengths).unwrap();
                 })
             },
         );

@@ -32,6 +32,7 @@ pub struct Workspace {
     held: [TaskMatrix; 3],
     solver: PrioritySolver<MAX_TASK_ROWS, MAX_JOINTS>,
     fixed: TaskMatrix,
+    fixed_svd: Svd<MAX_TASK_ROWS, MAX_JOINTS>,
     svd: Svd<MAX_TASK_ROWS, MAX_JOINTS>,
 }
 
@@ -174,10 +175,10 @@ fn fixed_base_sigma_min(
     ws.fixed.reset(5, 3 * chain.bays());
     port.task_jacobian(chain, free, plane, Reference::FixedBase, &mut ws.fixed, 0);
     free.columns_to_actuator_rates(&mut ws.fixed);
-    ws.svd
-        .compute(&ws.fixed)
+    ws.fixed_svd
+        .compute_warm(&ws.fixed)
         .map_err(crate::ik::IkError::from)?;
-    Ok(ws.svd.sigma_min())
+    Ok(ws.fixed_svd.sigma_min())
 }
 
 /// Stage 2: fills `cmd.rates` and the measures behind them.
@@ -229,7 +230,7 @@ pub fn inverse_kinematics(
             // The main task's singular values with every actuator free.
             let sigma = if scenario.kind == Kind::Pseudokinematic {
                 ws.svd
-                    .compute(&ws.levels[0].jacobian)
+                    .compute_values(&ws.levels[0].jacobian)
                     .map_err(crate::ik::IkError::from)?;
                 ws.svd.singular_values()
             } else {

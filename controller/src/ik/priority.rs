@@ -145,7 +145,9 @@ impl<const C: usize> PrioritySolution<C> {
 /// so no step copies or zeroes the capacity-sized projector and decompositions again.
 #[derive(Clone, Debug)]
 pub struct PrioritySolver<const R: usize, const C: usize> {
-    svd: Svd<R, C>,
+    /// One decomposition per level: each starts from its level's last one, which a
+    /// control loop's slowly changing Jacobians make a good start.
+    svds: [Svd<R, C>; MAX_PRIORITY_LEVELS],
     j_hat: BoundedMatrix<R, C>,
     solution: PrioritySolution<C>,
 }
@@ -153,7 +155,7 @@ pub struct PrioritySolver<const R: usize, const C: usize> {
 impl<const R: usize, const C: usize> Default for PrioritySolver<R, C> {
     fn default() -> Self {
         Self {
-            svd: Svd::default(),
+            svds: core::array::from_fn(|_| Svd::default()),
             j_hat: BoundedMatrix::default(),
             solution: PrioritySolution::empty(0),
         }
@@ -207,7 +209,7 @@ impl<const R: usize, const C: usize> PrioritySolver<R, C> {
             expect_dim("d_r rows", n, d_r.len())?;
             expect_finite("d_r", d_r)?;
         }
-        let (svd, j_hat, sol) = (&mut self.svd, &mut self.j_hat, &mut self.solution);
+        let (j_hat, sol) = (&mut self.j_hat, &mut self.solution);
         sol.rates.reset(n, 1);
         sol.projector.set_identity(n);
         sol.levels = tasks.len();
@@ -216,15 +218,15 @@ impl<const R: usize, const C: usize> PrioritySolver<R, C> {
         for inc in &mut sol.increments {
             inc.reset(n, 1);
         }
-        for (i, t) in tasks.iter().enumerate() {
+        for (i, (t, svd)) in tasks.iter().zip(&mut self.svds).enumerate() {
             if i == 0 {
-                svd.compute(t.jacobian)?; // P_{−1} = I
+                svd.compute_warm(t.jacobian)?; // P_{−1} = I
                 let sigma = svd.singular_values();
                 sol.main_sigma[..sigma.len()].copy_from_slice(sigma);
                 sol.main_sigma_len = sigma.len();
             } else {
                 ops::mul_into(j_hat, t.jacobian, &sol.projector)?;
-                svd.compute(j_hat)?;
+                svd.compute_warm(j_hat)?;
             }
             let thr = level_threshold(t.jacobian, cfg.tolerance)?;
             let r = svd.rank(Tolerance::Absolute(thr))?;

@@ -273,13 +273,16 @@ impl FreeFloating {
     /// Generalized Jacobian of a point rigidly attached to passive plane i (Eqs. 5, 13):
     /// fixed-base part plus the reaction v + ω × (x − c).
     pub fn point(&self, chain: &ChainPose, plane: usize, x: &Vector3<f64>) -> BlockRow {
-        self.point_fixed(chain, plane, x)
-            .plus(&self.reaction_linear)
-            .plus(
-                &self
-                    .reaction_angular
-                    .premultiply(&(-(x - self.mass.centre).cross_matrix())),
-            )
+        let mut row = self.point_fixed(chain, plane, x);
+        let lever = -(x - self.mass.centre).cross_matrix();
+        for ((b, v), w) in row.blocks[..self.bays]
+            .iter_mut()
+            .zip(&self.reaction_linear.blocks)
+            .zip(&self.reaction_angular.blocks)
+        {
+            *b += v + lever * w;
+        }
+        row
     }
 
     /// Fixed-base angular-velocity Jacobian of passive plane i: Σ_{k ≤ i} W_k.
@@ -293,7 +296,14 @@ impl FreeFloating {
 
     /// Generalized angular-velocity Jacobian of passive plane i (Eq. 6).
     pub fn plane_angular(&self, plane: usize) -> BlockRow {
-        self.plane_angular_fixed(plane).plus(&self.reaction_angular)
+        let mut row = self.plane_angular_fixed(plane);
+        for (b, w) in row.blocks[..self.bays]
+            .iter_mut()
+            .zip(&self.reaction_angular.blocks)
+        {
+            *b += w;
+        }
+        row
     }
 
     /// Generalized Jacobian of node n (chain order), for every node including active ones.
