@@ -1397,7 +1397,10 @@ fn check_factors<const R: usize, const C: usize>(svd: &Svd<R, C>, a: &M<R, C>, w
     assert!(err < 1e-13, "{what}: reconstruction {err:e}");
     let eu = (u.transpose() * &u - DMatrix::identity(k, k)).amax();
     let ev = (v.transpose() * &v - DMatrix::identity(k, k)).amax();
-    assert!(eu < 1e-13 && ev < 1e-13, "{what}: orthonormality {eu:e} {ev:e}");
+    assert!(
+        eu < 1e-13 && ev < 1e-13,
+        "{what}: orthonormality {eu:e} {ev:e}"
+    );
     let cold = Svd::new(a).unwrap();
     for (x, y) in s.iter().zip(cold.singular_values()) {
         assert!((x - y).abs() <= 1e-13 * scale, "{what}: σ {x} vs {y}");
