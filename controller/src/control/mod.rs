@@ -164,7 +164,8 @@ pub struct Controller {
     stage: Stage,
     plan: Option<ApproachPlan>,
     held: Holds,
-    workspace: Workspace,
+    /// On the heap: a few hundred kB of capacity-sized matrices, allocated once here.
+    workspace: Box<Workspace>,
     /// Error metric's best value and when it was last improved by 1%.
     progress: (f64, f64),
     singular_steps: usize,
@@ -224,7 +225,7 @@ impl Controller {
             stage,
             plan,
             held,
-            workspace: Workspace::default(),
+            workspace: Box::default(),
             progress: (f64::INFINITY, 0.0),
             singular_steps: 0,
             finished: None,

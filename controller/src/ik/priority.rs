@@ -141,13 +141,19 @@ impl<const C: usize> PrioritySolution<C> {
     }
 }
 
+/// Levels that keep a decomposition of their own in a [`PrioritySolver`]: the shipped
+/// scenarios stack at most three (each decomposition has the full capacity, and a deep
+/// stack of them would not fit a thread's stack).
+pub const WARM_LEVELS: usize = 3;
+
 /// The solver with its workspace: a control loop keeps one and solves every step in place,
 /// so no step copies or zeroes the capacity-sized projector and decompositions again.
 #[derive(Clone, Debug)]
 pub struct PrioritySolver<const R: usize, const C: usize> {
-    /// One decomposition per level: each starts from its level's last one, which a
-    /// control loop's slowly changing Jacobians make a good start.
-    svds: [Svd<R, C>; MAX_PRIORITY_LEVELS],
+    /// One decomposition per level for the first [`WARM_LEVELS`] levels, each starting
+    /// from its level's last one (a control loop's Jacobians change slowly); deeper levels
+    /// share the last slot. Any start gives the same result to rounding.
+    svds: [Svd<R, C>; WARM_LEVELS + 1],
     j_hat: BoundedMatrix<R, C>,
     solution: PrioritySolution<C>,
 }
@@ -218,7 +224,8 @@ impl<const R: usize, const C: usize> PrioritySolver<R, C> {
         for inc in &mut sol.increments {
             inc.reset(n, 1);
         }
-        for (i, (t, svd)) in tasks.iter().zip(&mut self.svds).enumerate() {
+        for (i, t) in tasks.iter().enumerate() {
+            let svd = &mut self.svds[i.min(WARM_LEVELS)];
             if i == 0 {
                 svd.compute_warm(t.jacobian)?; // P_{−1} = I
                 let sigma = svd.singular_values();
