@@ -1,8 +1,9 @@
 //! One whole control step of stage 2 (forward chain from the measured lengths, generalized
 //! Jacobian, two-order task-priority solve with stroke and speed limits) for N = 4, 8, 16,
 //! next to its parts: the chain and Jacobian alone, and the model update alone (timed over
-//! two steps, there and back). `control_step` includes the model update: it is the whole
-//! of `Controller::step`.
+//! two steps, there and back). `control_step` is the whole of `Controller::step` (the model
+//! update and the J_d singularity monitor included); `control_step_unmonitored` the same
+//! without the monitor, which is not part of the control law.
 
 use controller::control::Controller;
 use controller::linalg::TaskMatrix;
@@ -40,16 +41,31 @@ fn bench(c: &mut Criterion) {
             .map(|(i, l)| l + if i % 2 == 0 { travel } else { -travel })
             .collect();
         controller.step(&lengths).unwrap();
+        let mut unmonitored = controller.clone();
         c.bench_with_input(BenchmarkId::new("control_step", bays), &bays, |b, _| {
             let mut out = false;
             b.iter(|| {
                 out = !out;
                 let l = if out { &there } else { &lengths };
                 let cmd = controller.step(black_box(l)).unwrap();
-                assert!(cmd.finished.is_none());
+                assert!(cmd.finished.is_none() && cmd.sigma_min_fixed.is_finite());
                 cmd
             })
         });
+        c.bench_with_input(
+            BenchmarkId::new("control_step_unmonitored", bays),
+            &bays,
+            |b, _| {
+                let mut out = false;
+                b.iter(|| {
+                    out = !out;
+                    let l = if out { &there } else { &lengths };
+                    let cmd = unmonitored.step_unmonitored(black_box(l)).unwrap();
+                    assert!(cmd.finished.is_none());
+                    cmd
+                })
+            },
+        );
         let model = rig.model();
         let mut tracker = Tracker::new(&model, &lengths).unwrap();
         c.bench_with_input(

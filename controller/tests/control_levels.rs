@@ -80,3 +80,40 @@ fn holding_the_free_endplane_slows_it_and_leaves_the_docking_alone() {
         "the hold slowed the free endplane by 10% in only {slower} of 20 steps"
     );
 }
+
+/// The J_d monitor only reports: the control law gives the same rates without it, and the
+/// monitored σ_min is that of the fixed-base docking Jacobian, computed here afresh.
+#[test]
+fn the_jd_monitor_changes_no_rate() {
+    let rig = Rig::paper_default();
+    let mut scenario = Scenario::load("docking", &rig).unwrap();
+    scenario.approach = None;
+    let model = rig.model();
+    let start = vec![0.51; 12];
+    let mut monitored = Controller::new(&rig, &scenario, &start).unwrap();
+    let mut plain = monitored.clone();
+    let mut plant = controller::model::plant::Plant::new(&model, &start).unwrap();
+    let port = scenario.docking_port.unwrap().port();
+    for _ in 0..200 {
+        let l = plant.lengths().to_vec();
+        let a = monitored.step(&l).unwrap();
+        let b = plain.step_unmonitored(&l).unwrap();
+        assert_eq!(a.rates, b.rates);
+        assert!(b.sigma_min_fixed.is_infinite());
+        let chain = monitored.model().chain();
+        let free = FreeFloating::new(&model.mass, chain).unwrap();
+        let mut j_d = TaskMatrix::zeros(5, 12);
+        port.task_jacobian(chain, &free, 4, Reference::FixedBase, &mut j_d, 0);
+        free.columns_to_actuator_rates(&mut j_d);
+        let sigma = controller::linalg::Svd::new(&j_d).unwrap().sigma_min();
+        assert!(
+            (a.sigma_min_fixed - sigma).abs() < 1e-12,
+            "{} vs {sigma}",
+            a.sigma_min_fixed
+        );
+        let rates = a.rates;
+        plant
+            .advance(0.25, |_, out: &mut [f64]| out.copy_from_slice(&rates[..12]))
+            .unwrap();
+    }
+}

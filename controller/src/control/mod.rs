@@ -233,8 +233,20 @@ impl Controller {
     }
 
     /// Plans one step from the actuator lengths at its start (measured, or predicted one
-    /// step ahead by the caller).
+    /// step ahead by the caller), with the J_d singularity monitor
+    /// (`Command::sigma_min_fixed`).
     pub fn step(&mut self, lengths: &[f64]) -> Result<Command, ControlError> {
+        self.advance(lengths, true)
+    }
+
+    /// The control law alone, as [`Controller::step`] without the J_d monitor
+    /// (`sigma_min_fixed` stays infinite): what the speed target names, timed by
+    /// the `control_step` bench next to the whole step.
+    pub fn step_unmonitored(&mut self, lengths: &[f64]) -> Result<Command, ControlError> {
+        self.advance(lengths, false)
+    }
+
+    fn advance(&mut self, lengths: &[f64], monitor: bool) -> Result<Command, ControlError> {
         if self.steps > 0 {
             self.model.advance_to(self.limits.period_s, lengths)?;
         }
@@ -274,6 +286,15 @@ impl Controller {
             &mut cmd,
             &mut self.workspace,
         )?;
+        if monitor {
+            cmd.sigma_min_fixed = solve::fixed_base_sigma_min(
+                &self.scenario,
+                chain,
+                free,
+                &self.held,
+                &mut self.workspace,
+            )?;
+        }
         self.watch(t, cmd)
     }
 

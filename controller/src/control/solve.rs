@@ -158,9 +158,10 @@ fn build_levels(
     }
 }
 
-/// σ_min of the main task's fixed-base Jacobian J_d (free endplane held), in actuator
-/// rates; infinite for a scenario without a port-bound main task.
-fn fixed_base_sigma_min(
+/// The J_d singularity monitor (§IV): σ_min of the main task's fixed-base Jacobian (free
+/// endplane held), in actuator rates; infinite for a scenario without a port-bound main
+/// task. Nothing in the control law depends on it.
+pub fn fixed_base_sigma_min(
     scenario: &Scenario,
     chain: &ChainPose,
     free: &FreeFloating,
@@ -200,7 +201,6 @@ pub fn inverse_kinematics(
     for &i in &order {
         free.columns_to_actuator_rates(&mut ws.levels[i].jacobian);
     }
-    cmd.sigma_min_fixed = fixed_base_sigma_min(scenario, chain, free, holds, ws)?;
 
     let ranges = [StrokeRange {
         lo: limits.soft_min_m,
