@@ -31,8 +31,10 @@ pub struct Workspace {
     /// The levels' Jacobians with the held actuators' columns removed.
     held: [TaskMatrix; 3],
     solver: PrioritySolver<MAX_TASK_ROWS, MAX_JOINTS>,
+    /// The J_d monitor's fixed-base Jacobian and its (warm-started) decomposition.
     fixed: TaskMatrix,
     fixed_svd: Svd<MAX_TASK_ROWS, MAX_JOINTS>,
+    /// The main task's singular values where no priority solve gives them (Eq. 23).
     svd: Svd<MAX_TASK_ROWS, MAX_JOINTS>,
 }
 

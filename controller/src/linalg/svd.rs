@@ -24,7 +24,7 @@ use super::{BoundedMatrix, LinalgError, ViewMut};
 
 /// Warm starts in a row before [`Svd::compute_warm`] starts from the identity again: each
 /// carries the last factor's orthogonality error (a few ε) forward.
-pub const WARM_RUNS: u32 = 64;
+const WARM_RUNS: u32 = 64;
 
 /// Sweeps allowed before giving up; quadratic convergence needs about 6–10.
 const MAX_SWEEPS: usize = 60;
@@ -86,7 +86,7 @@ impl<const R: usize, const C: usize> Svd<R, C> {
     /// repeated singular value may come out as another basis of their space, and each
     /// vector's sign may flip), and from the vectors of a matrix that differs by little, in
     /// fewer sweeps: a control loop decomposing a slowly changing Jacobian every step
-    /// calls this. Every [`WARM_RUNS`]-th call starts from the identity again, so the
+    /// calls this. After 64 warm starts in a row (`WARM_RUNS`) one starts cold again, so the
     /// rounding of the accumulated factor cannot build up over the steps.
     pub fn compute_warm(&mut self, a: &BoundedMatrix<R, C>) -> Result<(), LinalgError> {
         let (m, n) = (a.rows(), a.cols());
