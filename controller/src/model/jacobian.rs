@@ -359,6 +359,14 @@ impl FreeFloating {
         }
     }
 
+    /// The free endplane's angular velocity ω_0 for actuator rates l̇ (3N, bay-major).
+    pub fn endplane_angular_velocity(&self, actuator_rates: &[f64]) -> Vector3<f64> {
+        let mut d_rates = [0.0; MAX_JOINTS];
+        let d_rates = &mut d_rates[..actuator_rates.len()];
+        self.governing_rates(actuator_rates, d_rates);
+        self.reaction_angular.apply(d_rates)
+    }
+
     /// ḋ from actuator rates l̇ (both 3N, bay-major).
     pub fn governing_rates(&self, actuator_rates: &[f64], out: &mut [f64]) {
         for k in 0..self.bays {

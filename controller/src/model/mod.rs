@@ -8,6 +8,7 @@
 //! - [`port`]: a docking port, the five-DOF docking control vector (Eqs. 24-25).
 //! - [`plant`]: the integrator that advances the true free-floating motion.
 //! - [`tracker`]: the controller's own model, following the measured lengths step by step.
+//! - [`state`]: what both hold: lengths, attitude, centre of mass, the shape placed.
 
 pub mod bay;
 pub mod chain;
@@ -17,6 +18,7 @@ pub mod mass;
 pub mod momentum;
 pub mod plant;
 pub mod port;
+pub mod state;
 pub mod tracker;
 
 pub use error::ModelError;

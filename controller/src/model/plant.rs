@@ -8,10 +8,9 @@
 //! q_0 is renormalised after every step. This is the truth that the emulator and the
 //! offline runs use.
 
-use super::chain::ChainPose;
-use super::jacobian::FreeFloating;
 use super::momentum::MassProperties;
-use super::{check_lengths, ModelError, VgtModel};
+use super::state::FloatingState;
+use super::{ModelError, VgtModel};
 use crate::MAX_JOINTS;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -20,41 +19,27 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 /// encoder's resolution.
 const MAX_SUBSTEP_LENGTH_M: f64 = 2e-3;
 
-/// The free-floating structure, moving.
+/// The free-floating structure, moving (its state's accessors through `Deref`).
 #[derive(Clone, Debug)]
 pub struct Plant {
-    model: VgtModel,
-    lengths: [f64; MAX_JOINTS],
-    attitude: UnitQuaternion<f64>,
-    centre: Vector3<f64>,
-    /// The configuration at the current state (inertial).
-    chain: ChainPose,
-    /// The same shape with the free endplane at the identity: Newton's warm start.
-    body: ChainPose,
-    /// The reaction at `body`, updated in place at every RK4 stage.
-    body_free: FreeFloating,
+    state: FloatingState,
     time_s: f64,
     max_substep_m: f64,
+}
+
+impl core::ops::Deref for Plant {
+    type Target = FloatingState;
+    fn deref(&self) -> &FloatingState {
+        &self.state
+    }
 }
 
 impl Plant {
     /// A structure at rest with the given lengths (bay-major), free endplane at the identity
     /// and centred at the origin; the centre of mass stays where that puts it.
     pub fn new(model: &VgtModel, lengths: &[f64]) -> Result<Self, ModelError> {
-        let n = 3 * model.bays();
-        let body = model.body_from_lengths(lengths)?;
-        let body_free = FreeFloating::new(&model.mass, &body)?;
-        let centre = body_free.mass.centre;
-        let mut l = [0.0; MAX_JOINTS];
-        l[..n].copy_from_slice(lengths);
         Ok(Self {
-            model: model.clone(),
-            lengths: l,
-            attitude: UnitQuaternion::identity(),
-            centre,
-            chain: body.clone(),
-            body,
-            body_free,
+            state: FloatingState::at_rest(model, lengths)?,
             time_s: 0.0,
             max_substep_m: MAX_SUBSTEP_LENGTH_M,
         })
@@ -62,18 +47,11 @@ impl Plant {
 
     /// Moves every length linearly to `new_lengths` over `dt_s` (constant actuator rates).
     pub fn advance_to(&mut self, dt_s: f64, new_lengths: &[f64]) -> Result<(), ModelError> {
-        let n = 3 * self.model.bays();
-        check_lengths(n, new_lengths.len())?;
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(ModelError::NonFinite { what: "time step" });
-        }
-        let mut rates = [0.0; MAX_JOINTS];
-        for i in 0..n {
-            rates[i] = (new_lengths[i] - self.lengths[i]) / dt_s;
-        }
+        let rates = self.state.rates_to(dt_s, new_lengths)?;
+        let n = new_lengths.len();
         self.integrate(dt_s, &|_, out: &mut [f64]| out.copy_from_slice(&rates[..n]))?;
         // Constant rates integrate exactly; drop the round-off.
-        self.lengths[..n].copy_from_slice(new_lengths);
+        self.state.lengths[..n].copy_from_slice(new_lengths);
         self.refresh()
     }
 
@@ -89,7 +67,7 @@ impl Plant {
     }
 
     fn integrate(&mut self, dt_s: f64, rates: &impl Fn(f64, &mut [f64])) -> Result<(), ModelError> {
-        let n = 3 * self.model.bays();
+        let n = 3 * self.state.model.bays();
         let mut probe = [0.0; MAX_JOINTS];
         rates(self.time_s, &mut probe[..n]);
         let fastest = probe[..n].iter().fold(0.0f64, |a, r| a.max(r.abs()));
@@ -107,8 +85,12 @@ impl Plant {
     }
 
     fn rk4(&mut self, h: f64, rates: &impl Fn(f64, &mut [f64])) -> Result<(), ModelError> {
-        let n = 3 * self.model.bays();
-        let (t0, l0, q0) = (self.time_s, self.lengths, *self.attitude.quaternion());
+        let n = 3 * self.state.model.bays();
+        let (t0, l0, q0) = (
+            self.time_s,
+            self.state.lengths,
+            *self.state.attitude.quaternion(),
+        );
         let mut ldot = [[0.0; MAX_JOINTS]; 4];
         let mut qdot = [Quaternion::identity(); 4];
         let mut l = l0;
@@ -130,11 +112,11 @@ impl Plant {
             qdot[stage] = q * Quaternion::from_imag(omega) * 0.5;
         }
         for i in 0..n {
-            self.lengths[i] =
+            self.state.lengths[i] =
                 l0[i] + h / 6.0 * (ldot[0][i] + 2.0 * ldot[1][i] + 2.0 * ldot[2][i] + ldot[3][i]);
         }
         let q = q0 + (qdot[0] + qdot[1] * 2.0 + qdot[2] * 2.0 + qdot[3]) * (h / 6.0);
-        self.attitude = UnitQuaternion::from_quaternion(q);
+        self.state.attitude = UnitQuaternion::from_quaternion(q);
         self.time_s = t0 + h;
         Ok(())
     }
@@ -145,29 +127,22 @@ impl Plant {
         lengths: &[f64],
         rates: &[f64],
     ) -> Result<Vector3<f64>, ModelError> {
-        self.body.update_lengths(&self.model.geometry, lengths)?;
-        self.body_free.update(&self.model.mass, &self.body)?;
-        let mut d_rates = [0.0; MAX_JOINTS];
-        self.body_free
-            .governing_rates(rates, &mut d_rates[..rates.len()]);
-        Ok(self
-            .body_free
-            .reaction_angular
-            .apply(&d_rates[..rates.len()]))
+        let state = &mut self.state;
+        state.body.update_lengths(&state.model.geometry, lengths)?;
+        state.body_free.update(&state.model.mass, &state.body)?;
+        Ok(state.body_free.endplane_angular_velocity(rates))
     }
 
     /// Rebuilds the inertial chain: the attitude from q_0, the position from the fixed
     /// centre of mass.
     fn refresh(&mut self) -> Result<(), ModelError> {
-        let n = 3 * self.model.bays();
-        let rotation = self.attitude.to_rotation_matrix().into_inner();
-        self.body
-            .update_lengths(&self.model.geometry, &self.lengths[..n])?;
-        let local_centre = MassProperties::new(&self.model.mass, self.body.nodes()).centre;
-        let origin = self.centre - rotation * local_centre;
-        // Same shape, other base pose: no bay solved again.
-        self.chain
-            .place_shape(&self.model.geometry, &self.body, &rotation, &origin);
+        let state = &mut self.state;
+        let n = 3 * state.model.bays();
+        state
+            .body
+            .update_lengths(&state.model.geometry, &state.lengths[..n])?;
+        let body_centre = MassProperties::new(&state.model.mass, state.body.nodes()).centre;
+        state.place_chain(&body_centre);
         Ok(())
     }
 
@@ -177,38 +152,8 @@ impl Plant {
         self.max_substep_m = metres;
     }
 
-    /// Actuator lengths, bay-major.
-    pub fn lengths(&self) -> &[f64] {
-        &self.lengths[..3 * self.model.bays()]
-    }
-
-    /// Inertial node positions in chain order.
-    pub fn nodes(&self) -> &[Vector3<f64>] {
-        self.chain.nodes()
-    }
-
-    /// The current configuration.
-    pub fn chain(&self) -> &ChainPose {
-        &self.chain
-    }
-
-    /// The free endplane's attitude.
-    pub fn attitude(&self) -> &UnitQuaternion<f64> {
-        &self.attitude
-    }
-
-    /// The (fixed) centre of mass.
-    pub fn centre_of_mass(&self) -> &Vector3<f64> {
-        &self.centre
-    }
-
     /// Simulated time since the start.
     pub fn time_s(&self) -> f64 {
         self.time_s
-    }
-
-    /// The model this plant moves.
-    pub fn model(&self) -> &VgtModel {
-        &self.model
     }
 }
