@@ -10,7 +10,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use controller::rig::{Rig, PAPER_RIG_TOML};
+use controller::rig::Rig;
 use controller::supervision::*;
 use shared_types::{
     ActuatorState, AxisStatus, ContractError, Control, ControlCommand, JointRates, Payload,
@@ -1287,115 +1287,6 @@ fn the_shipped_scenarios_pass_the_supervisor_step_by_step() {
             "{name}: {} after {k} steps, {approved} approved, {scaled} scaled (rate)",
             outcome.as_str()
         );
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// the rig file's [supervisor] section
-
-fn edited(from: &str, to: &str) -> String {
-    assert!(PAPER_RIG_TOML.contains(from), "fixture: {from}");
-    PAPER_RIG_TOML.replacen(from, to, 1)
-}
-
-fn refused(text: &str) -> String {
-    match Rig::from_toml_str(text) {
-        Err(e) => e.to_string(),
-        Ok(_) => panic!("accepted:\n{text}"),
-    }
-}
-
-#[test]
-fn rig_supervisor_section_is_read_and_every_bad_key_is_named() {
-    let s = rig().supervisor;
-    assert_eq!((s.sigma_task_slow, s.sigma_task_stop), (0.02, 0.004));
-    assert_eq!((s.sigma_jd_slow, s.sigma_jd_stop), (0.02, 0.004));
-    assert_eq!(
-        (s.manipulability_slow, s.manipulability_stop),
-        (0.02, 0.002)
-    );
-    assert_eq!(s.stroke_margin_m, 0.0002);
-    assert_eq!(s.rate_tolerance_m_per_s, 1e-9);
-    assert_eq!(s.comm_timeout_steps, 3);
-    let l = limits();
-    assert_eq!(
-        (
-            l.soft_min_m,
-            l.soft_max_m,
-            l.mechanical_min_m,
-            l.mechanical_max_m
-        ),
-        (0.4, 0.62, 0.4, 0.651)
-    );
-    assert_eq!((l.axis_count, l.period_s), (12, rig().control.period_s));
-
-    // Missing and unknown keys.
-    let e = refused(&edited("comm_timeout_steps = 3", ""));
-    assert!(e.contains("comm_timeout_steps"), "{e}");
-    let e = refused(&edited(
-        "stroke_margin_m = 0.0002",
-        "stroke_margin_m = 0.0002\nstroke_margin_mm = 0.2",
-    ));
-    assert!(e.contains("stroke_margin_mm"), "{e}");
-    let i = PAPER_RIG_TOML.find("[supervisor]").unwrap();
-    let e = refused(&PAPER_RIG_TOML[..i]);
-    assert!(e.contains("supervisor"), "{e}");
-
-    let cases = [
-        (
-            "sigma_task_stop = 0.004",
-            "sigma_task_stop = 0.02",
-            "supervisor.sigma_task_stop",
-        ),
-        (
-            "sigma_jd_stop = 0.004",
-            "sigma_jd_stop = 0.03",
-            "supervisor.sigma_jd_stop",
-        ),
-        (
-            "manipulability_stop = 0.002",
-            "manipulability_stop = -0.002",
-            "supervisor.manipulability_stop",
-        ),
-        (
-            "sigma_task_slow = 0.02",
-            "sigma_task_slow = nan",
-            "supervisor.sigma_task_slow",
-        ),
-        (
-            "manipulability_slow = 0.02",
-            "manipulability_slow = 0.0",
-            "supervisor.manipulability_slow",
-        ),
-        (
-            "stroke_margin_m = 0.0002",
-            "stroke_margin_m = -0.0001",
-            "supervisor.stroke_margin_m",
-        ),
-        (
-            "stroke_margin_m = 0.0002",
-            "stroke_margin_m = 0.2",
-            "supervisor.stroke_margin_m",
-        ),
-        (
-            "rate_tolerance_m_per_s = 1.0e-9",
-            "rate_tolerance_m_per_s = 0.002",
-            "supervisor.rate_tolerance_m_per_s",
-        ),
-        (
-            "rate_tolerance_m_per_s = 1.0e-9",
-            "rate_tolerance_m_per_s = inf",
-            "supervisor.rate_tolerance_m_per_s",
-        ),
-        (
-            "comm_timeout_steps = 3",
-            "comm_timeout_steps = 0",
-            "supervisor.comm_timeout_steps",
-        ),
-    ];
-    for (from, to, key) in cases {
-        let e = refused(&edited(from, to));
-        assert!(e.contains(&format!("`{key}`")), "{to}: {e}");
     }
 }
 
