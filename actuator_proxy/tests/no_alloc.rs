@@ -6,54 +6,10 @@ mod common;
 
 use actuator_proxy::faults::FaultCommand;
 use common::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    // Per thread: the tests of this file run in parallel.
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn counted() {
-    // `try_with`: the allocator may run while a thread's locals are torn down.
-    let _ = COUNTING.try_with(|c| {
-        if c.get() {
-            let _ = ALLOCATIONS.try_with(|a| a.set(a.get() + 1));
-        }
-    });
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        counted();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        counted();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        counted();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    let before = ALLOCATIONS.with(Cell::get);
-    COUNTING.with(|c| c.set(true));
-    let r = f();
-    COUNTING.with(|c| c.set(false));
-    (r, ALLOCATIONS.with(Cell::get) - before)
-}
+#[path = "../../controller/tests/support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::counted;
 
 #[test]
 fn proxy_step_does_not_allocate() {
@@ -70,7 +26,7 @@ fn proxy_step_does_not_allocate() {
     proxy.step_rates(&rates, 0.1).unwrap();
     proxy.read_back();
 
-    let (steps, n) = count(|| {
+    let (steps, n) = counted(|| {
         let mut steps = 0;
         for k in 0..10 {
             sine_lengths(0.1 * f64::from(k), &mut lengths);
@@ -88,7 +44,7 @@ fn proxy_step_does_not_allocate() {
     // silent processor.
     emu.handle.inject(FaultCommand::CrcRate(0.3));
     std::thread::sleep(std::time::Duration::from_millis(20));
-    let (_, n) = count(|| {
+    let (_, n) = counted(|| {
         for k in 0..4 {
             sine_lengths(1.0 + 0.1 * f64::from(k), &mut lengths);
             let _ = proxy.step_lengths(&lengths);
@@ -99,7 +55,7 @@ fn proxy_step_does_not_allocate() {
     emu.handle
         .inject(FaultCommand::Silent { unit: 2, on: true });
     std::thread::sleep(std::time::Duration::from_millis(20));
-    let (holding, n) = count(|| {
+    let (holding, n) = counted(|| {
         sine_lengths(1.5, &mut lengths);
         match proxy.step_lengths(&lengths) {
             Ok(r) => r.holding,
@@ -154,7 +110,7 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
     verdict_pub.publish(&approved).unwrap();
     while verdict_sub.receive().unwrap().is_some() {}
 
-    let (executed, n) = count(|| {
+    let (executed, n) = counted(|| {
         let mut executed = 0;
         for k in 2..12u64 {
             let mut v = approved;
@@ -178,7 +134,7 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
     assert_eq!(executed, 10);
     assert_eq!(n, 0, "{n} allocations in the trio's steps");
 
-    let (_, n) = count(|| {
+    let (_, n) = counted(|| {
         trio.emergency_stop(&mut proxy, "test");
         for k in 14..17u64 {
             let mut v = approved;
@@ -194,13 +150,13 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
     );
 
     // iceoryx2: one allocation per sample published, none per sample received.
-    let (_, n) = count(|| {
+    let (_, n) = counted(|| {
         for _ in 0..10 {
             states.publish(trio.state()).unwrap();
         }
     });
     assert_eq!(n, 10, "iceoryx2 publish: {n} allocations for 10 samples");
-    let (received, n) = count(|| {
+    let (received, n) = counted(|| {
         for k in 0..5 {
             let mut v = approved;
             v.header.step = 100 + k;

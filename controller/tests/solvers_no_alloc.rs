@@ -2,10 +2,6 @@
 //! allocator (its own test binary, since the global allocator is per binary) records
 //! allocations made by the current thread while a closure runs.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::hint::black_box;
-
 use controller::ik::limits::{
     check_predicted_lengths, scale_to_rated_speed, stroke_limit_rate, to_joint_rates,
     StrokeAvoidance, StrokeRange,
@@ -26,51 +22,9 @@ use controller::linalg::{
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-struct Counting;
-
-thread_local! {
-    // `const` initialisers: touching these from inside the allocator never allocates.
-    static ACTIVE: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note() {
-    let _ = ACTIVE.try_with(|a| {
-        if a.get() {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-    });
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Runs `f` and returns the number of heap allocations it made on this thread.
-fn allocations<T>(f: impl FnOnce() -> T) -> usize {
-    COUNT.with(|c| c.set(0));
-    ACTIVE.with(|a| a.set(true));
-    black_box(f());
-    ACTIVE.with(|a| a.set(false));
-    COUNT.with(|c| c.get())
-}
+#[path = "support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::allocations_in;
 
 fn random<const R: usize, const C: usize>(
     rng: &mut StdRng,
@@ -82,15 +36,15 @@ fn random<const R: usize, const C: usize>(
 
 #[test]
 fn the_counter_sees_allocations() {
-    assert!(allocations(|| vec![1.0f64; 100]) > 0);
+    assert!(allocations_in(|| vec![1.0f64; 100]) > 0);
     // And nalgebra's gemm on Dyn views with all dimensions > 5 does allocate (the
     // matrixmultiply packing buffer) — the reason `linalg::ops` exists.
     let mut rng = StdRng::seed_from_u64(0);
     let a: JointMatrix = random(&mut rng, 12, 12);
     let b: JointMatrix = random(&mut rng, 12, 12);
     let mut c = JointMatrix::zeros(12, 12);
-    assert!(allocations(|| c.view_mut().gemm(1.0, &a.view(), &b.view(), 0.0)) > 0);
-    assert_eq!(allocations(|| ops::mul_into(&mut c, &a, &b).unwrap()), 0);
+    assert!(allocations_in(|| c.view_mut().gemm(1.0, &a.view(), &b.view(), 0.0)) > 0);
+    assert_eq!(allocations_in(|| ops::mul_into(&mut c, &a, &b).unwrap()), 0);
 }
 
 /// One problem size: main task 5 rows, first constraint 6 rows, second 3 rows, n joints.
@@ -113,40 +67,40 @@ fn check_size(n: usize, seed: u64) {
 
     let mut reused = Svd::new(&stacked).unwrap();
     let cases: [(&str, usize); 13] = [
-        ("svd 5xn", allocations(|| Svd::new(&j_e).unwrap())),
-        ("svd 11xn", allocations(|| Svd::new(&stacked).unwrap())),
+        ("svd 5xn", allocations_in(|| Svd::new(&j_e).unwrap())),
+        ("svd 11xn", allocations_in(|| Svd::new(&stacked).unwrap())),
         (
             "svd values",
-            allocations(|| {
+            allocations_in(|| {
                 reused.compute_values(&j_e).unwrap();
                 reused.compute_values(&stacked).unwrap();
                 reused.sigma_min()
             }),
         ),
-        ("pinv", allocations(|| pinv(&stacked, tol).unwrap())),
+        ("pinv", allocations_in(|| pinv(&stacked, tol).unwrap())),
         (
             "null projector",
-            allocations(|| null_space_projector(&stacked, tol).unwrap()),
+            allocations_in(|| null_space_projector(&stacked, tol).unwrap()),
         ),
         (
             "eq9",
-            allocations(|| solve_eq9(&stacked, &x11, Some(&d_r), tol).unwrap()),
+            allocations_in(|| solve_eq9(&stacked, &x11, Some(&d_r), tol).unwrap()),
         ),
         (
             "damped",
-            allocations(|| damped_pinv(&stacked, &damping).unwrap()),
+            allocations_in(|| damped_pinv(&stacked, &damping).unwrap()),
         ),
         (
             "weighted",
-            allocations(|| weighted_pinv(&j_e, &m_x, tol).unwrap()),
+            allocations_in(|| weighted_pinv(&j_e, &m_x, tol).unwrap()),
         ),
         (
             "eq12",
-            allocations(|| solve_eq12(&j_e, &m_x, &x_e, Some(&d_r), tol).unwrap()),
+            allocations_in(|| solve_eq12(&j_e, &m_x, &x_e, Some(&d_r), tol).unwrap()),
         ),
         (
             "vector forms",
-            allocations(|| {
+            allocations_in(|| {
                 let svd = Svd::new(&stacked).unwrap();
                 (
                     apply_pinv(&svd, &x11, tol).unwrap(),
@@ -157,7 +111,7 @@ fn check_size(n: usize, seed: u64) {
         ),
         (
             "priority 2 and 3 levels",
-            allocations(|| {
+            allocations_in(|| {
                 let mut tasks: TaskList<'_, 24, 48> = TaskList::new();
                 tasks.push(Task::new(&j_e, &x_e)).unwrap();
                 tasks.push(Task::new(&j_c1, &c1).damped(damping)).unwrap();
@@ -175,7 +129,7 @@ fn check_size(n: usize, seed: u64) {
         ),
         (
             "pseudokinematic",
-            allocations(|| {
+            allocations_in(|| {
                 let j_0: TaskMatrix = BoundedMatrix::from_fn(5, 3, |i, j| (i + 2 * j) as f64 * 0.1);
                 let h_0: TaskMatrix =
                     BoundedMatrix::from_fn(3, 3, |i, j| if i == j { 2.0 } else { 0.1 });
@@ -196,7 +150,7 @@ fn check_size(n: usize, seed: u64) {
         ),
         (
             "limits and singularity",
-            allocations(|| {
+            allocations_in(|| {
                 let ranges = [StrokeRange { lo: 0.41, hi: 0.64 }; 48];
                 let lengths: JointVector =
                     BoundedMatrix::from_fn(n, 1, |i, _| 0.4 + 0.005 * i as f64);
@@ -220,7 +174,7 @@ fn check_size(n: usize, seed: u64) {
     // Error paths do not allocate either.
     let mut bad = x_e;
     bad[(0, 0)] = f64::NAN;
-    let errs = allocations(|| {
+    let errs = allocations_in(|| {
         let tasks = [Task::new(&j_e, &bad)];
         (
             solve_priority(&tasks, None, &PriorityConfig::default()).is_err(),

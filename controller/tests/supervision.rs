@@ -6,10 +6,6 @@
 // Lengths, rates and offsets are parallel per-axis arrays: index loops read best.
 #![allow(clippy::needless_range_loop)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use controller::rig::Rig;
 use controller::supervision::*;
 use shared_types::{
@@ -17,38 +13,9 @@ use shared_types::{
     Reasons, ScenarioStage, SupervisorMode, SupervisorStatus, Verdict, VerdictKind, MAX_AXES,
 };
 
-// ---------------------------------------------------------------------------------------------
-// a counting allocator (this thread only, while switched on)
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
-            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations made by `f` on this thread.
-fn allocations_in(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
-    f();
-    COUNTING.with(|c| c.set(false));
-    ALLOCATIONS.load(Ordering::SeqCst) - before
-}
+#[path = "support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::allocations_in;
 
 // ---------------------------------------------------------------------------------------------
 // fixtures: the paper's rig (12 axes, soft 0.400..0.620 m, mechanical 0.400..0.651 m,
