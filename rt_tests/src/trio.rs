@@ -1,6 +1,8 @@
 //! The real rig emulator and process trio started one by one (not through `vgt launch`), so a
 //! test can give each its own arguments, type fault commands into the emulator, and watch
 //! the run's shared memory from the test process. Everything is stopped when it drops.
+//! Also the two steps of a run started through `vgt launch`: [`launch_vgt`] and
+//! [`status_until_running`].
 
 use crate::ipc::{unique_domain, unique_prefix};
 use crate::process::ChildGuard;
@@ -8,7 +10,7 @@ use crate::workspace::binary;
 use shared_types::transport::{ContractSubscriber, IpcConfig, IpcNode};
 use shared_types::{ActuatorState, Payload, SupervisorStatus, Verdict};
 use std::path::PathBuf;
-use std::process::Command;
+use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 /// How to start a trio.
@@ -149,4 +151,35 @@ impl Trio {
         });
         last
     }
+}
+
+/// `vgt launch` of a run of its own (a unique prefix and domain) with `extra` arguments:
+/// the launcher (stopped when it drops), the run's prefix and its domain.
+pub fn launch_vgt(test: &str, extra: &[&str]) -> (ChildGuard, String, String) {
+    let prefix = unique_prefix(test).to_string();
+    let domain = unique_domain();
+    let mut cmd = Command::new(binary("vgt"));
+    cmd.args(["launch", "--prefix", &prefix, "--domain", &domain])
+        .args(extra);
+    let child = ChildGuard::spawn("vgt launch", &mut cmd).expect("vgt launch starts");
+    (child, prefix, domain)
+}
+
+/// `vgt status` of a run, asked every 0.5 s until its supervisor reports running (for 10 s
+/// at most): the last answer, and whether it said so.
+pub fn status_until_running(prefix: &str, domain: &str) -> (Output, bool) {
+    let mut last = None;
+    for _ in 0..20 {
+        std::thread::sleep(Duration::from_millis(500));
+        let out = Command::new(binary("vgt"))
+            .args(["status", "--prefix", prefix, "--domain", domain])
+            .output()
+            .expect("vgt status runs");
+        let running = String::from_utf8_lossy(&out.stdout).contains("supervisor: mode running");
+        if running {
+            return (out, true);
+        }
+        last = Some(out);
+    }
+    (last.expect("asked at least once"), false)
 }

@@ -4,8 +4,7 @@
 //! verdicts).
 
 use controller::rig::{Rig, PAPER_RIG_TOML};
-use rt_tests::process::ChildGuard;
-use rt_tests::trio::{Trio, TrioOptions};
+use rt_tests::trio::{launch_vgt, Trio, TrioOptions};
 use rt_tests::workspace::binary;
 use shared_types::transport::monotonic_ns;
 use shared_types::{ActuatorState, JointRates, Reasons, SupervisorMode, Verdict, VerdictKind};
@@ -231,19 +230,7 @@ fn a_silent_simulator_holds_the_axes() {
 
 #[test]
 fn a_process_dying_under_launch_stops_the_run_and_names_it() {
-    let prefix = rt_tests::ipc::unique_prefix("die").to_string();
-    let domain = rt_tests::ipc::unique_domain();
-    let mut cmd = Command::new(binary("vgt"));
-    cmd.args([
-        "launch",
-        "--prefix",
-        &prefix,
-        "--domain",
-        &domain,
-        "--timeout-s",
-        "60",
-    ]);
-    let mut launch = ChildGuard::spawn("vgt launch", &mut cmd).unwrap();
+    let (mut launch, prefix, _) = launch_vgt("die", &["--timeout-s", "60"]);
     launch
         .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
         .unwrap();

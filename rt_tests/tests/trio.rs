@@ -10,22 +10,12 @@ use controller::record::Log;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use nalgebra::Vector3;
-use rt_tests::ipc::{unique_domain, unique_prefix};
 use rt_tests::process::ChildGuard;
 use rt_tests::python;
+use rt_tests::trio::{launch_vgt, status_until_running};
 use rt_tests::workspace::binary;
 use std::process::Command;
 use std::time::Duration;
-
-fn launch(test: &str, extra: &[&str]) -> (ChildGuard, String, String) {
-    let prefix = unique_prefix(test).to_string();
-    let domain = unique_domain();
-    let mut cmd = Command::new(binary("vgt"));
-    cmd.args(["launch", "--prefix", &prefix, "--domain", &domain])
-        .args(extra);
-    let child = ChildGuard::spawn("vgt launch", &mut cmd).expect("vgt launch starts");
-    (child, prefix, domain)
-}
 
 fn centroid(nodes: &[Vector3<f64>], plane: usize) -> Vector3<f64> {
     (nodes[3 * plane] + nodes[3 * plane + 1] + nodes[3 * plane + 2]) / 3.0
@@ -34,7 +24,7 @@ fn centroid(nodes: &[Vector3<f64>], plane: usize) -> Vector3<f64> {
 #[test]
 fn launch_docks_and_its_log_passes_the_checks() {
     let record = std::env::temp_dir().join(format!("vgt-trio-{}.csv", std::process::id()));
-    let (mut child, _, _) = launch("dock", &["--record", record.to_str().unwrap()]);
+    let (mut child, _, _) = launch_vgt("dock", &["--record", record.to_str().unwrap()]);
     let mut out = Vec::new();
     let status = loop {
         if let Some(line) = child.next_line(Duration::from_millis(200)) {
@@ -131,7 +121,7 @@ fn launch_docks_and_its_log_passes_the_checks() {
 #[test]
 fn python_decodes_a_running_trio() {
     python::check_bindings().expect("iceoryx2 Python bindings installed");
-    let (child, prefix, domain) = launch("python", &["--timeout-s", "60"]);
+    let (child, prefix, domain) = launch_vgt("python", &["--timeout-s", "60"]);
     let period_ns: u64 = child
         .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
         .ok()
@@ -226,25 +216,12 @@ fn pids_of_run(prefix: &str) -> Vec<(i32, String)> {
 
 #[test]
 fn status_shows_the_live_trio_and_a_crash_leaves_nothing_that_blocks_the_next_start() {
-    let (child, prefix, domain) = launch("status", &["--timeout-s", "60"]);
+    let (child, prefix, domain) = launch_vgt("status", &["--timeout-s", "60"]);
     child
         .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
         .unwrap();
     // The trio is up once its supervisor runs; ask until it says so (or give up).
-    let mut status = None;
-    for _ in 0..20 {
-        std::thread::sleep(Duration::from_millis(500));
-        let out = Command::new(binary("vgt"))
-            .args(["status", "--prefix", &prefix, "--domain", &domain])
-            .output()
-            .unwrap();
-        let done = String::from_utf8_lossy(&out.stdout).contains("supervisor: mode running");
-        status = Some(out);
-        if done {
-            break;
-        }
-    }
-    let status = status.unwrap();
+    let (status, _) = status_until_running(&prefix, &domain);
     let text = String::from_utf8_lossy(&status.stdout);
     assert!(
         status.status.success(),
@@ -290,18 +267,7 @@ fn status_shows_the_live_trio_and_a_crash_leaves_nothing_that_blocks_the_next_st
     let next = ChildGuard::spawn("vgt launch again", &mut again).unwrap();
     next.expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
         .unwrap();
-    let mut running = false;
-    for _ in 0..20 {
-        std::thread::sleep(Duration::from_millis(500));
-        let out = Command::new(binary("vgt"))
-            .args(["status", "--prefix", &prefix, "--domain", &domain])
-            .output()
-            .unwrap();
-        if String::from_utf8_lossy(&out.stdout).contains("supervisor: mode running") {
-            running = true;
-            break;
-        }
-    }
+    let (_, running) = status_until_running(&prefix, &domain);
     assert!(running, "the second run did not come up: {}", next.stderr());
 }
 
