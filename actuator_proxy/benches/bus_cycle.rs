@@ -8,12 +8,13 @@
 //! 3.5-character silence, 1.75 ms above 19200 baud). The processors' turnaround is not in
 //! the minimum: it is the emulator's configured processing time (reported separately).
 
-use actuator_proxy::config::{EmulatorConfig, ProxyConfig};
-use actuator_proxy::emulator::PtyEmulator;
-use actuator_proxy::line;
+use actuator_proxy::config::ProxyConfig;
 use actuator_proxy::proxy::ActuatorProxy;
-use actuator_proxy::registers::{holding, input, units_for};
+use bus_protocol::line;
+use bus_protocol::registers::{holding, input, units_for};
 use controller::rig::Rig;
+use rig_emulator::config::EmulatorConfig;
+use rig_emulator::emulator::PtyEmulator;
 
 struct Cycle {
     bytes: usize,

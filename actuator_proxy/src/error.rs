@@ -1,75 +1,19 @@
-//! Error types. Errors on the bus's hot path are `Copy` (no heap): the proxy's step must not
-//! allocate, even when it fails.
+//! The proxy's errors, one enum per operation: [`StartError`] when it connects to the bus
+//! (it may carry text: it happens once), [`StepError`] when a step is refused or fails. A
+//! step's error is `Copy` (no heap): the step must not allocate, even when it fails.
 
+pub use bus_protocol::{BusError, ConfigError, LineError};
 use thiserror::Error;
 
-/// Opening or configuring the serial line.
+/// Why the proxy refuses to start: the line, its configuration or a control processor.
 #[derive(Debug, Error, Clone, PartialEq)]
-pub enum LineError {
-    #[error("line setting `{key}`: {reason}")]
-    Setting { key: String, reason: String },
-    #[error("cannot open serial device {device}: {reason}")]
-    Open { device: String, reason: String },
-    #[error("cannot configure the serial line: {0}")]
-    Configure(String),
-    #[error("cannot create a pseudo-terminal pair: {0}")]
-    Pty(String),
-}
-
-/// Reading or validating a TOML configuration file.
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum ConfigError {
-    #[error("cannot read {path}: {reason}")]
-    Read { path: String, reason: String },
-    #[error("{path}: {message}")]
-    Parse { path: String, message: String },
-    #[error("{path}: `{key}`: {reason}")]
-    Invalid {
-        path: String,
-        key: String,
-        reason: String,
-    },
-    #[error("rig description: {0}")]
-    Rig(String),
-}
-
-/// One failed Modbus transaction (after its retries).
-#[derive(Debug, Error, Clone, Copy, PartialEq, Eq)]
-pub enum BusError {
-    #[error("unit {unit}: no reply within the response timeout")]
-    Timeout { unit: u8 },
-    #[error("unit {unit}: reply rejected, bad CRC")]
-    Crc { unit: u8 },
-    #[error("unit {unit}: malformed reply (wrong unit, function, length or echo)")]
-    Malformed { unit: u8 },
-    #[error("unit {unit}: Modbus exception code {code}")]
-    Exception { unit: u8, code: u8 },
-    #[error("serial line I/O error: {kind:?}")]
-    Io { kind: std::io::ErrorKind },
-    #[error("request cannot be encoded (internal limit)")]
-    Encode,
-}
-
-impl BusError {
-    /// The unit the failed transaction addressed (0 for line-level errors).
-    pub fn unit(&self) -> u8 {
-        match *self {
-            BusError::Timeout { unit }
-            | BusError::Crc { unit }
-            | BusError::Malformed { unit }
-            | BusError::Exception { unit, .. } => unit,
-            BusError::Io { .. } | BusError::Encode => 0,
-        }
-    }
-}
-
-/// Why the proxy refuses to start or to execute a step.
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum ProxyError {
+pub enum StartError {
     #[error(transparent)]
     Line(#[from] LineError),
     #[error(transparent)]
     Config(#[from] ConfigError),
+    #[error("the rig has {got} actuators; the proxy drives 1 to {max}")]
+    AxisCount { max: usize, got: usize },
     #[error(
         "control processor {unit} (axes {first_axis} and {second_axis}) does not answer: {cause}. \
          Check its power, its unit-id switch and the bus wiring"
@@ -82,6 +26,11 @@ pub enum ProxyError {
     },
     #[error("control processor {unit} is incompatible: {reason}")]
     ProcessorIncompatible { unit: u8, reason: String },
+}
+
+/// Why the proxy refuses or fails to execute a step (or a reset).
+#[derive(Debug, Error, Clone, Copy, PartialEq)]
+pub enum StepError {
     #[error("bus failure: {0}")]
     Bus(#[from] BusError),
     #[error("expected {expected} actuator values, got {got}")]

@@ -1,31 +1,21 @@
-//! The motor processor bus of the VGT rig: Modbus RTU over a serial line between the
-//! actuator proxy (the bus master) and six PMC-2(98)H control processors with two axes each,
-//! or the rig emulator that stands in for them. The register map is documented in
-//! `docs/bus.md`; [`registers`] is its single source in code.
+//! The actuator proxy: the bus master of the VGT rig's six PMC-2(98)H control processors
+//! (two axes each) over Modbus RTU, and its step in the process trio. The wire format it
+//! shares with the rig emulator is the `bus_protocol` crate; the register map is documented
+//! in `docs/bus.md`.
 //!
-//! - [`registers`]: the map (addresses, codes, flags, block encodings).
-//! - [`line`]: line settings, Modbus RTU timing, opening ports and pseudo-terminal pairs.
-//! - [`rtu`]: frame delimiting and CRC checks on top of `rmodbus`.
-//! - [`motor`]: one emulated axis (generator, servo, encoder, limits, alarms).
-//! - [`slave`]: one emulated control processor (register file, watchdog).
-//! - [`faults`]: injectable faults and their command language.
-//! - [`emulator`]: the processors on one line with honest timing, and the structure's truth.
-//! - [`master`]: the bus master (identify, load, release, read back, retries).
-//! - [`proxy`]: lengths and rates to pulses, fault detection, hold.
+//! - [`master`]: one transaction at a time on the line (identify, load, release, read back,
+//!   retries);
+//! - [`proxy`]: lengths and rates to pulses, every axis read back and checked, a hold when
+//!   something is wrong; [`report`]: what a step found (faults, axes);
 //! - [`trio`]: the proxy in the process trio (verdicts in, actuator states out, holds,
-//!   emergency stop, the fixed step schedule).
-//! - [`config`], [`profile`]: TOML configuration and length profiles.
+//!   emergency stop, the fixed step schedule);
+//! - [`config`], [`profile`]: the TOML configuration and length profiles;
+//! - [`error`]: one error enum per operation (start, step).
 
 pub mod config;
-pub mod emulator;
 pub mod error;
-pub mod faults;
-pub mod line;
 pub mod master;
-pub mod motor;
 pub mod profile;
 pub mod proxy;
-pub mod registers;
-pub mod rtu;
-pub mod slave;
+pub mod report;
 pub mod trio;

@@ -17,12 +17,12 @@
 
 use crate::config::MasterSettings;
 use crate::error::BusError;
-use crate::line::LineTiming;
-use crate::registers::{
+use bus_protocol::line::LineTiming;
+use bus_protocol::registers::{
     both_axes_registers, holding, input, AxisCommandBlock, Identity, UnitStatusRegs, AXES_PER_UNIT,
     BROADCAST_UNIT,
 };
-use crate::rtu::{self, FrameVec, ReplyScan, ReplyShape, MAX_FRAME};
+use bus_protocol::rtu::{self, FrameVec, ReplyScan, ReplyShape, MAX_FRAME};
 use rmodbus::{client::ModbusRequest, consts::ModbusFunction, ModbusProto};
 use serialport::{ClearBuffer, SerialPort};
 use std::io::ErrorKind;
@@ -201,7 +201,7 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
             if now >= give_up {
                 break;
             }
-            match crate::line::wait_readable(self.port.as_raw_fd(), silence) {
+            match bus_protocol::line::wait_readable(self.port.as_raw_fd(), silence) {
                 Ok(true) => {}
                 _ => break,
             }
@@ -238,7 +238,7 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
                     BusError::Crc { unit }
                 });
             }
-            match crate::line::wait_readable(self.port.as_raw_fd(), limit - now) {
+            match bus_protocol::line::wait_readable(self.port.as_raw_fd(), limit - now) {
                 Ok(true) => {}
                 Ok(false) => continue,
                 Err(e) => return Err(io(&e)),

@@ -16,9 +16,10 @@
 //! A step does not allocate (checked by a test with a counting allocator).
 
 use crate::config::{CheckSettings, ProxyConfig};
-use crate::error::{BusError, ProxyError};
-use crate::master::{BusMaster, BusStats};
-use crate::registers::{
+use crate::error::{StartError, StepError};
+use crate::master::BusMaster;
+pub use crate::report::{AxisReport, Fault, ProcessorInfo, StepReport};
+use bus_protocol::registers::{
     self, axis_flags, proc_flags, AxisCommandBlock, AxisStatusRegs, Command, ExecResult, Identity,
     AXES_PER_UNIT, BROADCAST_UNIT, MAP_VERSION_MAJOR, MAP_VERSION_MINOR, PROCESSOR_ID, SPEED_SCALE,
 };
@@ -33,212 +34,6 @@ pub const MAX_AXES: usize = controller::MAX_JOINTS;
 pub const MAX_UNITS: usize = MAX_AXES / AXES_PER_UNIT;
 /// Most faults one step reports.
 pub const MAX_FAULTS: usize = 64;
-
-/// A fault the proxy detected. `is_fatal` ones make it hold.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Fault {
-    /// A processor did not answer (or answered garbage) after all retries.
-    UnitUnreachable { unit: u8, error: BusError },
-    /// A transaction failed once but succeeded on a retry (reported, not fatal).
-    BusRecovered { unit: u8, error: BusError },
-    /// A processor missed the broadcast release (line noise) and was released on its own,
-    /// one transaction late (reported, not fatal).
-    ReleaseRepeated { unit: u8 },
-    /// A processor's boot counter changed or it lost its configuration: its state and
-    /// position reference are lost.
-    UnitRebooted { unit: u8, boot_count: u16 },
-    /// A drive alarm is latched.
-    AxisAlarm { actuator: usize, code: u16 },
-    /// The following error exceeded its limit (overflow).
-    FollowingError { actuator: usize },
-    /// The member sits on a mechanical limit.
-    Limit { actuator: usize },
-    /// The drive's watchdog stopped the axis (the bus was quiet too long).
-    DriveWatchdog { actuator: usize },
-    /// The drive refused the step's command.
-    CommandRejected { actuator: usize, result: u16 },
-    /// The axis did not apply the step's command.
-    CommandNotApplied {
-        actuator: usize,
-        expected_seq: u16,
-        applied_seq: u16,
-    },
-    /// The encoder moved further than the motor can between two reads.
-    EncoderJump {
-        actuator: usize,
-        jump_pulses: i32,
-        allowed_pulses: i32,
-    },
-    /// Commanded to move for several steps, the encoder did not change.
-    Stalled { actuator: usize },
-}
-
-impl Fault {
-    /// True when the proxy must hold.
-    pub fn is_fatal(&self) -> bool {
-        !matches!(
-            self,
-            Fault::BusRecovered { .. } | Fault::ReleaseRepeated { .. }
-        )
-    }
-}
-
-impl std::fmt::Display for Fault {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match *self {
-            Fault::UnitUnreachable { unit, error } => {
-                write!(f, "processor {unit} unreachable: {error}")
-            }
-            Fault::BusRecovered { unit, error } => {
-                write!(f, "processor {unit}: recovered on retry after: {error}")
-            }
-            Fault::ReleaseRepeated { unit } => write!(
-                f,
-                "processor {unit} missed the broadcast release; released on its own, one transaction late"
-            ),
-            Fault::UnitRebooted { unit, boot_count } => write!(
-                f,
-                "processor {unit} rebooted (boot count {boot_count}): its state and position reference are lost"
-            ),
-            Fault::AxisAlarm { actuator, code } => {
-                write!(f, "actuator {actuator}: drive alarm (code {code})")
-            }
-            Fault::FollowingError { actuator } => {
-                write!(f, "actuator {actuator}: following error beyond its limit (overflow)")
-            }
-            Fault::Limit { actuator } => write!(f, "actuator {actuator}: on a mechanical limit"),
-            Fault::DriveWatchdog { actuator } => {
-                write!(f, "actuator {actuator}: stopped by the drive watchdog")
-            }
-            Fault::CommandRejected { actuator, result } => write!(
-                f,
-                "actuator {actuator}: command rejected ({})",
-                ExecResult::from_code(result).map_or("unknown result", result_name)
-            ),
-            Fault::CommandNotApplied {
-                actuator,
-                expected_seq,
-                applied_seq,
-            } => write!(
-                f,
-                "actuator {actuator}: command {expected_seq} not applied (last applied {applied_seq})"
-            ),
-            Fault::EncoderJump {
-                actuator,
-                jump_pulses,
-                allowed_pulses,
-            } => write!(
-                f,
-                "actuator {actuator}: encoder jumped {jump_pulses} pulses (at most {allowed_pulses} possible)"
-            ),
-            Fault::Stalled { actuator } => {
-                write!(f, "actuator {actuator}: commanded to move but not moving")
-            }
-        }
-    }
-}
-
-fn result_name(r: ExecResult) -> &'static str {
-    match r {
-        ExecResult::RejectedAlarm => "alarm latched",
-        ExecResult::RejectedParameter => "parameter out of range",
-        ExecResult::RejectedCommand => "unknown command",
-        ExecResult::RejectedStale => "stale sequence number",
-        ExecResult::RejectedMoving => "axis moving",
-        ExecResult::RejectedNotConfigured => "processor not configured since boot",
-        _ => "not a rejection",
-    }
-}
-
-/// One axis after a step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct AxisReport {
-    /// Length from the encoder (valid when `fresh`).
-    pub length_m: f64,
-    /// Encoder count.
-    pub position_pulses: i32,
-    /// Target of the step, pulses.
-    pub target_pulses: i32,
-    /// The drive's status registers.
-    pub status: AxisStatusRegs,
-    /// Read back in this step.
-    pub fresh: bool,
-    /// Drive time from this step's release to this read, s (0 when nothing was released).
-    pub since_release_s: f64,
-}
-
-impl AxisReport {
-    /// Stopped at its target, in position.
-    pub fn settled(&self) -> bool {
-        self.fresh
-            && self.status.flag(axis_flags::IN_POSITION)
-            && !self.status.flag(axis_flags::MOVING)
-            && self.position_pulses == self.target_pulses
-    }
-}
-
-/// The outcome of one step.
-#[derive(Clone, Debug)]
-pub struct StepReport {
-    /// The step's sequence number.
-    pub seq: u16,
-    /// Seconds since the proxy connected, at the step's start.
-    pub t_s: f64,
-    /// Time the bus cycle took.
-    pub bus_cycle_s: f64,
-    /// Axes in use.
-    pub axis_count: usize,
-    pub axes: [AxisReport; MAX_AXES],
-    pub faults: heapless::Vec<Fault, MAX_FAULTS>,
-    /// Faults that did not fit.
-    pub faults_dropped: u32,
-    /// The proxy holds (after this step's or an earlier fatal fault).
-    pub holding: bool,
-    /// The targets were released on the bus in this step.
-    pub released: bool,
-    /// Bus counters since connection.
-    pub stats: BusStats,
-}
-
-impl StepReport {
-    fn new(n: usize) -> Self {
-        Self {
-            seq: 0,
-            t_s: 0.0,
-            bus_cycle_s: 0.0,
-            axis_count: n,
-            axes: [AxisReport::default(); MAX_AXES],
-            faults: heapless::Vec::new(),
-            faults_dropped: 0,
-            holding: false,
-            released: false,
-            stats: BusStats::default(),
-        }
-    }
-
-    /// The axes in use.
-    pub fn axes(&self) -> &[AxisReport] {
-        &self.axes[..self.axis_count]
-    }
-
-    /// True when a fault in this step makes the proxy hold.
-    pub fn has_fatal(&self) -> bool {
-        self.faults.iter().any(Fault::is_fatal)
-    }
-
-    /// Every axis stopped at its target.
-    pub fn all_settled(&self) -> bool {
-        self.axes().iter().all(AxisReport::settled)
-    }
-}
-
-/// What `connect` found on the bus.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ProcessorInfo {
-    pub unit: u8,
-    pub identity: Identity,
-    pub boot_count: u16,
-}
 
 /// The actuator proxy.
 pub struct ActuatorProxy<P: SerialPort + AsRawFd> {
@@ -278,11 +73,11 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     /// Identifies every processor the rig needs (unit ids 1..=N), checks its identity and
     /// map version, writes its watchdog and reads every axis's position. Refuses to run when
     /// one is missing or incompatible.
-    pub fn connect(port: P, rig: &Rig, cfg: &ProxyConfig) -> Result<Self, ProxyError> {
+    pub fn connect(port: P, rig: &Rig, cfg: &ProxyConfig) -> Result<Self, StartError> {
         let n_axes = rig.actuator_count();
         if n_axes == 0 || n_axes > MAX_AXES {
-            return Err(ProxyError::WrongLength {
-                expected: MAX_AXES,
+            return Err(StartError::AxisCount {
+                max: MAX_AXES,
                 got: n_axes,
             });
         }
@@ -322,7 +117,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         for u in 0..n_units {
             let unit = registers::unit_id(u);
             let first_axis = u * AXES_PER_UNIT;
-            let missing = |cause| ProxyError::ProcessorMissing {
+            let missing = |cause| StartError::ProcessorMissing {
                 unit,
                 first_axis,
                 second_axis: first_axis + 1,
@@ -441,19 +236,19 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         ((length_m - self.zero_length_m) / self.metres_per_pulse).round() as i32
     }
 
-    fn check_lengths(&self, lengths_m: &[f64]) -> Result<(), ProxyError> {
+    fn check_lengths(&self, lengths_m: &[f64]) -> Result<(), StepError> {
         if lengths_m.len() != self.n_axes {
-            return Err(ProxyError::WrongLength {
+            return Err(StepError::WrongLength {
                 expected: self.n_axes,
                 got: lengths_m.len(),
             });
         }
         for (i, l) in lengths_m.iter().enumerate() {
             if !l.is_finite() {
-                return Err(ProxyError::NonFinite { actuator: i });
+                return Err(StepError::NonFinite { actuator: i });
             }
             if *l < self.soft_min_m - 1e-12 || *l > self.soft_max_m + 1e-12 {
-                return Err(ProxyError::OutOfRange {
+                return Err(StepError::OutOfRange {
                     actuator: i,
                     length_m: *l,
                     min_m: self.soft_min_m,
@@ -465,10 +260,10 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     }
 
     /// Executes one step toward the given lengths (reached at the end of the period).
-    pub fn step_lengths(&mut self, lengths_m: &[f64]) -> Result<&StepReport, ProxyError> {
+    pub fn step_lengths(&mut self, lengths_m: &[f64]) -> Result<&StepReport, StepError> {
         self.check_lengths(lengths_m)?;
         if self.holding {
-            return Err(ProxyError::Holding);
+            return Err(StepError::Holding);
         }
         let mut targets = [0i32; MAX_AXES];
         for (i, l) in lengths_m.iter().enumerate() {
@@ -487,9 +282,9 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         &mut self,
         rates_m_per_s: &[f64],
         dt_s: f64,
-    ) -> Result<&StepReport, ProxyError> {
+    ) -> Result<&StepReport, StepError> {
         if rates_m_per_s.len() != self.n_axes {
-            return Err(ProxyError::WrongLength {
+            return Err(StepError::WrongLength {
                 expected: self.n_axes,
                 got: rates_m_per_s.len(),
             });
@@ -498,10 +293,10 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         let mut lengths = [0.0f64; MAX_AXES];
         for (i, r) in rates_m_per_s.iter().enumerate() {
             if !r.is_finite() || !dt_s.is_finite() || dt_s <= 0.0 {
-                return Err(ProxyError::NonFinite { actuator: i });
+                return Err(StepError::NonFinite { actuator: i });
             }
             if r.abs() > max * (1.0 + 1e-9) {
-                return Err(ProxyError::TooFast {
+                return Err(StepError::TooFast {
                     actuator: i,
                     speed_m_per_s: r.abs(),
                     max_m_per_s: max,
@@ -548,7 +343,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         (pps * SPEED_SCALE).floor().clamp(1.0, 65_535.0) as u16
     }
 
-    fn run_step(&mut self, targets: &[i32; MAX_AXES]) -> Result<&StepReport, ProxyError> {
+    fn run_step(&mut self, targets: &[i32; MAX_AXES]) -> Result<&StepReport, StepError> {
         let seq = self.next_seq();
         let start = self.begin_report(seq);
         // 1. Load every processor.
@@ -853,7 +648,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     /// Operator reset after a hold: resets latched alarms on every axis, re-reads every
     /// processor (a rebooted one is re-configured and its boot count accepted), takes the
     /// current positions as targets. Fails while a processor is unreachable.
-    pub fn reset(&mut self) -> Result<&StepReport, ProxyError> {
+    pub fn reset(&mut self) -> Result<&StepReport, StepError> {
         let blocks = self.stop_blocks(Command::ResetAlarm);
         for u in 0..self.n_units {
             let unit = registers::unit_id(u);
@@ -886,9 +681,9 @@ fn map_compatible(major: u8, minor: u8) -> bool {
     major == MAP_VERSION_MAJOR && minor >= MAP_VERSION_MINOR
 }
 
-fn check_identity(unit: u8, id: &Identity) -> Result<(), ProxyError> {
+fn check_identity(unit: u8, id: &Identity) -> Result<(), StartError> {
     if id.processor_id != PROCESSOR_ID {
-        return Err(ProxyError::ProcessorIncompatible {
+        return Err(StartError::ProcessorIncompatible {
             unit,
             reason: format!(
                 "identity {:#06x} is not a PMC-2(98)H ({PROCESSOR_ID:#06x})",
@@ -897,7 +692,7 @@ fn check_identity(unit: u8, id: &Identity) -> Result<(), ProxyError> {
         });
     }
     if !map_compatible(id.map_major(), id.map_minor()) {
-        return Err(ProxyError::ProcessorIncompatible {
+        return Err(StartError::ProcessorIncompatible {
             unit,
             reason: format!(
                 "register map {}.{} is not compatible with {MAP_VERSION_MAJOR}.{MAP_VERSION_MINOR}",
@@ -907,7 +702,7 @@ fn check_identity(unit: u8, id: &Identity) -> Result<(), ProxyError> {
         });
     }
     if usize::from(id.axis_count) != AXES_PER_UNIT {
-        return Err(ProxyError::ProcessorIncompatible {
+        return Err(StartError::ProcessorIncompatible {
             unit,
             reason: format!(
                 "it reports {} axes, the map needs {AXES_PER_UNIT}",
@@ -916,7 +711,7 @@ fn check_identity(unit: u8, id: &Identity) -> Result<(), ProxyError> {
         });
     }
     if id.unit_id != u16::from(unit) {
-        return Err(ProxyError::ProcessorIncompatible {
+        return Err(StartError::ProcessorIncompatible {
             unit,
             reason: format!("it reports unit id {}", id.unit_id),
         });

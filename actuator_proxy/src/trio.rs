@@ -21,7 +21,7 @@
 //! lines written when an episode starts or ends.
 
 use crate::proxy::{ActuatorProxy, Fault, StepReport, MAX_AXES};
-use crate::registers::{self, axis_flags};
+use bus_protocol::registers::{self, axis_flags};
 use serialport::SerialPort;
 use shared_types::{ActuatorState, AxisStatus, BusHealth, Header, PayloadId, Verdict, VerdictKind};
 use std::os::fd::AsRawFd;
@@ -212,9 +212,9 @@ impl Trio {
                 Err(e) => {
                     self.counters.refused += 1;
                     let actuator = match e {
-                        crate::error::ProxyError::TooFast { actuator, .. }
-                        | crate::error::ProxyError::NonFinite { actuator }
-                        | crate::error::ProxyError::OutOfRange { actuator, .. } => actuator,
+                        crate::error::StepError::TooFast { actuator, .. }
+                        | crate::error::StepError::NonFinite { actuator }
+                        | crate::error::StepError::OutOfRange { actuator, .. } => actuator,
                         _ => 0,
                     };
                     tracing::error!(step = k, "approved command refused: {e}");

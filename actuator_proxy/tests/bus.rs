@@ -3,11 +3,11 @@
 
 mod common;
 
-use actuator_proxy::error::ProxyError;
-use actuator_proxy::line;
+use actuator_proxy::error::{StartError, StepError};
 use actuator_proxy::master::BusMaster;
 use actuator_proxy::proxy::ActuatorProxy;
-use actuator_proxy::registers::{
+use bus_protocol::line;
+use bus_protocol::registers::{
     axis_flags, unit_id, AxisCommandBlock, Command, MotionState, AXES_PER_UNIT,
 };
 use common::*;
@@ -173,7 +173,7 @@ fn synchronised_start_holds_until_the_broadcast() {
     let s = m.read_status(unit_id(0)).unwrap();
     assert_eq!(
         s.axes[0].result,
-        actuator_proxy::registers::ExecResult::RejectedStale.code()
+        bus_protocol::registers::ExecResult::RejectedStale.code()
     );
 }
 
@@ -189,7 +189,7 @@ fn proxy_refuses_to_run_when_a_processor_is_missing() {
         Err(e) => e,
     };
     match &err {
-        ProxyError::ProcessorMissing {
+        StartError::ProcessorMissing {
             unit, first_axis, ..
         } => {
             assert_eq!(*unit, 4);
@@ -256,23 +256,23 @@ fn rates_are_integrated_into_targets() {
     let too_fast = vec![0.01; 12];
     assert!(matches!(
         proxy.step_rates(&too_fast, 0.1),
-        Err(ProxyError::TooFast { .. })
+        Err(StepError::TooFast { .. })
     ));
     let mut out = vec![0.51; 12];
     out[3] = 0.7;
     assert!(matches!(
         proxy.step_lengths(&out),
-        Err(ProxyError::OutOfRange { actuator: 3, .. })
+        Err(StepError::OutOfRange { actuator: 3, .. })
     ));
     assert!(matches!(
         proxy.step_lengths(&[0.5; 3]),
-        Err(ProxyError::WrongLength { .. })
+        Err(StepError::WrongLength { .. })
     ));
     let mut nan = vec![0.51; 12];
     nan[0] = f64::NAN;
     assert!(matches!(
         proxy.step_lengths(&nan),
-        Err(ProxyError::NonFinite { actuator: 0 })
+        Err(StepError::NonFinite { actuator: 0 })
     ));
     assert_eq!(proxy.read_back().stats.transactions, before + 6);
 }

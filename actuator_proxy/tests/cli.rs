@@ -1,17 +1,21 @@
 //! The two binaries as an operator runs them: help, clear errors on bad input, identifying
 //! the processors, a profile driven over the emulator's pty, fault injection on the
-//! emulator's standard input. (The trio mode, over shared memory: `tests/trio_ipc.rs`.)
+//! emulator's standard input. (The trio mode, over shared memory:
+//! `rt_tests/tests/proxy_trio_ipc.rs`.)
 
 mod common;
 
-use common::ChildGuard;
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::Duration;
+use test_support::{binary, ChildGuard};
 
-const EMULATOR: &str = env!("CARGO_BIN_EXE_rig_emulator");
 const PROXY: &str = env!("CARGO_BIN_EXE_actuator_proxy");
+
+/// The rig emulator's binary (another crate's: built by `cargo build --workspace --bins`).
+fn emulator() -> PathBuf {
+    binary("rig_emulator")
+}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("actuator_proxy-cli-{}", std::process::id()));
@@ -35,17 +39,11 @@ struct Emu {
 
 impl Emu {
     fn start(args: &[&str]) -> Emu {
-        let child = Command::new(EMULATOR)
-            .args(args)
-            .env("RUST_LOG", "warn")
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let mut guard = ChildGuard::new(child, "rig_emulator");
+        let mut cmd = Command::new(emulator());
+        cmd.args(args).env("RUST_LOG", "warn");
+        let guard = ChildGuard::spawn_interactive("rig_emulator", &mut cmd).unwrap();
         let line = guard
-            .wait_line(Duration::from_secs(20), |l| l.contains("listening on"))
+            .expect_line(Duration::from_secs(20), |l| l.contains("listening on"))
             .expect("emulator prints its device");
         let path = line
             .split("listening on ")
@@ -57,9 +55,7 @@ impl Emu {
     }
 
     fn send(&mut self, line: &str) {
-        let stdin = self.guard.child.stdin.as_mut().unwrap();
-        writeln!(stdin, "{line}").unwrap();
-        stdin.flush().unwrap();
+        self.guard.send_line(line).unwrap();
     }
 }
 
@@ -97,7 +93,7 @@ fn help_texts_explain_the_binaries() {
     ] {
         assert!(out.contains(s), "proxy help lacks {s}:\n{out}");
     }
-    let o = Command::new(EMULATOR).arg("--help").output().unwrap();
+    let o = Command::new(emulator()).arg("--help").output().unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success());
     for s in [
@@ -157,7 +153,7 @@ fn bad_input_gives_clear_errors() {
     let (code, _, err) = run(&["--bus", "/dev/null", "--profile", prof.to_str().unwrap()]);
     assert_eq!(code, 1);
     assert!(err.contains("header"), "{err}");
-    let o = Command::new(EMULATOR)
+    let o = Command::new(emulator())
         .args(["--baud", "12"])
         .stdin(Stdio::null())
         .output()
@@ -216,7 +212,7 @@ fn binaries_drive_a_profile_over_the_pty() {
     emu.send("status");
     let truth = emu
         .guard
-        .wait_line(Duration::from_secs(5), |l| l.starts_with("truth"))
+        .expect_line(Duration::from_secs(5), |l| l.starts_with("truth"))
         .expect("status line");
     assert!(truth.contains("l11_m="), "{truth}");
 }
@@ -237,18 +233,16 @@ fn fault_commands_on_the_emulator_stop_the_proxy() {
     std::thread::sleep(Duration::from_millis(300));
     // A drive alarm in the middle of a profile: the proxy stops, says which axis, exit 2.
     let prof = profile("long.csv", 20.0);
-    let child = Command::new(PROXY)
-        .args(["--bus", &emu.path, "--baud", "1000000", "--profile"])
+    let mut cmd = Command::new(PROXY);
+    cmd.args(["--bus", &emu.path, "--baud", "1000000", "--profile"])
         .arg(&prof)
-        .env("RUST_LOG", "error")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut proxy = ChildGuard::new(child, "actuator_proxy");
+        .env("RUST_LOG", "error");
+    let mut proxy = ChildGuard::spawn("actuator_proxy", &mut cmd).unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     emu.send("alarm 3");
-    let fault = proxy.wait_line(Duration::from_secs(10), |l| l.starts_with("FAULT"));
+    let fault = proxy
+        .expect_line(Duration::from_secs(10), |l| l.starts_with("FAULT"))
+        .ok();
     let status = proxy.wait_timeout(Duration::from_secs(10));
     let fault = fault.expect("a FAULT line");
     assert!(fault.contains("actuator 3: drive alarm"), "{fault}");

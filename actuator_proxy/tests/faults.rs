@@ -4,15 +4,15 @@
 
 mod common;
 
-use actuator_proxy::emulator::{EmulatorHandle, StatusServe};
-use actuator_proxy::faults::FaultCommand;
-use actuator_proxy::line;
 use actuator_proxy::master::BusMaster;
 use actuator_proxy::proxy::{Fault, StepReport};
-use actuator_proxy::registers::{
+use bus_protocol::line;
+use bus_protocol::registers::{
     axis_flags, unit_id, AlarmCode, AxisCommandBlock, Command, StopCause, AXES_PER_UNIT,
 };
 use common::*;
+use rig_emulator::emulator::{EmulatorHandle, StatusServe};
+use rig_emulator::faults::FaultCommand;
 use std::time::{Duration, Instant};
 
 /// Per-unit sequences of what the proxy read back.
@@ -54,7 +54,7 @@ impl Reads {
 }
 
 fn run_clean_profile(
-    emu: &actuator_proxy::emulator::PtyEmulator,
+    emu: &rig_emulator::emulator::PtyEmulator,
     baud: u32,
     duration_s: f64,
     response_timeout_s: f64,
@@ -228,7 +228,7 @@ fn silent_processor_is_reported_and_the_others_stop() {
     }
     assert!(matches!(
         proxy.step_lengths(&[0.51; 12]),
-        Err(actuator_proxy::error::ProxyError::Holding)
+        Err(actuator_proxy::error::StepError::Holding)
     ));
 }
 

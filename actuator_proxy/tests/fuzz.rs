@@ -4,15 +4,15 @@
 
 mod common;
 
-use actuator_proxy::line;
 use actuator_proxy::master::BusMaster;
-use actuator_proxy::motor::{Axis, AxisParams};
-use actuator_proxy::registers::{input, unit_id};
-use actuator_proxy::rtu::{self, FrameVec, ReplyScan, ReplyShape};
-use actuator_proxy::slave::{ControlProcessor, Handled};
+use bus_protocol::line;
+use bus_protocol::registers::{input, unit_id};
+use bus_protocol::rtu::{self, FrameVec, ReplyScan, ReplyShape};
 use common::*;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+use rig_emulator::motor::{Axis, AxisParams};
+use rig_emulator::slave::{ControlProcessor, Handled};
 use rmodbus::client::ModbusRequest;
 use rmodbus::ModbusProto;
 use std::io::{Read, Write};

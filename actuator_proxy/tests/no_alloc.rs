@@ -4,12 +4,12 @@
 
 mod common;
 
-use actuator_proxy::faults::FaultCommand;
 use common::*;
+use rig_emulator::faults::FaultCommand;
 
-#[path = "../../controller/tests/support/counting_allocator.rs"]
-mod counting_allocator;
-use counting_allocator::counted;
+#[global_allocator]
+static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
+use test_support::counting_allocator::counted;
 
 #[test]
 fn proxy_step_does_not_allocate() {

@@ -5,20 +5,23 @@
 
 mod common;
 
-use actuator_proxy::error::ProxyError;
-use actuator_proxy::line;
+use actuator_proxy::error::StartError;
 use actuator_proxy::proxy::ActuatorProxy;
+use bus_protocol::line;
 use common::*;
 use std::time::Duration;
+use test_support::ChildGuard;
 
 #[test]
 fn pymodbus_client_reads_and_drives_the_emulator() {
     let emu = spawn(&emu_config(115_200));
     let start = emu.handle.truth().encoders;
     let mut py = spawn_python("client_drives_emulator.py", &["--port", &emu.slave_path]);
-    let ok = py.wait_line(Duration::from_secs(60), |l| {
-        l.contains("client_drives_emulator: OK") || l.contains("FAIL")
-    });
+    let ok = py
+        .expect_line(Duration::from_secs(60), |l| {
+            l.contains("client_drives_emulator: OK") || l.contains("FAIL")
+        })
+        .ok();
     let status = py.wait_timeout(Duration::from_secs(10));
     let line = ok.unwrap_or_else(|| panic!("the pymodbus client said nothing; exit {status:?}"));
     assert!(line.contains(": OK"), "{line}");
@@ -39,9 +42,9 @@ fn pymodbus_server(extra: &[&str]) -> (PtyBridge, ChildGuard) {
     let bridge = PtyBridge::new(&Default::default());
     let mut args = vec!["--port", bridge.a_path.as_str()];
     args.extend_from_slice(extra);
-    let mut py = spawn_python("map_server.py", &args);
-    let ready = py.wait_line(Duration::from_secs(60), |l| l.contains("READY"));
-    assert!(ready.is_some(), "the pymodbus server did not start");
+    let py = spawn_python("map_server.py", &args);
+    py.expect_line(Duration::from_secs(60), |l| l.contains("READY"))
+        .unwrap_or_else(|e| panic!("the pymodbus server did not start: {e}"));
     (bridge, py)
 }
 
@@ -81,7 +84,7 @@ fn proxy_refuses_a_processor_with_another_map_version() {
     let port = line::open(&bridge.b_path, &cfg.bus).unwrap();
     match ActuatorProxy::connect(port, &rig(), &cfg) {
         Ok(_) => panic!("connected to an incompatible map"),
-        Err(e @ ProxyError::ProcessorIncompatible { unit: 1, .. }) => {
+        Err(e @ StartError::ProcessorIncompatible { unit: 1, .. }) => {
             let m = e.to_string();
             assert!(m.contains("register map 2.0"), "{m}");
         }

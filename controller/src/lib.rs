@@ -1,11 +1,21 @@
-//! The free-floating VGT control library.
+//! The free-floating VGT control library: the model, the inverse kinematics and the control
+//! law of "Motion Control of Free-Floating Variable Geometry Truss, Part 2: Inverse
+//! Kinematics", and the checks that guard them.
 //!
-//! Pure, allocation-free functions on fixed-capacity nalgebra types: the structural model
-//! (`model`), the bounded linear algebra it rests on (`linalg`), the inverse kinematics
-//! solvers (`ik`) and the rig description (`rig`). Nothing here does I/O; the processes
-//! are thin loops around it.
+//! Pure: no I/O, no IPC, no command line, no logging backend (only `tracing`'s macros); the
+//! processes (`simulator`, `supervisor`, `actuator_proxy`, `rig_emulator`) and the operator's
+//! `vgt` command are thin loops around it. The control step works on fixed-capacity nalgebra
+//! storage ([`capacity`]) and does not allocate (tested with a counting allocator).
+//!
+//! Read in this order: [`rig`] and [`scenario`] (the files), [`model`] (the structure, its
+//! momentum and Jacobians), [`linalg`] and [`ik`] (the solvers), [`control`] (the control law
+//! of a step), [`supervision`] (the supervisor's checks), [`record`] and [`audit`] (the run
+//! log and its momentum audit), [`offline`] (controller and plant in one loop). [`analysis`]
+//! holds the offline studies that allocate by design (singularity search, reach map).
 
+pub mod analysis;
 pub mod audit;
+pub mod capacity;
 pub mod control;
 pub mod ik;
 pub mod keys;
@@ -15,14 +25,6 @@ pub mod offline;
 pub mod record;
 pub mod rig;
 pub mod scenario;
-pub mod singularity_search;
 pub mod supervision;
 
-/// Largest number of bays a chain may have (chosen at run time, 1..=MAX_BAYS).
-pub const MAX_BAYS: usize = 16;
-/// Largest number of joint (governing-vector or actuator) coordinates: 3 per bay.
-pub const MAX_JOINTS: usize = 3 * MAX_BAYS;
-/// Largest number of planes in chain order, p = 0..=2N.
-pub const MAX_PLANES: usize = 2 * MAX_BAYS + 1;
-/// Largest number of nodes (hinges): 3 per plane.
-pub const MAX_NODES: usize = 3 * MAX_PLANES;
+pub use capacity::{MAX_BAYS, MAX_JOINTS, MAX_NODES, MAX_PLANES};

@@ -5,9 +5,9 @@
 use controller::control::Controller;
 use controller::rig::Rig;
 use controller::scenario::{Scenario, SHIPPED};
-#[path = "support/counting_allocator.rs"]
-mod counting_allocator;
-use counting_allocator::allocations;
+#[global_allocator]
+static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
+use test_support::counting_allocator::allocations;
 
 #[test]
 fn control_steps_do_not_allocate() {

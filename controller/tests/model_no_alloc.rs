@@ -9,9 +9,9 @@ use controller::model::tracker::Tracker;
 use controller::rig::Rig;
 use controller::MAX_JOINTS;
 use nalgebra::{Matrix3, Vector3};
-#[path = "support/counting_allocator.rs"]
-mod counting_allocator;
-use counting_allocator::allocations;
+#[global_allocator]
+static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
+use test_support::counting_allocator::allocations;
 
 #[test]
 fn forward_chain_generalized_jacobians_and_tracker_do_not_allocate() {

@@ -5,6 +5,7 @@
 //! Each property is checked next to a case where it does not hold (a regular configuration,
 //! other masses, a generic configuration), so the assertions discriminate.
 
+use controller::analysis::singularity::*;
 use controller::ik::singularity::SingularityClass;
 use controller::linalg::{Svd, TaskMatrix};
 use controller::model::jacobian::FreeFloating;
@@ -12,7 +13,6 @@ use controller::model::mass::ComponentMasses;
 use controller::model::plant::Plant;
 use controller::model::VgtModel;
 use controller::rig::Rig;
-use controller::singularity_search::*;
 use nalgebra::{Rotation3, Vector3};
 use std::sync::OnceLock;
 

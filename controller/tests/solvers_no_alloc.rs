@@ -22,9 +22,9 @@ use controller::linalg::{
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-#[path = "support/counting_allocator.rs"]
-mod counting_allocator;
-use counting_allocator::allocations_in;
+#[global_allocator]
+static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
+use test_support::counting_allocator::allocations_in;
 
 fn random<const R: usize, const C: usize>(
     rng: &mut StdRng,

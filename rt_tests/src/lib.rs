@@ -1,15 +1,12 @@
-//! rt_tests: helpers for tests that launch real processes.
+//! rt_tests: the end-to-end, fault-injection and latency tests that launch the real
+//! binaries. Their shared harness (child guards, isolated domains, the trio) is the
+//! `test_support` crate; what is only theirs lives here:
 //!
-//! - [`process`]: a child-process guard that kills its process on drop (also when a test
-//!   fails) and reads its output line by line with timeouts;
-//! - [`ipc`]: unique run prefixes and iceoryx2 domains per test, so parallel tests never meet;
 //! - [`fixtures`]: deterministic payloads by step, shared by the `ipc_probe` publisher and the
 //!   tests that check what arrived;
 //! - [`python`]: running the Python programs of `rt_tests/python/`.
 
 pub mod fixtures;
-pub mod ipc;
-pub mod process;
 pub mod python;
-pub mod trio;
-pub mod workspace;
+
+pub use test_support::{ipc, process, trio, workspace};

@@ -4,14 +4,6 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-/// The environment variable naming the Python interpreter (default `python3`).
-pub const PYTHON_ENV: &str = "VGT_PYTHON";
-
-/// The interpreter to use.
-pub fn interpreter() -> String {
-    std::env::var(PYTHON_ENV).unwrap_or_else(|_| "python3".to_string())
-}
-
 /// The directory of the Python programs.
 pub fn python_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("python")
@@ -19,31 +11,15 @@ pub fn python_dir() -> PathBuf {
 
 /// A command running `script` (a file in [`python_dir`]) unbuffered.
 pub fn command(script: &str) -> Command {
-    let mut cmd = Command::new(interpreter());
-    cmd.arg("-u")
-        .arg(python_dir().join(script))
-        .env("PYTHONDONTWRITEBYTECODE", "1");
-    cmd
+    test_support::python::command(&python_dir().join(script))
 }
 
-/// Checks that the interpreter runs and has the `iceoryx2` package, with a message saying
-/// how to install it otherwise.
+/// Checks that the interpreter has the `iceoryx2` package (its version), with a message
+/// saying how to install it otherwise.
 pub fn check_bindings() -> Result<String, String> {
-    let out = Command::new(interpreter())
-        .args([
-            "-c",
-            "import importlib.metadata as m, iceoryx2; print(m.version('iceoryx2'))",
-        ])
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", interpreter()))?;
-    if out.status.success() {
-        Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
-    } else {
-        Err(format!(
-            "{} has no usable iceoryx2 package (pip install -r {}): {}",
-            interpreter(),
-            python_dir().join("requirements.txt").display(),
-            String::from_utf8_lossy(&out.stderr)
-        ))
-    }
+    test_support::python::check(
+        &["iceoryx2"],
+        "iceoryx2",
+        &python_dir().join("requirements.txt"),
+    )
 }

@@ -5,12 +5,11 @@ use clap::Parser;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use shared_types::transport::iceoryx2::prelude::CallbackProgression;
-use shared_types::transport::{monotonic_ns, CleanupScope, IpcConfig, IpcNode};
+use shared_types::transport::monotonic_ns;
 use shared_types::{ActuatorState, Control, ControlCommand, JointRates, ScenarioStage, Verdict};
 use simulator::SimulatorCore;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 /// The VGT simulator process: plans every next control step of the running scenario.
 ///
@@ -26,26 +25,12 @@ struct Args {
     /// Rig description (TOML); default: the paper's 4-bay rig.
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,
-    /// Service-name prefix shared by the trio (default: $VGT_IPC_PREFIX or "vgt").
-    #[arg(long)]
-    prefix: Option<String>,
-    /// iceoryx2 domain, to keep runs apart on one host (default: $VGT_IPC_DOMAIN).
-    #[arg(long)]
-    domain: Option<String>,
-    /// Run this many times faster than the rig's real time (the control period is divided
-    /// by it). 1 on a real rig.
-    #[arg(long, default_value_t = 1.0)]
-    time_scale: f64,
+    #[command(flatten)]
+    run: startup::RunArgs,
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    startup::init_logging();
     let args = Args::parse();
     match run(&args) {
         Ok(code) => code,
@@ -57,24 +42,11 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
-    let rig = match &args.rig {
-        Some(p) => Rig::load(p)?,
-        None => Rig::paper_default(),
-    };
+    let rig = Rig::load_or_default(args.rig.as_deref())?;
     let scenario = Scenario::load(&args.scenario, &rig)?;
-    if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
-        return Err(format!("--time-scale must be > 0, got {}", args.time_scale).into());
-    }
-    let wall_period = Duration::from_secs_f64(rig.control.period_s / args.time_scale);
-    let config = IpcConfig::from_args(args.prefix.as_deref(), args.domain.as_deref(), wall_period)?;
-    let node = IpcNode::create(&config, "simulator")?;
-    let cleaned = node.remove_dead_nodes(CleanupScope::Prefix(config.prefix()))?;
-    if cleaned.removed > 0 {
-        tracing::warn!(
-            removed = cleaned.removed,
-            "removed stale resources of dead processes"
-        );
-    }
+    let wall_period = args.run.wall_period(rig.control.period_s)?;
+    let config = args.run.id.ipc_config(wall_period)?;
+    let node = startup::open_node(&config, "simulator")?;
     let states = node.subscriber::<ActuatorState>()?;
     let verdicts = node.subscriber::<Verdict>()?;
     let control = node.subscriber::<Control>()?;

@@ -9,9 +9,9 @@ use controller::rig::Rig;
 use controller::scenario::Scenario;
 use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
 use simulator::{SimulatorCore, SimulatorError};
-#[path = "../../controller/tests/support/counting_allocator.rs"]
-mod counting_allocator;
-use counting_allocator::allocations;
+#[global_allocator]
+static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
+use test_support::counting_allocator::allocations;
 
 fn state(step: u64, lengths: &[f64]) -> ActuatorState {
     let mut s = ActuatorState::new(step, 0, lengths.len() as u32);

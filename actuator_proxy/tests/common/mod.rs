@@ -4,17 +4,18 @@
 
 #![allow(dead_code)]
 
-use actuator_proxy::config::{EmulatorConfig, ProxyConfig};
-use actuator_proxy::emulator::PtyEmulator;
-use actuator_proxy::line::{self, LineSettings};
+use actuator_proxy::config::ProxyConfig;
 use actuator_proxy::proxy::{ActuatorProxy, StepReport};
+use bus_protocol::line::{self, LineSettings};
 use controller::rig::Rig;
-use std::io::{BufRead, BufReader, Read, Write};
+use rig_emulator::config::EmulatorConfig;
+use rig_emulator::emulator::PtyEmulator;
+use std::io::{Read, Write};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use test_support::ChildGuard;
 
 pub type Proxy = ActuatorProxy<serialport::TTYPort>;
 
@@ -110,112 +111,24 @@ pub fn drive(
     }
 }
 
-/// A child process killed (and reaped) when dropped, pass or fail.
-pub struct ChildGuard {
-    pub child: Child,
-    pub name: String,
-    lines: Option<std::sync::mpsc::Receiver<String>>,
-}
-
-impl Drop for ChildGuard {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl ChildGuard {
-    /// Waits for the child to exit within `timeout`; kills it otherwise.
-    pub fn wait_timeout(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let end = Instant::now() + timeout;
-        while Instant::now() < end {
-            if let Ok(Some(s)) = self.child.try_wait() {
-                return Some(s);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        None
-    }
-
-    /// Reads the child's stdout until a line satisfies `pred` (or EOF / timeout); returns
-    /// that line. Lines before it are dropped; later calls go on from there.
-    pub fn wait_line(&mut self, timeout: Duration, pred: impl Fn(&str) -> bool) -> Option<String> {
-        if self.lines.is_none() {
-            let out = self.child.stdout.take()?;
-            let (tx, rx) = std::sync::mpsc::channel();
-            std::thread::spawn(move || {
-                let mut r = BufReader::new(out);
-                let mut line = String::new();
-                loop {
-                    line.clear();
-                    match r.read_line(&mut line) {
-                        Ok(0) | Err(_) => break,
-                        Ok(_) => {
-                            if tx.send(line.trim_end().to_string()).is_err() {
-                                break;
-                            }
-                        }
-                    }
-                }
-            });
-            self.lines = Some(rx);
-        }
-        let rx = self.lines.as_ref()?;
-        let end = Instant::now() + timeout;
-        loop {
-            let left = end.saturating_duration_since(Instant::now());
-            match rx.recv_timeout(left) {
-                Ok(l) if pred(&l) => return Some(l),
-                Ok(_) => continue,
-                Err(_) => return None,
-            }
-        }
-    }
-
-    pub fn new(child: Child, name: &str) -> ChildGuard {
-        ChildGuard {
-            child,
-            name: name.to_string(),
-            lines: None,
-        }
-    }
-}
-
-pub fn python_dir() -> PathBuf {
+fn python_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests")
         .join("python")
 }
 
-/// Python 3 with pymodbus, or a clear panic telling how to install it.
-pub fn python() -> String {
-    let py = std::env::var("PYTHON").unwrap_or_else(|_| "python3".to_string());
-    let ok = Command::new(&py)
-        .args(["-c", "import pymodbus, serial"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    assert!(
-        ok,
-        "{py} with pymodbus and pyserial is needed: pip install -r actuator_proxy/tests/requirements.txt"
-    );
-    py
-}
-
+/// A pymodbus script of `tests/python/` with `args`, killed when the guard drops; a clear
+/// panic telling how to install pymodbus when it is missing.
 pub fn spawn_python(script: &str, args: &[&str]) -> ChildGuard {
-    let py = python();
-    let child = Command::new(py)
-        .arg(python_dir().join(script))
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .stdin(Stdio::null())
-        .spawn()
-        .expect("start python");
-    ChildGuard::new(child, script)
+    test_support::python::check(
+        &["pymodbus", "serial"],
+        "pymodbus",
+        &python_dir().join("..").join("requirements.txt"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let mut cmd = test_support::python::command(&python_dir().join(script));
+    cmd.args(args);
+    ChildGuard::spawn(script, &mut cmd).expect("start python")
 }
 
 /// Two pseudo-terminal pairs joined back to back: whatever is written on one slave comes

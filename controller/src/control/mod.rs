@@ -23,8 +23,7 @@ use crate::MAX_JOINTS;
 use approach::{ApproachGoal, ApproachLimits, ApproachPlan};
 use solve::{Holds, Workspace};
 
-/// Most obstacles a scenario may list.
-pub const MAX_OBSTACLES: usize = 4;
+pub use crate::capacity::MAX_OBSTACLES;
 /// The run stops as singular after this many consecutive steps below `ik.singular_sigma`.
 const SINGULAR_STEPS: usize = 10;
 

@@ -30,8 +30,7 @@ use super::error::{expect_dim, expect_finite, IkError};
 use super::pinv::{apply_filter, subtract_row_space, DampingConfig};
 use crate::linalg::{ops, BoundedMatrix, BoundedVector, Svd, Tolerance};
 
-/// Most priority levels one solve accepts.
-pub const MAX_PRIORITY_LEVELS: usize = 8;
+pub use crate::capacity::MAX_PRIORITY_LEVELS;
 
 /// One priority level: `J_ci ḋ = ċ_i`.
 #[derive(Clone, Copy, Debug)]

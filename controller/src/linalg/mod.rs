@@ -14,9 +14,7 @@ pub use svd::{Svd, Tolerance};
 
 use crate::MAX_JOINTS;
 
-/// Largest number of rows of one stacked task (e.g. a 5-row docking task plus the
-/// constraint rows of several passive planes).
-pub const MAX_TASK_ROWS: usize = 24;
+pub use crate::capacity::MAX_TASK_ROWS;
 
 /// A task Jacobian: up to `MAX_TASK_ROWS` rows over up to `MAX_JOINTS` joint rates.
 pub type TaskMatrix = BoundedMatrix<MAX_TASK_ROWS, MAX_JOINTS>;

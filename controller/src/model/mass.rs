@@ -8,8 +8,7 @@
 use super::chain::node_index;
 use crate::{MAX_BAYS, MAX_NODES};
 
-/// Most members a chain can have: 3(N+1) passive + 3N active battens + 12N diagonals.
-pub const MAX_MEMBERS: usize = 18 * MAX_BAYS + 3;
+pub use crate::capacity::MAX_MEMBERS;
 
 /// Component masses, kg.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -135,6 +135,15 @@ impl Rig {
         Rig::from_toml_str(&text)
     }
 
+    /// The rig file at `path`, or the paper's rig (embedded) without one: what every
+    /// process's `--rig` option means.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Rig, RigError> {
+        match path {
+            Some(p) => Rig::load(p),
+            None => Ok(Rig::paper_default()),
+        }
+    }
+
     /// The paper's 4-bay rig, embedded in the binary.
     pub fn paper_default() -> Rig {
         // The embedded file is validated by a unit test, so this cannot fail at run time.

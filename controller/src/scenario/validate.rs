@@ -177,10 +177,10 @@ impl Scenario {
                 &self.free_endplane_rotation,
             )?;
         }
-        if self.obstacles.len() > super::super::control::MAX_OBSTACLES {
+        if self.obstacles.len() > crate::capacity::MAX_OBSTACLES {
             return Err(invalid(
                 "obstacle",
-                format!("at most {} obstacles", super::super::control::MAX_OBSTACLES),
+                format!("at most {} obstacles", crate::capacity::MAX_OBSTACLES),
             ));
         }
         Ok(())
