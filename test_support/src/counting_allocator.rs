@@ -1,9 +1,14 @@
 //! A global allocator that counts allocations, for the tests that prove a code path never
 //! touches the heap. A test binary installs it with
 //!
-//! ```ignore
+//! ```
 //! #[global_allocator]
 //! static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
+//!
+//! fn main() {
+//!     let n = test_support::counting_allocator::allocations_in(|| vec![1u8; 16]);
+//!     assert_eq!(n, 1);
+//! }
 //! ```
 //!
 //! Each thread has its own count: the tests of one binary run in parallel threads, and another
