@@ -30,6 +30,10 @@ mod names;
 mod payloads;
 mod qos;
 
+// The transport (and only it) uses std: the contract itself stays `no_std`.
+#[cfg(feature = "transport")]
+extern crate std;
+
 #[cfg(feature = "transport")]
 pub mod transport;
 
