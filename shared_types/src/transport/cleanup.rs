@@ -53,14 +53,23 @@ fn node_name_of(details: &Option<iceoryx2::node::NodeDetails>) -> Option<String>
 
 /// Finds the dead nodes of `config`'s domain in `scope` (`Node::list`, `NodeState::Dead`) and
 /// removes their stale resources (shared memory, ports still registered in services), so that
-/// a crashed process never blocks the next start.
+/// a crashed process never blocks the next start. It looks where
+/// [`IpcNode::create`](super::IpcNode::create) puts the nodes: in
+/// [`IpcConfig::iceoryx_config`].
 pub fn remove_dead_nodes(
     config: &IpcConfig,
     scope: CleanupScope<'_>,
 ) -> Result<CleanupReport, TransportError> {
-    let iox = config.iceoryx_config()?;
+    remove_dead_nodes_in(&config.iceoryx_config()?, scope)
+}
+
+/// [`remove_dead_nodes`] with the iceoryx2 configuration `iox` (a node's own).
+pub(crate) fn remove_dead_nodes_in(
+    iox: &Config,
+    scope: CleanupScope<'_>,
+) -> Result<CleanupReport, TransportError> {
     let mut dead = Vec::new();
-    Node::<Ipc>::list(&iox, |state| {
+    Node::<Ipc>::list(iox, |state| {
         if let NodeState::Dead(view) = state {
             if scope.matches(view.details()) {
                 dead.push(view);
@@ -115,14 +124,22 @@ pub struct NodeInfo {
     pub liveness: Liveness,
 }
 
-/// The nodes of `config`'s domain in `scope` (`vgt status`, peer liveness).
+/// The nodes of `config`'s domain in `scope` (`vgt status`, peer liveness), as configured by
+/// [`IpcConfig::iceoryx_config`].
 pub fn list_nodes(
     config: &IpcConfig,
     scope: CleanupScope<'_>,
 ) -> Result<Vec<NodeInfo>, TransportError> {
-    let iox = config.iceoryx_config()?;
+    list_nodes_in(&config.iceoryx_config()?, scope)
+}
+
+/// [`list_nodes`] with the iceoryx2 configuration `iox` (a node's own).
+pub(crate) fn list_nodes_in(
+    iox: &Config,
+    scope: CleanupScope<'_>,
+) -> Result<Vec<NodeInfo>, TransportError> {
     let mut nodes = Vec::new();
-    Node::<Ipc>::list(&iox, |state| {
+    Node::<Ipc>::list(iox, |state| {
         let (details, liveness) = match &state {
             NodeState::Alive(v) => (v.details().clone(), Liveness::Alive),
             NodeState::Dead(v) => (v.details().clone(), Liveness::Dead),

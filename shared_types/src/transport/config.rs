@@ -1,7 +1,9 @@
 //! [`IpcConfig`]: what a process needs to join a run, from its command line and the
-//! environment ([`PREFIX_ENV`], [`DOMAIN_ENV`]), and the iceoryx2 configuration made from it.
+//! environment ([`PREFIX_ENV`], [`DOMAIN_ENV`], [`IOX2_CONFIG_ENV`]), and the iceoryx2
+//! configuration made from it.
 
 use core::time::Duration;
+use std::path::Path;
 use std::string::{String, ToString};
 
 use iceoryx2::prelude::*;
@@ -12,6 +14,17 @@ use crate::{Prefix, ServiceId, DEFAULT_PREFIX, PREFIX_ENV};
 /// The environment variable naming an iceoryx2 domain (its resource prefix, `global.prefix`).
 /// Processes in different domains never see each other's nodes or services.
 pub const DOMAIN_ENV: &str = "VGT_IPC_DOMAIN";
+
+/// The environment variable naming an iceoryx2 configuration file (iceoryx2's TOML format,
+/// loaded with `Config::from_file`; keys it leaves out keep iceoryx2's defaults).
+///
+/// Unset or empty, the default: iceoryx2 is configured in code, from iceoryx2's defaults
+/// (`Config::default()`); no configuration file is searched for, iceoryx2's global
+/// configuration is never read, and iceoryx2's warning "No config file was loaded" never comes.
+/// A file that cannot be read or parsed is a [`TransportError::IceoryxConfig`], never silently
+/// replaced by the defaults. In both cases a domain ([`DOMAIN_ENV`], `--domain`) replaces the
+/// `global.prefix`. Every process of a run must use the same configuration.
+pub const IOX2_CONFIG_ENV: &str = "VGT_IOX2_CONFIG";
 
 fn env_var(name: &'static str) -> Result<Option<String>, TransportError> {
     match std::env::var(name) {
@@ -125,10 +138,24 @@ impl IpcConfig {
         service.event_qos().deadline.duration(self.period)
     }
 
-    /// The iceoryx2 configuration: the global one (iceoryx2's config file or defaults) with
-    /// the domain applied.
+    /// The iceoryx2 configuration of this process: [`IpcConfig::iceoryx_config_from`] the file
+    /// named by [`IOX2_CONFIG_ENV`], or from iceoryx2's defaults when it is unset or empty.
+    /// [`IpcNode::create`](super::IpcNode::create), [`remove_dead_nodes`](super::remove_dead_nodes)
+    /// and [`list_nodes`](super::list_nodes) all use it.
     pub fn iceoryx_config(&self) -> Result<Config, TransportError> {
-        let mut config = Config::global_config().clone();
+        let file = env_var(IOX2_CONFIG_ENV)?;
+        self.iceoryx_config_from(file.as_deref().map(Path::new))
+    }
+
+    /// The iceoryx2 configuration loaded from `file` (iceoryx2's TOML format,
+    /// `Config::from_file`), or iceoryx2's defaults (`Config::default()`) when `None`, with the
+    /// domain, if any, as `global.prefix`. Neither the environment nor iceoryx2's global
+    /// configuration is read.
+    pub fn iceoryx_config_from(&self, file: Option<&Path>) -> Result<Config, TransportError> {
+        let mut config = match file {
+            Some(path) => load_iceoryx_config(path)?,
+            None => Config::default(),
+        };
         if let Some(domain) = &self.domain {
             config.global.prefix =
                 FileName::new(domain.as_bytes()).map_err(|_| TransportError::Name {
@@ -138,4 +165,19 @@ impl IpcConfig {
         }
         Ok(config)
     }
+}
+
+/// iceoryx2's `Config::from_file`, its failures naming `path`.
+fn load_iceoryx_config(path: &Path) -> Result<Config, TransportError> {
+    let file = path
+        .to_str()
+        .and_then(|p| FilePath::new(p.as_bytes()).ok())
+        .ok_or_else(|| TransportError::Name {
+            kind: "iceoryx2 configuration file",
+            name: path.display().to_string(),
+        })?;
+    Config::from_file(&file).map_err(|source| TransportError::IceoryxConfig {
+        path: path.to_path_buf(),
+        source,
+    })
 }

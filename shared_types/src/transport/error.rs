@@ -1,6 +1,9 @@
 //! [`TransportError`]: everything that can go wrong on the transport side.
 
+use std::path::PathBuf;
 use std::string::String;
+
+use iceoryx2::config::ConfigCreationError;
 
 use iceoryx2::node::NodeListFailure;
 use iceoryx2::port::listener::{ListenerCreateError, ListenerWaitError};
@@ -24,6 +27,15 @@ pub enum TransportError {
     /// An environment variable is set but not valid UTF-8.
     #[error("the environment variable {0} is not valid UTF-8")]
     EnvNotUnicode(&'static str),
+    /// The iceoryx2 configuration file ([`IOX2_CONFIG_ENV`](super::IOX2_CONFIG_ENV)) could not
+    /// be loaded: missing, unreadable or not a valid iceoryx2 configuration.
+    #[error("cannot load the iceoryx2 configuration file {path:?}: {source}")]
+    IceoryxConfig {
+        /// The file.
+        path: PathBuf,
+        /// iceoryx2's reason.
+        source: ConfigCreationError,
+    },
     /// The control period is zero.
     #[error("the control period must be positive")]
     ZeroPeriod,

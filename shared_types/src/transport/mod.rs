@@ -46,7 +46,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 pub use cleanup::{list_nodes, remove_dead_nodes, CleanupReport, CleanupScope, Liveness, NodeInfo};
 pub use clock::monotonic_ns;
-pub use config::{prefix_from_env, IpcConfig, DOMAIN_ENV};
+pub use config::{prefix_from_env, IpcConfig, DOMAIN_ENV, IOX2_CONFIG_ENV};
 pub use error::TransportError;
 pub use listener::{EmergencyStopNotifier, EventListener, Events};
 pub use node::IpcNode;

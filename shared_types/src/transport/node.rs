@@ -7,10 +7,10 @@ use std::vec::Vec;
 use iceoryx2::prelude::*;
 use iceoryx2::service::attribute::{AttributeKey, AttributeValue};
 
+use super::cleanup::{list_nodes_in, remove_dead_nodes_in};
 use super::{
-    list_nodes, remove_dead_nodes, CleanupReport, CleanupScope, ContractPublisher,
-    ContractSubscriber, EmergencyStopNotifier, EventFactory, EventListener, Ipc, IpcConfig,
-    NodeInfo, PubSubFactory, TransportError,
+    CleanupReport, CleanupScope, ContractPublisher, ContractSubscriber, EmergencyStopNotifier,
+    EventFactory, EventListener, Ipc, IpcConfig, NodeInfo, PubSubFactory, TransportError,
 };
 use crate::{Notification, Payload, ServiceId, CONTRACT_VERSION, CONTRACT_VERSION_ATTRIBUTE};
 
@@ -47,8 +47,10 @@ pub struct IpcNode {
 }
 
 impl IpcNode {
-    /// Creates the node `{prefix}/{role}`. With iceoryx2's default configuration this also
-    /// removes the stale resources of dead nodes (`cleanup_dead_nodes_on_creation`).
+    /// Creates the node `{prefix}/{role}` with [`IpcConfig::iceoryx_config`] (iceoryx2's
+    /// defaults, or the file named by [`IOX2_CONFIG_ENV`](super::IOX2_CONFIG_ENV)). With
+    /// iceoryx2's default configuration this also removes the stale resources of dead nodes
+    /// (`cleanup_dead_nodes_on_creation`).
     /// SIGINT/SIGTERM are caught: WaitSets and `Node::wait` return, so the process can stop
     /// cleanly.
     pub fn create(config: &IpcConfig, role: &str) -> Result<Self, TransportError> {
@@ -202,16 +204,18 @@ impl IpcNode {
             .create::<Ipc>()?)
     }
 
-    /// [`remove_dead_nodes`] in this node's domain.
+    /// [`remove_dead_nodes`](super::remove_dead_nodes) in this node's domain, with the iceoryx2
+    /// configuration the node was created with.
     pub fn remove_dead_nodes(
         &self,
         scope: CleanupScope<'_>,
     ) -> Result<CleanupReport, TransportError> {
-        remove_dead_nodes(&self.config, scope)
+        remove_dead_nodes_in(self.node.config(), scope)
     }
 
-    /// [`list_nodes`] in this node's domain.
+    /// [`list_nodes`](super::list_nodes) in this node's domain, with the iceoryx2 configuration
+    /// the node was created with.
     pub fn list_nodes(&self, scope: CleanupScope<'_>) -> Result<Vec<NodeInfo>, TransportError> {
-        list_nodes(&self.config, scope)
+        list_nodes_in(self.node.config(), scope)
     }
 }
