@@ -22,6 +22,7 @@
 //!
 //! The byte layout is documented in `docs/ipc.md` for programs in other languages.
 #![no_std]
+#![deny(missing_docs)]
 
 mod enums;
 mod error;
