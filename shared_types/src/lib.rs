@@ -22,6 +22,7 @@
 //!
 //! The byte layout is documented in `docs/ipc.md` for programs in other languages.
 #![no_std]
+#![deny(missing_docs)]
 
 mod enums;
 mod error;
@@ -29,6 +30,10 @@ mod header;
 mod names;
 mod payloads;
 mod qos;
+
+// The transport (and only it) uses std: the contract itself stays `no_std`.
+#[cfg(feature = "transport")]
+extern crate std;
 
 #[cfg(feature = "transport")]
 pub mod transport;
