@@ -9,6 +9,14 @@ cd "$(dirname "$0")/.."
 python3 -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
 
 cargo fmt --all -- --check
+# The control library stays pure (README): no IPC, command-line, OS or logging-backend crate
+# among its normal dependencies.
+forbidden=$(cargo tree -p controller -e normal --prefix none \
+    | grep -E '^(iceoryx2|clap|libc|tracing-subscriber|serialport) v' | sort -u || true)
+if [ -n "$forbidden" ]; then
+    echo "controller must not depend on: $forbidden" >&2
+    exit 1
+fi
 cargo clippy --workspace --all-targets --all-features -- -D warnings
 # rt_tests launches the other crates' binaries: build them all first.
 cargo build --workspace --bins

@@ -1,4 +1,4 @@
-//! The actuator proxy in the process trio (`../shared/design/ARCHITECTURE.md`,
+//! The actuator proxy in the process trio (README,
 //! `docs/ipc.md`): what it executes at each step boundary, and what it reports.
 //!
 //! At the boundary of step k the proxy executes the command for step k, and only the newest

@@ -1,7 +1,7 @@
 //! The independent momentum audit: P and L rebuilt from node trajectories alone.
 //!
 //! Between two samples every node moved on a short smooth arc, so the midpoint rule
-//! `x ≈ (x_a + x_b)/2`, `ẋ ≈ (x_b − x_a)/h` gives P and L for that interval with MODEL.md's
+//! `x ≈ (x_a + x_b)/2`, `ẋ ≈ (x_b − x_a)/h` gives P and L for that interval with `docs/model.md`'s
 //! member formulas. It needs no smoothness across samples, so it also judges logs whose
 //! rates change every control step. Residuals are relative to the momentum scale (what the
 //! structure would carry if no motion cancelled, see `momentum_scale`).

@@ -163,7 +163,7 @@ fn fixed_base_node_jacobians_match_finite_differences() {
     }
 }
 
-/// The reaction makes P = 0 and L = 0 by MODEL.md's member formulas, for any joint rates.
+/// The reaction makes P = 0 and L = 0 by `docs/model.md`'s member formulas, for any joint rates.
 #[test]
 fn generalized_node_velocities_carry_no_momentum() {
     let rig = rig();

@@ -1,6 +1,6 @@
 //! Momentum conservation of the plant, checked independently: integrate smooth actuator-rate
 //! histories, then rebuild P and L from the nodes' trajectories alone (fourth-order central
-//! differences of positions, MODEL.md's member formulas).
+//! differences of positions, `docs/model.md`'s member formulas).
 
 use controller::model::momentum::{member_momentum, momentum_scale, MassProperties};
 use controller::model::plant::Plant;

@@ -11,6 +11,7 @@ use controller::rig::Rig;
 use controller::scenario::Scenario;
 use rt_tests::ipc::{unique_domain, unique_prefix};
 use rt_tests::process::ChildGuard;
+use rt_tests::trio::TrioOptions;
 use rt_tests::workspace::binary;
 use shared_types::transport::{monotonic_ns, IpcConfig, IpcNode};
 use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
@@ -110,23 +111,20 @@ fn main() {
         running = Some(next);
     }
 
-    let common = [
-        "--prefix",
-        &prefix,
-        "--domain",
-        &domain,
-        "--time-scale",
-        &TIME_SCALE.to_string(),
-    ];
+    let common = TrioOptions {
+        time_scale: TIME_SCALE,
+        ..TrioOptions::default()
+    }
+    .common_args(&prefix, &domain);
     let supervisor = ChildGuard::spawn(
         "supervisor",
-        Command::new(binary("supervisor")).args(common),
+        Command::new(binary("supervisor")).args(&common),
     )
     .unwrap();
     let simulator = ChildGuard::spawn(
         "simulator",
         Command::new(binary("simulator"))
-            .args(common)
+            .args(&common)
             .args(["--scenario", "docking"]),
     )
     .unwrap();

@@ -15,7 +15,7 @@ use shared_types::{
 use std::process::Command;
 use std::time::{Duration, Instant};
 use test_support::ipc::IsolatedDomain;
-use test_support::trio::shipped_rig_period_s;
+use test_support::trio::{shipped_rig_period_s, TrioOptions};
 use test_support::{binary, ChildGuard};
 
 const BAUD: &str = "1000000";
@@ -47,7 +47,6 @@ impl Run {
         let config = domain.config().clone();
         let prefix = config.prefix().to_string();
         let domain_name = config.domain().unwrap_or_default().to_string();
-        let scale = time_scale.to_string();
         // This process's ports first: the first actuator state is not missed.
         let node = IpcNode::create(&config, "test").unwrap();
         let states = node.subscriber::<ActuatorState>().unwrap();
@@ -56,21 +55,17 @@ impl Run {
         let control = node.publisher::<Control>().unwrap();
         let estop = node.estop_notifier().unwrap();
 
-        let common = [
-            "--prefix",
-            &prefix,
-            "--domain",
-            &domain_name,
-            "--time-scale",
-            &scale,
-            "--baud",
-            BAUD,
-        ];
+        let mut common = TrioOptions {
+            time_scale,
+            ..TrioOptions::default()
+        }
+        .common_args(&prefix, &domain_name);
+        common.extend(["--baud".to_string(), BAUD.to_string()]);
         let quiet = |cmd: &mut Command| {
             cmd.env("RUST_LOG", "info").env("NO_COLOR", "1");
         };
         let mut cmd = Command::new(binary("rig_emulator"));
-        cmd.args(common).arg("--print-path");
+        cmd.args(&common).arg("--print-path");
         quiet(&mut cmd);
         let emulator = ChildGuard::spawn_interactive("rig_emulator", &mut cmd).unwrap();
         // As the launcher does: the first line starting with /dev/ is the device.
@@ -78,7 +73,7 @@ impl Run {
             .expect_line(Duration::from_secs(20), |l| l.starts_with("/dev/"))
             .unwrap_or_else(|e| panic!("no device from the emulator: {e}"));
         let mut cmd = Command::new(binary("actuator_proxy"));
-        cmd.args(common).args(["--bus", path.trim()]);
+        cmd.args(&common).args(["--bus", path.trim()]);
         quiet(&mut cmd);
         let proxy = ChildGuard::spawn("actuator_proxy", &mut cmd).unwrap();
         Run {

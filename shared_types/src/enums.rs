@@ -117,7 +117,7 @@ contract_enum! {
 }
 
 contract_enum! {
-    /// The docking scenario's stage (MODEL.md, "The docking task").
+    /// The docking scenario's stage (`docs/model.md`, "The docking scenario").
     ScenarioStage {
         /// No motion commanded yet.
         Idle = 1 => "idle",

@@ -23,7 +23,7 @@ use crate::{
 
 /// Number of task-space error components in [`JointRates::task_error`]: the docking plane
 /// centroid's position error (x, y, z in m, port frame) and the normal's angle errors
-/// (φ, θ in rad, MODEL.md Eq. 24).
+/// (φ, θ in rad, `docs/model.md`, Eq. 24).
 pub const TASK_DIM: usize = 5;
 
 /// What every payload type provides.
@@ -198,7 +198,7 @@ pub struct ActuatorState {
     /// Explicit padding, zero.
     pub _reserved: u32,
     /// Measured actuator (active batten) lengths in m, axis order `3 (k-1) + j` for actuator
-    /// j of bay k (MODEL.md); positive.
+    /// j of bay k (`docs/model.md`); positive.
     pub lengths_m: [f64; MAX_AXES],
     /// Per-axis [`AxisStatus`] bits (raw).
     pub axis_status: [u32; MAX_AXES],

@@ -11,7 +11,8 @@ use core::time::Duration;
 use crate::{Notification, ServiceId};
 
 /// How many control periods a periodic peer may stay silent before its listeners see a missed
-/// deadline (ARCHITECTURE.md: a silent peer means hold within two periods).
+/// deadline (`docs/model.md`, "Control period and timing": a silent peer means hold within two
+/// periods).
 pub const DEADLINE_PERIODS: u32 = 2;
 
 /// A publish-subscribe service's static configuration (plus the publisher port's loan limit).

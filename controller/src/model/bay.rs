@@ -1,4 +1,4 @@
-//! One double-octahedral bay in closed form from its governing vector d (MODEL.md, "One bay").
+//! One double-octahedral bay in closed form from its governing vector d (`docs/model.md`, "One bay").
 //!
 //! All diagonals are equal, so the top triangle is the bottom one mirrored through the
 //! active plane, which is the perpendicular bisector plane of d. Everything here is in the
@@ -7,7 +7,7 @@
 use super::ModelError;
 use nalgebra::{Matrix3, Vector3};
 
-/// Newton stops when every length residual is below this (MODEL.md asks for 1e-12 m).
+/// Newton stops when every length residual is below this (1e-12 m: far below an encoder pulse, 12 µm).
 pub const NEWTON_TOLERANCE_M: f64 = 1e-12;
 const NEWTON_MAX_ITERATIONS: usize = 60;
 

@@ -1,4 +1,4 @@
-//! N bays stacked from the free endplane's pose (MODEL.md, "The chain"):
+//! N bays stacked from the free endplane's pose (`docs/model.md`, "The chain"):
 //! `R_k = R_{k-1} R(d_k)`, `r_k = r_{k-1} + R_{k-1} d_k`.
 //!
 //! Node indexing, used by every log and payload: plane p = 0..=2N in chain order (even p:

@@ -1,4 +1,4 @@
-//! The node-level mass model (MODEL.md, "Mass model"; the paper's Table 2).
+//! The node-level mass model (`docs/model.md`, "Mass model"; the paper's Table 2).
 //!
 //! Every batten is a uniform rod between its nodes with an actuator unit as a point mass at
 //! its midpoint; every diagonal a uniform rod; every hinge a point mass at its node. Each

@@ -1,4 +1,4 @@
-//! The free-floating VGT structural model of `shared/design/MODEL.md`.
+//! The free-floating VGT structural model of `docs/model.md`.
 //!
 //! - [`bay`]: one double-octahedral bay in closed form from its governing vector d.
 //! - [`chain`]: N bays stacked from the free endplane's pose: every node and plane pose.

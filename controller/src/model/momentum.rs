@@ -1,12 +1,12 @@
 //! Mass properties and momentum of the whole structure from its nodes.
 //!
-//! Every member's linear and angular momentum is bilinear in its end nodes (MODEL.md's rod
+//! Every member's linear and angular momentum is bilinear in its end nodes (`docs/model.md`'s rod
 //! formula; a midpoint mass c = (a+b)/2 gives M c×ċ = M/4 (a+b)×(ȧ+ḃ)). So the structure has
 //! a symmetric node weight matrix W with `P = Σ μ_n ẋ_n` (μ_n = Σ_n' W_nn') and
 //! `L = Σ_nn' W_nn' x_n × ẋ_n'`. Writing the lever `g_n = Σ_n' W_nn' ρ_n'` (ρ = x − c) gives
 //! `L_c = Σ_n g_n × ẋ_n` and the inertia `I_c = −Σ_n [g_n]× [ρ_n]×`, which the Jacobians use.
 //!
-//! [`member_momentum`] evaluates MODEL.md's formulas member by member instead: it is the
+//! [`member_momentum`] evaluates `docs/model.md`'s formulas member by member instead: it is the
 //! independent audit of everything built on W.
 
 use super::mass::MassModel;
@@ -86,7 +86,7 @@ impl MassProperties {
 }
 
 /// Linear momentum P and angular momentum L about the origin, member by member from
-/// MODEL.md's formulas (rods, midpoint masses, hinges).
+/// `docs/model.md`'s formulas (rods, midpoint masses, hinges).
 pub fn member_momentum(
     model: &MassModel,
     nodes: &[Vector3<f64>],

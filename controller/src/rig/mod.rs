@@ -156,7 +156,7 @@ impl Rig {
     }
 
     /// Actuator travel per encoder pulse (the screw turns `screw_turns_per_motor_turn`
-    /// times per motor turn; MODEL.md reads the gear "step-up 1:3" that way).
+    /// times per motor turn; `docs/model.md` reads the gear "step-up 1:3" that way).
     pub fn metres_per_pulse(&self) -> f64 {
         self.motor.screw_pitch_m * self.motor.screw_turns_per_motor_turn
             / f64::from(self.motor.encoder_pulses_per_rev)

@@ -3,7 +3,7 @@
 //! what the approved commands predict). The `supervisor` process is a thin iceoryx2 loop
 //! around it; nothing here does I/O.
 //!
-//! # Timing (one step ahead, ARCHITECTURE.md)
+//! # Timing (one step ahead, `docs/model.md`)
 //!
 //! The actuator proxy publishes `ActuatorState(k)` at the start of step k. The simulator
 //! answers with `JointRates(step k+1, source_step k)`: the rates for step k+1 and the lengths
