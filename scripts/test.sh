@@ -13,3 +13,8 @@ cargo clippy --workspace --all-targets --all-features -- -D warnings
 # rt_tests launches the other crates' binaries: build them all first.
 cargo build --workspace --bins
 cargo test --workspace
+# The controller's examples, the programs a newcomer runs first: each must still
+# run to its end, not just compile.
+cargo run --quiet -p controller --example generalized_jacobian
+cargo run --quiet -p controller --example ik_step
+cargo run --quiet -p controller --example offline_docking
