@@ -58,7 +58,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     println!("\ngeneralized Jacobian J (rows x, y, z [m/m], φ, θ [rad/m]; columns l̇ bay-major):");
     for i in 0..5 {
-        let row: Vec<String> = (0..joints).map(|c| format!("{:6.2}", j_gen[(i, c)])).collect();
+        let row: Vec<String> = (0..joints)
+            .map(|c| format!("{:6.2}", j_gen[(i, c)]))
+            .collect();
         println!("  {}", row.join(" "));
     }
 

@@ -37,7 +37,10 @@ fn apply(j: &TaskMatrix, rates: &JointVector) -> Vec<f64> {
 
 /// Largest |a_i − b_i|.
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f64::max)
 }
 
 /// Euclidean norm.
@@ -88,7 +91,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // 1. Eq. 9 without the null-space term: the minimum-norm l̇ = J⁺ẋ.
     let l_mp = solve_eq9(&j, &x_dot, None, Tolerance::Default)?;
-    println!("\nMoore-Penrose l̇ = J⁺ẋ [mm/s, bay-major]:\n  {}", mm_per_s(&l_mp));
+    println!(
+        "\nMoore-Penrose l̇ = J⁺ẋ [mm/s, bay-major]:\n  {}",
+        mm_per_s(&l_mp)
+    );
     println!(
         "  |l̇| = {:.3} mm/s; residual max|J l̇ − ẋ| = {:.1e}",
         l_mp.norm() * 1e3,

@@ -4,7 +4,9 @@
 /// A configuration value that breaks its rule.
 #[derive(Clone, Debug, PartialEq)]
 pub struct InvalidKey {
+    /// The key as written in the file, dotted (`actuator.stroke_m`).
     pub key: &'static str,
+    /// What the value breaks (includes the value).
     pub reason: String,
 }
 

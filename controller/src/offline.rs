@@ -13,14 +13,20 @@ use nalgebra::Vector3;
 /// What a finished run reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Summary {
+    /// How the run ended ([`Outcome::Timeout`] until it does).
     pub outcome: Outcome,
+    /// Steps the plant executed (the final, finishing step is planned but not executed).
     pub steps: u64,
+    /// Simulated time at the finishing step, s.
     pub simulated_s: f64,
+    /// Position error at the last step, m (largest over the scenario's ports).
     pub position_error_m: f64,
+    /// Angle error at the last step, rad (largest over the scenario's ports).
     pub angle_error_rad: f64,
     /// Smallest distance of any actuator from its nearer soft limit over the run, m.
     pub tightest_stroke_margin_m: f64,
-    /// Smallest σ_min of the main task met in stage 2.
+    /// Smallest σ_min of the main task's generalized Jacobian (actuator rates) met in
+    /// stage 2; infinite when stage 2 never ran.
     pub smallest_sigma: f64,
     /// Largest |rate| commanded, m/s.
     pub fastest_rate_m_per_s: f64,

@@ -15,20 +15,37 @@ use std::io::{self, Write};
 /// One row's values.
 #[derive(Clone, Copy, Debug)]
 pub struct Row<'a> {
+    /// `t_s`: the start of the step, s since the run's start.
     pub t_s: f64,
+    /// `stage`: 1 approach (no inverse kinematics), 2 inverse kinematics
+    /// ([`Stage`](crate::control::Stage) as `u8`).
     pub stage: u8,
+    /// `len_K_J_m`: actuator lengths at the step's start, bay-major, m.
     pub lengths_m: &'a [f64],
+    /// `rate_K_J_m_per_s`: the actuator rates commanded for the step, bay-major, m/s.
     pub rates_m_per_s: &'a [f64],
+    /// `node_P_J_{x,y,z}_m`: every node, chain order (index 3p + j), inertial, m.
     pub nodes_m: &'a [Vector3<f64>],
-    /// The docking plane's port (centre, approach axis); NaN columns when there is none.
+    /// The docking plane's port (centre in m, unit approach axis), inertial; NaN columns
+    /// when there is none.
     pub port: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// `pos_err_m`: largest centroid-to-port distance over the scenario's ports, m.
     pub pos_err_m: f64,
+    /// `angle_err_rad`: largest angle between an outward normal and its port's axis, rad.
     pub angle_err_rad: f64,
+    /// `sigma_min`: smallest singular value of the main task's generalized Jacobian, in
+    /// actuator rates (infinite in stage 1).
     pub sigma_min: f64,
+    /// `sigma_min_fixed`: the same for the fixed-base Jacobian (free endplane held).
     pub sigma_min_fixed: f64,
+    /// `manipulability`: √det(J Jᵀ) of the main task's generalized Jacobian.
     pub manipulability: f64,
+    /// `speed_scale`: the factor the rates were scaled by to the rated speed (1: none).
     pub speed_scale: f64,
+    /// `locked_joints`: actuators held at a stroke limit this step.
     pub locked_joints: usize,
+    /// `clearance_m`: smallest centroid-to-obstacle-surface distance, m (infinite without
+    /// obstacles).
     pub clearance_m: f64,
 }
 
@@ -115,17 +132,28 @@ impl<W: Write> Recorder<W> {
 /// A log read back: its header and rows of numbers.
 #[derive(Clone, Debug)]
 pub struct Log {
+    /// The header's column names, in order ([`header`]).
     pub columns: Vec<String>,
+    /// One entry per line after the header, one value per column (NaN and `inf` as
+    /// written).
     pub rows: Vec<Vec<f64>>,
 }
 
 /// Why a log cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
+    /// Not even a header line.
     #[error("log is empty")]
     Empty,
+    /// A line that is not one number per column.
     #[error("log line {line}: {reason}")]
-    Line { line: usize, reason: String },
+    Line {
+        /// 1-based line number in the file (the header is line 1).
+        line: usize,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A column the reader asked for is not in the header (its name carried).
     #[error("log has no column `{0}`")]
     MissingColumn(String),
 }

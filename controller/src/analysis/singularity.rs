@@ -144,10 +144,14 @@ pub enum JacobianKind {
 /// Why an analysis failed.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
 pub enum SearchError {
+    /// A configuration the model cannot build (outside a bay's workspace, lengths
+    /// unreachable, wrong count).
     #[error("model: {0}")]
     Model(#[from] ModelError),
+    /// A decomposition or classification refused its input (also [`LinalgError`]s, wrapped).
     #[error("linear algebra: {0}")]
     Ik(#[from] IkError),
+    /// A [`SearchConfig`] value out of its domain (the text names it).
     #[error("invalid search parameter: {0}")]
     Invalid(&'static str),
 }
@@ -272,8 +276,13 @@ pub fn task_jacobian_d(
 /// The three task Jacobians in actuator rates l̇, with the port on the docking plane.
 #[derive(Clone, Debug)]
 pub struct TaskJacobians {
+    /// `J_gen`: the generalized Jacobian, free endplane's reaction eliminated with P = 0 and
+    /// L = 0 (Eqs. 4-8c).
     pub generalized: TaskMatrix,
+    /// `J_fix`: the free endplane held still (a VGT on a fixed platform).
     pub fixed_base: TaskMatrix,
+    /// `J_pk`: the free endplane's attitude held, its position following from the fixed
+    /// centre of mass: Eq. 21a's J_d.
     pub pseudokinematic: TaskMatrix,
 }
 
@@ -300,26 +309,31 @@ impl TaskJacobians {
     }
 }
 
-/// A configuration classified: both classifications of `classify_singularity` (against the
-/// fixed-base and against the pseudokinematic J_d) and every singular value.
+/// A configuration classified: both classifications of [`classify_singularity`] (J_gen
+/// against J_fix, and J_gen against J_pk) and every singular value.
 #[derive(Clone, Debug)]
 pub struct Analysis {
+    /// The task of the docking plane whose Jacobians were classified.
     pub task: Task,
+    /// The configuration (free endplane at the identity).
     pub chain: ChainPose,
-    /// Actuator lengths, bay-major.
+    /// Actuator lengths, bay-major, m.
     pub lengths: Vec<f64>,
-    /// J_gen against the fixed-base J_d.
+    /// J_gen against J_fix. Its `pseudokinematic` field holds J_fix's summary (the report
+    /// names its second Jacobian after Eq. 21a's J_d whatever is passed).
     pub report: SingularityReport,
-    /// J_gen against the pseudokinematic J_d.
+    /// J_gen against J_pk (Eq. 21a's J_d).
     pub pseudokinematic_report: SingularityReport,
-    /// Singular values (descending) of J_gen, J_fix and J_pk, in actuator rates.
+    /// Singular values of J_gen, descending, in actuator rates.
     pub generalized_sv: Vec<f64>,
+    /// Singular values of J_fix, descending, in actuator rates.
     pub fixed_base_sv: Vec<f64>,
+    /// Singular values of J_pk, descending, in actuator rates.
     pub pseudokinematic_sv: Vec<f64>,
 }
 
 impl Analysis {
-    /// The class against the fixed-base J_d.
+    /// The class of J_gen against J_fix.
     pub fn class(&self) -> SingularityClass {
         self.report.class
     }
@@ -393,12 +407,14 @@ pub fn analyse_lengths(
 /// What to look for and where.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SearchConfig {
+    /// The task of the docking plane whose Jacobian is searched.
     pub task: Task,
     /// The Jacobian whose rank loss is sought: `Generalized` for dynamic singularities,
     /// `FixedBase` for kinematic ones.
     pub target: JacobianKind,
-    /// The soft stroke range every length must stay in.
+    /// Lower end of the soft stroke range every length must stay in, m.
     pub soft_min_m: f64,
+    /// Upper end of the soft stroke range, m.
     pub soft_max_m: f64,
     /// A singular point closer than this to a soft limit does not count as inside, m.
     pub min_clearance_m: f64,
@@ -508,15 +524,28 @@ pub enum AttemptResult {
     NotConverged,
     /// Reached a singular point of the target with some length outside the stroke range or
     /// closer to a limit than `min_clearance_m` (clearance in m, negative: outside).
-    OutsideStroke { lengths: Vec<f64>, clearance_m: f64 },
+    OutsideStroke {
+        /// The singular point's actuator lengths, bay-major, m.
+        lengths: Vec<f64>,
+        /// Smallest distance of any length from the nearer soft limit, m (negative:
+        /// outside the range).
+        clearance_m: f64,
+    },
     /// Reached a singular point inside where J_fix or J_pk is (nearly) singular too
     /// (σ_min/σ_max of J_gen, J_fix, J_pk).
     NotDynamic {
+        /// The singular point's actuator lengths, bay-major, m.
         lengths: Vec<f64>,
+        /// σ_min/σ_max of J_gen, J_fix and J_pk there.
         inverse_conditions: [f64; 3],
     },
     /// Accepted (an entry of `found`, unless it duplicates an earlier one).
-    Found { lengths: Vec<f64>, duplicate: bool },
+    Found {
+        /// The singular point's actuator lengths, bay-major, m.
+        lengths: Vec<f64>,
+        /// True when an earlier attempt already found this point (within 0.1 mm).
+        duplicate: bool,
+    },
 }
 
 /// How a refinement started.
@@ -531,10 +560,13 @@ pub enum StartKind {
 /// One refinement.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Attempt {
+    /// The sample it started from (index in the low-discrepancy sequence).
     pub start_sample: usize,
+    /// Whether it started at the sample itself or at the box-constrained minimum near it.
     pub kind: StartKind,
     /// σ_min/σ_max of the target where the refinement started.
     pub start_inverse_condition: f64,
+    /// What the refinement ended in.
     pub result: AttemptResult,
 }
 

@@ -24,15 +24,21 @@ const PATH_CHECKS: usize = 8;
 /// Where stage 1 should bring a plane: `standoff` before `port` along its axis.
 #[derive(Clone, Copy, Debug)]
 pub struct ApproachGoal {
+    /// The passive plane to bring near the port (N: the docking plane; 0: the free
+    /// endplane, dual docking).
     pub plane: usize,
+    /// The port it approaches.
     pub port: Port,
+    /// Stage 1 aims at the point this far before the port's centre along its axis, m.
     pub standoff_m: f64,
 }
 
 /// The joint-space target of stage 1.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ApproachPlan {
+    /// The target actuator lengths, bay-major, m (the first `joints` are used).
     pub lengths: [f64; MAX_JOINTS],
+    /// Number of actuators, 3N.
     pub joints: usize,
     /// The cost it reached (see `cost`): below ~1 the plane(s) end within ~10 cm and 6°.
     pub cost: f64,
@@ -41,9 +47,14 @@ pub struct ApproachPlan {
 /// Limits a candidate must respect.
 #[derive(Clone, Copy, Debug)]
 pub struct ApproachLimits<'a> {
+    /// Lower end of the soft stroke range, m.
     pub soft_min_m: f64,
+    /// Upper end of the soft stroke range, m.
     pub soft_max_m: f64,
+    /// How far inside the soft range every target length must stay, m (the scenario's
+    /// `ik.stroke_margin_m`, so stage 2 starts clear of its stroke avoidance).
     pub margin_m: f64,
+    /// Obstacles every passive plane's centroid must keep clear of along the path.
     pub obstacles: &'a [Obstacle],
 }
 

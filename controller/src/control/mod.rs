@@ -90,14 +90,22 @@ impl Outcome {
 /// Why a step could not be computed at all.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
 pub enum ControlError {
+    /// The model could not follow the lengths (outside a bay's workspace, Newton failed,
+    /// wrong count).
     #[error("model: {0}")]
     Model(#[from] ModelError),
+    /// A solver refused its input.
     #[error("inverse kinematics: {0}")]
     Ik(#[from] crate::ik::IkError),
+    /// A level's rows would exceed [`MAX_TASK_ROWS`](crate::capacity::MAX_TASK_ROWS).
     #[error("the scenario's task stack exceeds the solver's capacity")]
     TooManyTaskRows,
+    /// Stage 1's search found no candidate inside the soft range less the margin (and
+    /// clear of the obstacles).
     #[error("stage 1 found no approach inside the stroke limits (and clear of obstacles)")]
     NoApproach,
+    /// The scenario lacks what its kind needs: a port (also returned for a self-motion
+    /// scenario without its `pattern`).
     #[error("scenario kind needs a port it does not have")]
     MissingPort,
 }
@@ -107,7 +115,9 @@ pub enum ControlError {
 pub struct Command {
     /// Actuator rates for the step, m/s (bay-major), `joints` of them.
     pub rates: [f64; MAX_JOINTS],
+    /// Number of actuators, 3N: the used length of `rates`.
     pub joints: usize,
+    /// The stage this step belongs to.
     pub stage: Stage,
     /// Largest position error over the scenario's ports (or held planes), m.
     pub position_error_m: f64,
@@ -132,11 +142,16 @@ pub struct Command {
 /// Rig limits the controller respects.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits {
+    /// Lower end of the soft stroke range, m (`actuator.soft_min_length_m`).
     pub soft_min_m: f64,
+    /// Upper end of the soft stroke range, m (`actuator.soft_max_length_m`).
     pub soft_max_m: f64,
+    /// Actuator speed at the motor's rated speed, m/s
+    /// ([`Rig::rated_actuator_speed_m_per_s`]).
     pub rated_speed_m_per_s: f64,
+    /// Control period: every rate is constant for this long, s (`control.period_s`).
     pub period_s: f64,
-    /// What the encoders resolve (one pulse): measured lengths are no closer than this.
+    /// What the encoders resolve (one pulse), m: measured lengths are no closer than this.
     pub length_resolution_m: f64,
 }
 

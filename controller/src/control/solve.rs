@@ -43,7 +43,10 @@ pub struct Workspace {
 /// (self-motion).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Holds {
+    /// The passive plane kept still (its twist zero, lowest level), if any.
     pub still: Option<usize>,
+    /// (passive plane, port at its start pose) held by the docking task: the docking plane
+    /// first, then the free endplane (self-motion).
     pub ports: [Option<(usize, Port)>; 2],
 }
 
@@ -378,7 +381,7 @@ fn solve_once(
 
 /// Eqs. 21-23 with the free endplane's angular velocity ω_0 prescribed. Its linear
 /// velocity is eliminated first with P = 0 (v_0 = ω_0 × (r_0 − c) − Σμ J_n ḋ / M), which
-/// leaves J_0 = [−[r_N − c]× ; map] (5×3), J_d = the docking task with only the centre of
+/// leaves `J_0 = [−[r_N − c]× ; map]` (5×3), J_d = the docking task with only the centre of
 /// mass's reaction (5×3N), H_0 = I_c and H_d = the angular momentum rows.
 #[allow(clippy::too_many_arguments)]
 fn pseudokinematic(

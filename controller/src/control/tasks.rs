@@ -13,7 +13,11 @@ use nalgebra::Vector3;
 /// One level under construction: `rows × 3N` Jacobian and its task rate.
 #[derive(Clone, Debug, Default)]
 pub struct Level {
+    /// The level's Jacobian, `rows × 3N`, in governing-vector rates ḋ as built (the solve
+    /// converts it to actuator rates l̇).
     pub jacobian: TaskMatrix,
+    /// The task rate the level must produce, `rows × 1` (m/s for positions, rad/s for
+    /// angles).
     pub rate: TaskVector,
     /// This level corrects the main task's motion (obstacle avoidance): it keeps the
     /// planes clear only at the full share of that motion, so the speed fit scales the two

@@ -613,7 +613,7 @@ fn finish<const R1: usize, const R2: usize>(
 
 /// Replaces column `j` by a unit vector orthogonal to columns `0..j`, which are
 /// orthonormal. The unit basis vector with the largest residual is the best-conditioned
-/// start: its residual norm² is 1 − Σ_l w[i,l]², at least (len − j)/len > 0.
+/// start: its residual norm² is `1 − Σ_l w[i,l]²`, at least (len − j)/len > 0.
 fn complete_column<const R: usize>(w: &mut ViewMut<'_, R>, j: usize) {
     let len = w.nrows();
     let residual =

@@ -43,8 +43,9 @@ pub struct BayPose {
     pub active_node_jacobians: [Matrix3<f64>; 3],
     /// ∂l/∂d (row j: actuator j).
     pub length_jacobian: Matrix3<f64>,
-    /// Ω(d): relative angular velocity of the top frame = Ω ḋ, bottom-frame coordinates.
-    /// From Ṙ Rᵀ = 2(ṅ nᵀ − n ṅᵀ) follows ω = 2 n × ṅ = 2 n × ḋ / |d|, so Ω = 2 [n]× / |d|.
+    /// Ω(d): the top frame's angular velocity relative to the bottom one is Ω ḋ, in
+    /// bottom-frame coordinates (rad/s per m/s). From `Ṙ Rᵀ = 2(ṅ nᵀ − n ṅᵀ)` follows
+    /// `ω = 2 n × ṅ = 2 n × ḋ / |d|`, so `Ω = 2 [n]× / |d|` (Eq. 2's ᴬP_k = R_{k−1} Ω_k).
     pub angular_map: Matrix3<f64>,
 }
 

@@ -119,9 +119,11 @@ pub struct FreeFloating {
     relative_angular: [Matrix3<f64>; MAX_BAYS],
     /// (∂l_k/∂d_k)⁻¹ per bay, for actuator-rate coordinates.
     inverse_length_jacobian: [Matrix3<f64>; MAX_BAYS],
-    /// Fixed-base linear momentum per joint rate: Σ μ_n J_n (paper: the P part of H_k).
+    /// Fixed-base linear momentum per joint rate: `Σ μ_n J_n` (the P part of the paper's
+    /// H_k, Eq. 3).
     pub linear_momentum: BlockRow,
-    /// Fixed-base angular momentum about c per joint rate: Σ [g_n]× J_n (paper's H_k).
+    /// Fixed-base angular momentum about c per joint rate: `Σ [g_n]× J_n` (the L part of
+    /// the paper's H_k, Eq. 3).
     pub angular_momentum: BlockRow,
     /// ω_0 = reaction_angular · ḋ (paper's −H_0⁻¹ H_k, Eq. 4).
     pub reaction_angular: BlockRow,

@@ -13,25 +13,35 @@ pub use crate::capacity::MAX_MEMBERS;
 /// Component masses, kg.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ComponentMasses {
+    /// Every batten, passive or active, as a uniform rod between its two nodes, kg.
     pub batten_kg: f64,
+    /// Motor unit (with encoder, driven) of an active-plane batten, a point mass at the
+    /// batten's midpoint, kg.
     pub active_actuator_unit_kg: f64,
+    /// Motor unit (without encoder, never driven) of a passive-plane batten, a point mass
+    /// at the batten's midpoint, kg.
     pub passive_actuator_unit_kg: f64,
+    /// Every diagonal, as a uniform rod, kg.
     pub diagonal_kg: f64,
+    /// Every hinge, a point mass at its node, kg.
     pub hinge_kg: f64,
 }
 
 /// One member between nodes a and b.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Member {
+    /// First end node (chain-order index, `node_index`).
     pub a: usize,
+    /// Second end node (chain-order index).
     pub b: usize,
-    /// Uniform rod mass between a and b.
+    /// Uniform rod mass between a and b, kg.
     pub rod_kg: f64,
-    /// Point mass at the midpoint (the actuator unit; zero for diagonals).
+    /// Point mass at the midpoint (the actuator unit; zero for diagonals), kg.
     pub midpoint_kg: f64,
-    /// This member's entries of the node weight matrix W (see `momentum`): W_aa = W_bb =
-    /// rod/3 + midpoint/4 and W_ab = rod/6 + midpoint/4.
+    /// This member's diagonal entries of the node weight matrix W (see
+    /// [`momentum`](super::momentum)): W_aa = W_bb = rod/3 + midpoint/4, kg.
     pub own_weight_kg: f64,
+    /// This member's off-diagonal entry of W: W_ab = W_ba = rod/6 + midpoint/4, kg.
     pub cross_weight_kg: f64,
 }
 
@@ -141,12 +151,12 @@ impl MassModel {
         &self.members[..self.member_count]
     }
 
-    /// Point mass of every hinge.
+    /// Point mass of every hinge, kg.
     pub fn hinge_kg(&self) -> f64 {
         self.hinge_kg
     }
 
-    /// Total mass.
+    /// Total mass M of the structure, kg.
     pub fn total_kg(&self) -> f64 {
         self.total_kg
     }

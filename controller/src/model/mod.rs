@@ -31,7 +31,9 @@ use nalgebra::{Matrix3, Vector3};
 /// The structure a rig describes: bay shape and mass model for N bays.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VgtModel {
+    /// The shape every bay shares: passive batten s_p and diagonal L_d.
     pub geometry: BayGeometry,
+    /// The node-level mass model of the N bays (members and hinges, Table 2).
     pub mass: MassModel,
 }
 

@@ -16,14 +16,16 @@ use nalgebra::{Matrix3, Vector3};
 /// Total mass, centre of mass, inertia about it, and the per-node weights the Jacobians need.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MassProperties {
+    /// Total mass M, kg.
     pub total_kg: f64,
-    /// Centre of mass c, same frame as the nodes.
+    /// Centre of mass c, m, same frame as the nodes.
     pub centre: Vector3<f64>,
-    /// Inertia tensor about c.
+    /// Inertia tensor I_c about c, kg·m², same frame as the nodes.
     pub inertia: Matrix3<f64>,
-    /// μ_n, see the module doc.
+    /// μ_n per node (chain order), kg: the mass that moves with node n in P (module doc).
     pub node_mass: [f64; MAX_NODES],
-    /// g_n, see the module doc.
+    /// Lever g_n = Σ_n' W_nn' ρ_n' per node (chain order), kg·m: L_c = Σ g_n × ẋ_n (module
+    /// doc).
     pub lever: [Vector3<f64>; MAX_NODES],
 }
 

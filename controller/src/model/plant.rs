@@ -152,7 +152,7 @@ impl Plant {
         self.max_substep_m = metres;
     }
 
-    /// Simulated time since the start.
+    /// Simulated time since the start, s.
     pub fn time_s(&self) -> f64 {
         self.time_s
     }

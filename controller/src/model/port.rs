@@ -78,8 +78,8 @@ impl Port {
     /// Writes the 5 × 3N docking-task Jacobian of passive plane `plane` (Eqs. 8-8c) into
     /// rows `row0..row0+5` of `out`, in governing-vector rates ḋ, and returns the current
     /// state. The plane's outward normal is used (for the free endplane, −z of its frame).
-    /// `reference` picks the generalized (free-floating) Jacobian or the fixed-base J_d of
-    /// Eq. 21a.
+    /// `reference` picks the generalized (free-floating) Jacobian or the fixed-base one
+    /// (free endplane held; not Eq. 21a's J_d, see [`Reference::FixedBase`]).
     pub fn task_jacobian<const R: usize, const C: usize>(
         &self,
         chain: &ChainPose,
@@ -107,8 +107,8 @@ impl Port {
         state
     }
 
-    /// The 2×3 map from the plane's angular velocity to (φ̇, θ̇): ṅ_e = ω × n_e = −[n_e]× ω
-    /// (Eq. 7), taken into the port frame, then Eq. 25.
+    /// The 2×3 map from the plane's angular velocity to (φ̇, θ̇): `ṅ_e = ω × n_e = −[n_e]× ω`
+    /// (Eqs. 7-7a), taken into the port frame, then Eq. 25's Φ̄.
     pub fn normal_rate_map(&self, state: &DockingState, normal: &Vector3<f64>) -> Matrix2x3<f64> {
         angle_rate_map(state.control[3], state.control[4])
             * self.rotation.transpose()

@@ -97,12 +97,13 @@ impl FloatingState {
         &self.chain
     }
 
-    /// The free endplane's attitude.
+    /// The free endplane's attitude q_0 (inertial ← free endplane), the quaternion the plant
+    /// integrates with q̇_0 = ½ q_0 ⊗ ω_b.
     pub fn attitude(&self) -> &UnitQuaternion<f64> {
         &self.attitude
     }
 
-    /// The (fixed) centre of mass.
+    /// The centre of mass c, inertial, m: fixed for the whole run (P = 0).
     pub fn centre_of_mass(&self) -> &Vector3<f64> {
         &self.centre
     }

@@ -20,12 +20,19 @@ pub const PAPER_RIG_TOML: &str = include_str!("../../../config/rig.toml");
 pub struct Rig {
     /// Number of bays N (1..=16).
     pub bays: usize,
+    /// `[geometry]`: the fixed member lengths s_p and L_d.
     pub geometry: Geometry,
+    /// `[actuator]`: the active battens' stroke and the ranges kept.
     pub actuator: Actuator,
+    /// `[mass]`: the component masses of Table 2.
     pub mass: Mass,
+    /// `[motor]`: the servo, encoder, gear and ball screw of Table 3.
     pub motor: Motor,
+    /// `[drive]`: the drive chain's ramp, following-error limit and watchdog.
     pub drive: Drive,
+    /// `[control]`: the control period.
     pub control: Control,
+    /// `[supervisor]`: the supervisor's thresholds.
     pub supervisor: SupervisorLimits,
 }
 
@@ -33,9 +40,9 @@ pub struct Rig {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Geometry {
-    /// s_p: battens of the passive planes.
+    /// s_p: battens of the passive planes (fixed), m.
     pub passive_batten_length_m: f64,
-    /// L_d: every diagonal.
+    /// L_d: every diagonal (fixed), m.
     pub diagonal_length_m: f64,
 }
 
@@ -43,10 +50,16 @@ pub struct Geometry {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Actuator {
+    /// Length fully retracted, m: encoder count 0 on the bus.
     pub min_length_m: f64,
+    /// Travel from `min_length_m` to full extension, m.
     pub stroke_m: f64,
+    /// Lower end of the range the controller and the supervisor keep, m (≥ `min_length_m`).
     pub soft_min_length_m: f64,
+    /// Upper end of that range, m (≤ `min_length_m + stroke_m`).
     pub soft_max_length_m: f64,
+    /// The member's limiter, m: the supervisor stops beyond it (≥ `min_length_m +
+    /// stroke_m`).
     pub mechanical_max_length_m: f64,
 }
 
@@ -54,10 +67,15 @@ pub struct Actuator {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Mass {
+    /// Every batten, a uniform rod (ball screw, ball unit and pipe unit), kg.
     pub batten_kg: f64,
+    /// Motor with encoder at an active batten's midpoint (driven), kg.
     pub active_actuator_unit_kg: f64,
+    /// Motor without encoder at a passive batten's midpoint (never driven), kg.
     pub passive_actuator_unit_kg: f64,
+    /// Every diagonal, a uniform rod, kg.
     pub diagonal_kg: f64,
+    /// Every hinge, a point mass at its node, kg.
     pub hinge_kg: f64,
 }
 
@@ -65,12 +83,20 @@ pub struct Mass {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Motor {
+    /// Rated power, W (Table 3; recorded, not used by the code).
     pub rated_power_w: f64,
+    /// Rated torque, N·m (Table 3's 3.0 kg·cm; recorded, not used by the code).
     pub rated_torque_n_m: f64,
+    /// Rated current, A (Table 3; recorded, not used by the code).
     pub rated_current_a: f64,
+    /// Rated motor speed, rad/s (55 rpm): with the gear and screw, the fastest actuator
+    /// rate ([`Rig::rated_actuator_speed_m_per_s`]).
     pub rated_speed_rad_per_s: f64,
+    /// Encoder pulses per motor revolution.
     pub encoder_pulses_per_rev: u32,
+    /// Screw turns per motor turn (the gear "step-up 1:3" read as 3).
     pub screw_turns_per_motor_turn: f64,
+    /// Ball-screw lead: actuator travel per screw turn, m.
     pub screw_pitch_m: f64,
 }
 
@@ -78,8 +104,11 @@ pub struct Motor {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Drive {
+    /// Ramp the drives start with and decelerate to a stop with, m/s².
     pub acceleration_m_per_s2: f64,
+    /// Overflow: commanded minus encoder position beyond this faults the axis, m.
     pub following_error_limit_m: f64,
+    /// An axis decelerates to a stop when no valid command came for this long, s.
     pub watchdog_s: f64,
 }
 
@@ -87,6 +116,7 @@ pub struct Drive {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Control {
+    /// One control step, s: every actuator rate is constant for this long.
     pub period_s: f64,
 }
 
@@ -155,7 +185,7 @@ impl Rig {
         3 * self.bays
     }
 
-    /// Actuator travel per encoder pulse (the screw turns `screw_turns_per_motor_turn`
+    /// Actuator travel per encoder pulse, m (the screw turns `screw_turns_per_motor_turn`
     /// times per motor turn; MODEL.md reads the gear "step-up 1:3" that way).
     pub fn metres_per_pulse(&self) -> f64 {
         self.motor.screw_pitch_m * self.motor.screw_turns_per_motor_turn
@@ -179,12 +209,12 @@ impl Rig {
         crate::model::VgtModel::new(self.bays, geometry, &masses).expect("validated bay count")
     }
 
-    /// Mid-stroke length: the paper's straight start configuration.
+    /// Mid-stroke length of the soft range, m: the paper's straight start configuration.
     pub fn mid_stroke_m(&self) -> f64 {
         (self.actuator.soft_min_length_m + self.actuator.soft_max_length_m) / 2.0
     }
 
-    /// Actuator speed at the motor's rated speed.
+    /// Actuator speed at the motor's rated speed, m/s.
     pub fn rated_actuator_speed_m_per_s(&self) -> f64 {
         self.motor.rated_speed_rad_per_s / std::f64::consts::TAU
             * self.motor.screw_turns_per_motor_turn

@@ -15,12 +15,25 @@ const MIN_BAY_CONDITIONING: f64 = 1e-3;
 /// Why a rig description is refused.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum RigError {
+    /// The file could not be read.
     #[error("cannot read rig file {path}: {reason}")]
-    Read { path: String, reason: String },
+    Read {
+        /// The path as given.
+        path: String,
+        /// The I/O error's text.
+        reason: String,
+    },
+    /// Not TOML, or a key missing, unknown or of the wrong type (the parser's text).
     #[error("rig file is not valid TOML for a rig: {0}")]
     Parse(String),
+    /// A value that breaks a rule.
     #[error("rig key `{key}`: {reason}")]
-    Invalid { key: &'static str, reason: String },
+    Invalid {
+        /// The key, dotted (`actuator.stroke_m`).
+        key: &'static str,
+        /// What the value breaks.
+        reason: String,
+    },
 }
 
 impl From<InvalidKey> for RigError {

@@ -53,15 +53,21 @@ pub enum Kind {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
+    /// A short name for logs and summaries (not empty).
     pub name: String,
+    /// One sentence on what the run does (optional in the file).
     #[serde(default)]
     pub description: String,
+    /// Which control scheme runs, and so which of the optional sections are required.
     pub kind: Kind,
-    /// Every actuator's length at the start (the straight configuration).
+    /// Every actuator's length at the start (the straight configuration), m; inside the
+    /// rig's soft range.
     pub start_length_m: f64,
-    /// The run stops with outcome "timeout" after this much simulated time.
+    /// The run stops with outcome "timeout" after this much simulated time, s.
     pub time_limit_s: f64,
+    /// `[tolerance]`: when a plane counts as docked.
     pub tolerance: Tolerance,
+    /// `[ik]`: stage 2's task rates, damping, stroke avoidance and stop rules.
     pub ik: IkSettings,
     /// The docking plane's port (all kinds but self-motion).
     pub docking_port: Option<PortSpec>,
@@ -69,6 +75,8 @@ pub struct Scenario {
     pub free_endplane_port: Option<PortSpec>,
     /// Stage 1 (docking kinds): a joint-space approach planned without inverse kinematics.
     pub approach: Option<Approach>,
+    /// `[[obstacle]]`: spheres the passive planes' centroids keep clear of (docking-obstacle;
+    /// at most [`MAX_OBSTACLES`](crate::capacity::MAX_OBSTACLES)).
     #[serde(default, rename = "obstacle")]
     pub obstacles: Vec<Obstacle>,
     /// Docking-obstacle: hold the free endplane still as the second-order task (Eq. 18).
@@ -84,6 +92,7 @@ pub struct Scenario {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PortSpec {
+    /// The port's centre, inertial, m: where the plane's centroid goes.
     pub centre_m: [f64; 3],
     /// Approach axis (need not be unit): the docked plane's outward normal.
     pub axis: [f64; 3],
@@ -100,7 +109,10 @@ impl PortSpec {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Tolerance {
+    /// Largest centroid-to-port-centre distance that counts as docked, m.
     pub position_m: f64,
+    /// Largest angle between the outward normal and the port's axis that counts as
+    /// docked, rad.
     pub angle_rad: f64,
 }
 
@@ -108,15 +120,17 @@ pub struct Tolerance {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IkSettings {
-    /// Errors shrink at this rate once close: the time to go is at least 1/gain.
+    /// Errors shrink at this rate once close, 1/s: the time to go is at least 1/gain.
     pub gain_per_s: f64,
-    /// Largest commanded speed of a port-bound centroid.
+    /// Largest commanded speed of a port-bound centroid, m/s.
     pub max_speed_m_per_s: f64,
-    /// Largest commanded rate of a normal's angles.
+    /// Largest commanded rate of a normal's angles (φ, θ), rad/s.
     pub max_angular_speed_rad_per_s: f64,
-    /// Stroke avoidance acts within this distance of a soft limit.
+    /// Stroke avoidance acts within this distance of a soft limit, m (stage 1's targets
+    /// also keep this far inside).
     pub stroke_margin_m: f64,
-    /// Null-space push at a soft limit.
+    /// Null-space push ḋ_r (Eq. 9, here in actuator rates) away from a soft limit: its size
+    /// at the limit, m/s.
     pub stroke_gain_m_per_s: f64,
     /// Damping switches on below this smallest singular value (of the actuator-rate task
     /// Jacobian, m/m and rad/m).
@@ -129,7 +143,8 @@ pub struct IkSettings {
     /// The run stops as singular when the task Jacobian's smallest singular value stays
     /// below this.
     pub singular_sigma: f64,
-    /// The run stops as unreachable when the error has not shrunk by 1% over this long.
+    /// The run stops as unreachable (or limit) when the error has not shrunk by 1% over
+    /// this long, s.
     pub stall_window_s: f64,
 }
 
@@ -138,7 +153,7 @@ pub struct IkSettings {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Approach {
-    /// Stage 1 aims at a point this far before the port along its axis.
+    /// Stage 1 aims at a point this far before the port along its axis, m.
     pub standoff_m: f64,
 }
 
@@ -146,11 +161,13 @@ pub struct Approach {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Obstacle {
+    /// The sphere's centre, inertial, m.
     pub centre_m: [f64; 3],
+    /// The sphere's radius, m.
     pub radius_m: f64,
-    /// Minimum distance between a centroid and the obstacle's surface.
+    /// Minimum distance between a centroid and the obstacle's surface, m.
     pub clearance_m: f64,
-    /// The avoidance task switches on within this distance of the surface.
+    /// The avoidance task (Eq. 19) switches on within this distance of the surface, m.
     pub influence_m: f64,
 }
 
@@ -159,10 +176,15 @@ pub struct Obstacle {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlanePattern {
+    /// The inner passive plane that moves, 1..=N−1.
     pub plane: usize,
+    /// Direction of the commanded velocity component, inertial (need not be unit).
     pub axis: [f64; 3],
+    /// Peak commanded speed, m/s.
     pub amplitude_m_per_s: f64,
+    /// Period of the sine, s.
     pub period_s: f64,
+    /// How long the pattern runs; the run ends with "pattern-completed" after it, s.
     pub duration_s: f64,
 }
 
@@ -171,8 +193,11 @@ pub struct PlanePattern {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RotationPattern {
+    /// Rotation axis, inertial (need not be unit).
     pub axis: [f64; 3],
+    /// Peak angular speed Φ̇_0, rad/s.
     pub amplitude_rad_per_s: f64,
+    /// Period of the sine, s.
     pub period_s: f64,
 }
 

@@ -7,14 +7,33 @@ use crate::rig::Rig;
 /// Why a scenario is refused.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
+    /// Neither a file nor a shipped scenario of that name.
     #[error("no scenario file {name} and no shipped scenario of that name (shipped: {shipped})")]
-    Unknown { name: String, shipped: String },
+    Unknown {
+        /// The name or path as given.
+        name: String,
+        /// The shipped scenarios' names, comma-separated.
+        shipped: String,
+    },
+    /// The file exists but could not be read.
     #[error("cannot read scenario file {path}: {reason}")]
-    Read { path: String, reason: String },
+    Read {
+        /// The path as given.
+        path: String,
+        /// The I/O error's text.
+        reason: String,
+    },
+    /// Not TOML, or a key missing, unknown or of the wrong type (the parser's text).
     #[error("scenario is not valid TOML for a scenario: {0}")]
     Parse(String),
+    /// A value that breaks a rule (also a section the scenario's kind requires, missing).
     #[error("scenario key `{key}`: {reason}")]
-    Invalid { key: &'static str, reason: String },
+    Invalid {
+        /// The key, dotted (`ik.gain_per_s`).
+        key: &'static str,
+        /// What the value breaks.
+        reason: String,
+    },
 }
 
 impl From<InvalidKey> for ScenarioError {
