@@ -40,8 +40,8 @@ mod process {
         TransportError,
     };
     use shared_types::{
-        ActuatorState, AxisStatus, Control, ControlCommand, JointRates, Reasons,
-        ScenarioStage, SupervisorMode, SupervisorStatus, Verdict, VerdictKind,
+        ActuatorState, AxisStatus, Control, ControlCommand, JointRates, Reasons, ScenarioStage,
+        SupervisorMode, SupervisorStatus, Verdict, VerdictKind,
     };
 
     use super::t;

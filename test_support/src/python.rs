@@ -41,8 +41,6 @@ pub fn check(modules: &[&str], distribution: &str, requirements: &Path) -> Resul
 /// A command running the script at `path` unbuffered, without writing bytecode beside it.
 pub fn command(path: &Path) -> Command {
     let mut cmd = Command::new(interpreter());
-    cmd.arg("-u")
-        .arg(path)
-        .env("PYTHONDONTWRITEBYTECODE", "1");
+    cmd.arg("-u").arg(path).env("PYTHONDONTWRITEBYTECODE", "1");
     cmd
 }
