@@ -131,9 +131,11 @@ pub struct SupervisorLimits {
     pub sigma_task_slow: f64,
     /// σ_min of the task Jacobian at or below this: held.
     pub sigma_task_stop: f64,
-    /// σ_min of J_d below this: rates scaled down.
+    /// σ_min of "J_d" below this: rates scaled down. The supervisor's J_d is the fixed-base
+    /// docking Jacobian (free endplane held, `Command::sigma_min_fixed`, payload
+    /// `sigma_min_jd`), not Eq. 21a's J_d.
     pub sigma_jd_slow: f64,
-    /// σ_min of J_d at or below this: held.
+    /// σ_min of "J_d" (as for `sigma_jd_slow`) at or below this: held.
     pub sigma_jd_stop: f64,
     /// Manipulability below this: rates scaled down.
     pub manipulability_slow: f64,
