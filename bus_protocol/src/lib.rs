@@ -14,8 +14,8 @@
 //! - [`registers`]: the register map (addresses, codes, flags, block encodings), the single
 //!   source in code of `docs/bus.md`;
 //! - [`rtu`]: Modbus RTU frame delimiting and CRC checks on top of `rmodbus`;
-//! - [`line`]: line settings and their timing (character time, 3.5-character silence), and the
-//!   OS glue fenced off here: serial ports and pseudo-terminal pairs;
+//! - [`line`](mod@line): line settings and their timing (character time, 3.5-character
+//!   silence), and the OS glue fenced off here: serial ports and pseudo-terminal pairs;
 //! - [`config_file`]: reading and checking the TOML files of the proxy and the emulator;
 //! - [`error`]: the errors of the line, of one transaction and of a configuration file.
 

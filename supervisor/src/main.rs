@@ -44,6 +44,9 @@ use tracing::{debug, error, info, warn};
 /// Every process of a run must use the same rig period, time scale, prefix and domain.
 /// Stops on SIGINT/SIGTERM or a shutdown request. Logs go to stderr (RUST_LOG=debug for every
 /// verdict). Exit status: 0 after an orderly stop, 1 on an IPC failure, 2 on bad input.
+// The doc comments below are clap's `--help` text, printed verbatim: `[supervisor]` is the
+// rig file's TOML section, not an intra-doc link, and escaping it would show in the help.
+#[allow(rustdoc::broken_intra_doc_links)]
 #[derive(Parser, Debug)]
 #[command(name = "supervisor", version, about, verbatim_doc_comment)]
 struct Cli {
