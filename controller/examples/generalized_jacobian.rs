@@ -58,8 +58,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     println!("\ngeneralized Jacobian J (rows x, y, z [m/m], φ, θ [rad/m]; columns l̇ bay-major):");
     for i in 0..5 {
+        // Entries that round to zero print as 0.00, whatever their sign.
+        let entry = |v: f64| if v.abs() < 0.005 { 0.0 } else { v };
         let row: Vec<String> = (0..joints)
-            .map(|c| format!("{:6.2}", j_gen[(i, c)]))
+            .map(|c| format!("{:6.2}", entry(j_gen[(i, c)])))
             .collect();
         println!("  {}", row.join(" "));
     }

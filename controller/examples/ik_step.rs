@@ -125,7 +125,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &solution.level_ranks[..solution.levels]
     );
     println!(
-        "  free endplane twist |J_0 l̇|: {:.3e} (Moore-Penrose) -> {:.1e} (task priority)",
+        "  free endplane twist |J_0 l̇| [m/s and rad/s]: {:.3e} (Moore-Penrose) -> {:.1e} (task priority)",
         norm(&apply(&j0, &l_mp)),
         norm(&apply(&j0, l_tp))
     );

@@ -21,7 +21,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scenario = Scenario::load("docking", &rig)?;
     println!("scenario `{}`: {}", scenario.name, scenario.description);
 
-    // `record` sees every `every`-th step (and the last): count the steps of each stage.
+    // `record` sees every `every`-th planned step (and the last): count them per stage. The
+    // last one finds the plane docked and commands nothing, so the plant executes one less.
     let (mut approach_rows, mut ik_rows) = (0u64, 0u64);
     let every = 1;
     let summary = simulate(&rig, &scenario, every, |row| {
@@ -39,8 +40,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         summary.steps,
         summary.simulated_s
     );
-    println!("  stage 1 (approach, no IK): {approach_rows} steps");
-    println!("  stage 2 (inverse kinematics): {ik_rows} steps");
+    println!("  steps planned in stage 1 (approach, no IK): {approach_rows}");
+    println!("  steps planned in stage 2 (inverse kinematics): {ik_rows}, the last one finishing");
     println!(
         "final error: {:.3} mm, {:.4} deg (tolerance {} mm, {:.2} deg)",
         summary.position_error_m * 1e3,
