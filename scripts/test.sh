@@ -18,6 +18,14 @@ if [ -n "$forbidden" ]; then
     exit 1
 fi
 cargo clippy --workspace --all-targets --all-features -- -D warnings
+# The API documentation builds without a warning (missing docs are denied in controller and
+# shared_types; math must not read as broken links).
+RUSTDOCFLAGS=-Dwarnings cargo doc --workspace --no-deps --all-features --quiet
 # rt_tests launches the other crates' binaries: build them all first.
 cargo build --workspace --bins
 cargo test --workspace
+# The controller's examples, the programs a newcomer runs first: each must still
+# run to its end, not just compile.
+cargo run --quiet -p controller --example generalized_jacobian
+cargo run --quiet -p controller --example ik_step
+cargo run --quiet -p controller --example offline_docking
