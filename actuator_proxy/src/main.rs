@@ -54,15 +54,8 @@ struct Cli {
     /// Rig description (TOML); the paper's rig is built in.
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,
-    /// Line speed in bits/s (overrides bus.baud).
-    #[arg(long)]
-    baud: Option<u32>,
-    /// Parity: none, even or odd (overrides bus.parity).
-    #[arg(long, value_parser = ["none", "even", "odd"])]
-    parity: Option<String>,
-    /// Stop bits: 1 or 2 (overrides bus.stop_bits; the default framing is 8N2).
-    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
-    stop_bits: Option<u8>,
+    #[command(flatten)]
+    line: bus_protocol::line::LineArgs,
     /// Length profile to drive (CSV: header t_s,l0_m,...,l11_m; lengths in metres)
     /// instead of joining the trio.
     #[arg(long, value_name = "FILE.csv", conflicts_with = "identify")]
@@ -155,8 +148,7 @@ fn main() -> ExitCode {
         },
         None => ProxyConfig::default(),
     };
-    cfg.bus
-        .override_with(cli.baud, cli.parity.as_deref(), cli.stop_bits);
+    cli.line.apply(&mut cfg.bus);
     if let Err(e) = cfg.validate("command line") {
         return fail(e);
     }

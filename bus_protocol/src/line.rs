@@ -49,30 +49,43 @@ impl Default for LineSettings {
     }
 }
 
-impl LineSettings {
-    /// Applies the command line's overrides (`--baud`, `--parity none|even|odd`,
-    /// `--stop-bits`) on top of the configured line; clap has checked the parity's spelling.
-    pub fn override_with(
-        &mut self,
-        baud: Option<u32>,
-        parity: Option<&str>,
-        stop_bits: Option<u8>,
-    ) {
-        if let Some(b) = baud {
-            self.baud = b;
+/// The command line's overrides of the configured line, the same for the bus master and the
+/// emulator (feature `cli`).
+#[cfg(feature = "cli")]
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
+pub struct LineArgs {
+    /// Line speed in bits/s (overrides bus.baud).
+    #[arg(long)]
+    pub baud: Option<u32>,
+    /// Parity: none, even or odd (overrides bus.parity).
+    #[arg(long, value_parser = ["none", "even", "odd"])]
+    pub parity: Option<String>,
+    /// Stop bits: 1 or 2 (overrides bus.stop_bits; the default framing is 8N2).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub stop_bits: Option<u8>,
+}
+
+#[cfg(feature = "cli")]
+impl LineArgs {
+    /// Applies the overrides on top of `line`; clap has checked the parity's spelling.
+    pub fn apply(&self, line: &mut LineSettings) {
+        if let Some(b) = self.baud {
+            line.baud = b;
         }
-        if let Some(p) = parity {
-            self.parity = match p {
+        if let Some(p) = self.parity.as_deref() {
+            line.parity = match p {
                 "none" => Parity::None,
                 "odd" => Parity::Odd,
                 _ => Parity::Even,
             };
         }
-        if let Some(sb) = stop_bits {
-            self.stop_bits = sb;
+        if let Some(sb) = self.stop_bits {
+            line.stop_bits = sb;
         }
     }
+}
 
+impl LineSettings {
     /// Checks the settings; the error names the offending key.
     pub fn validate(&self, section: &str) -> Result<(), LineError> {
         if !(300..=4_000_000).contains(&self.baud) {

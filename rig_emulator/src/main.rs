@@ -45,15 +45,8 @@ struct Cli {
     /// Serve this serial device instead of creating a pseudo-terminal pair.
     #[arg(long, value_name = "PATH")]
     device: Option<String>,
-    /// Line speed in bits/s (overrides the configuration's bus.baud).
-    #[arg(long)]
-    baud: Option<u32>,
-    /// Parity: none, even or odd (overrides bus.parity).
-    #[arg(long, value_parser = ["none", "even", "odd"])]
-    parity: Option<String>,
-    /// Stop bits: 1 or 2 (overrides bus.stop_bits; the default framing is 8N2).
-    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
-    stop_bits: Option<u8>,
+    #[command(flatten)]
+    line: bus_protocol::line::LineArgs,
     /// Write the ground truth (true lengths, encoders, node positions) to this CSV file
     /// every 0.1 s.
     #[arg(long, value_name = "FILE")]
@@ -132,8 +125,7 @@ fn main() -> ExitCode {
         },
         None => EmulatorConfig::default(),
     };
-    cfg.bus
-        .override_with(cli.baud, cli.parity.as_deref(), cli.stop_bits);
+    cli.line.apply(&mut cfg.bus);
     if let Err(e) = cfg.validate("command line", &rig) {
         return fail(e);
     }
