@@ -9,6 +9,7 @@ mod reach;
 mod simulate;
 mod singularity;
 mod status;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -155,6 +156,24 @@ enum Command {
         #[arg(long, default_value_t = 3.5)]
         time_scale: f64,
     },
+    /// Draw a run log (from `simulate --record` or `launch --record`): the truss's shape at
+    /// the start, moving and at the end, the time plots and an index.html with the summary,
+    /// in --out (default: RUN-report/ beside the log). Exit status 0: written; 1: the files
+    /// could not be written; 2: bad input (a missing column or a broken row, named).
+    Report {
+        /// The run log (CSV).
+        #[arg(value_name = "RUN.csv")]
+        log: PathBuf,
+        /// Directory to write the report into.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Rig description (TOML) of the run; default: the paper's 4-bay rig.
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+        /// The run's scenario, for its obstacles (default: the log's `# scenario:` line).
+        #[arg(long)]
+        scenario: Option<String>,
+    },
 }
 
 /// Which run on this host (several can share it).
@@ -245,6 +264,12 @@ fn main() -> ExitCode {
             rig.as_deref(),
             time_scale,
         ),
+        Command::Report {
+            log,
+            out,
+            rig,
+            scenario,
+        } => view::report(&log, out.as_deref(), rig.as_deref(), scenario.as_deref()),
     };
     match result {
         Ok(code) => code,
