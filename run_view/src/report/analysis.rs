@@ -87,8 +87,16 @@ fn moments(log: &RunLog) -> Vec<Moment> {
     };
     let rows = [
         ("1_start", "start".to_string(), 0),
-        ("2_moving", "moving, a third of the way".to_string(), at(1.0 / 3.0)),
-        ("3_moving", "moving, two thirds of the way".to_string(), at(2.0 / 3.0)),
+        (
+            "2_moving",
+            "moving, a third of the way".to_string(),
+            at(1.0 / 3.0),
+        ),
+        (
+            "3_moving",
+            "moving, two thirds of the way".to_string(),
+            at(2.0 / 3.0),
+        ),
         (end_label.0, end_label.1, last),
     ];
     rows.into_iter()

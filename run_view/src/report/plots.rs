@@ -165,11 +165,22 @@ fn value_range(segs: &[&[Vec<(f64, f64)>]], extra: &[f64], log: bool) -> Option<
 /// A panel saying why there is nothing to draw.
 fn message(area: &Area<'_>, title: &str, text: &str) -> Drawn {
     area.draw(&Rectangle::new(
-        [(10, 10), (WIDTH as i32 - 10, area.dim_in_pixel().1 as i32 - 10)],
+        [
+            (10, 10),
+            (WIDTH as i32 - 10, area.dim_in_pixel().1 as i32 - 10),
+        ],
         BLACK.mix(0.3),
     ))?;
-    area.draw_text(title, &("sans-serif", 18).into_font().color(&BLACK), (24, 18))?;
-    area.draw_text(text, &("sans-serif", 16).into_font().color(&BLACK), (24, 50))?;
+    area.draw_text(
+        title,
+        &("sans-serif", 18).into_font().color(&BLACK),
+        (24, 18),
+    )?;
+    area.draw_text(
+        text,
+        &("sans-serif", 16).into_font().color(&BLACK),
+        (24, 50),
+    )?;
     Ok(())
 }
 
@@ -316,7 +327,11 @@ fn errors(area: &Area<'_>, log: &RunLog) -> Drawn {
     )
 }
 
-fn axis_series(log: &RunLog, values: &[Vec<f64>], scale: f64) -> Vec<(String, RGBColor, Vec<Vec<(f64, f64)>>)> {
+fn axis_series(
+    log: &RunLog,
+    values: &[Vec<f64>],
+    scale: f64,
+) -> Vec<(String, RGBColor, Vec<Vec<(f64, f64)>>)> {
     (0..log.axes())
         .map(|i| {
             let c = Palette99::pick(i).to_rgba();
@@ -325,7 +340,9 @@ fn axis_series(log: &RunLog, values: &[Vec<f64>], scale: f64) -> Vec<(String, RG
                 RGBColor(c.0, c.1, c.2),
                 segments(
                     &log.t_s,
-                    values.iter().map(|r| r.get(i).copied().unwrap_or(f64::NAN) * scale),
+                    values
+                        .iter()
+                        .map(|r| r.get(i).copied().unwrap_or(f64::NAN) * scale),
                     false,
                 ),
             )
@@ -388,7 +405,11 @@ fn sigma(area: &Area<'_>, log: &RunLog, ctx: &RunContext) -> Drawn {
             log,
             "σ_min of J_d (free endplane held)",
             "σ_min",
-            &[("σ_min J_d", VALUE, segments(&log.t_s, v.iter().copied(), true))],
+            &[(
+                "σ_min J_d",
+                VALUE,
+                segments(&log.t_s, v.iter().copied(), true),
+            )],
             &[
                 ("scaled below", SLOW, l.sigma_jd_slow),
                 ("held at", STOP, l.sigma_jd_stop),
@@ -425,7 +446,12 @@ fn sigma(area: &Area<'_>, log: &RunLog, ctx: &RunContext) -> Drawn {
 }
 
 fn attitude(area: &Area<'_>, log: &RunLog, d: &Derived) -> Drawn {
-    let names = ["roll (about x)", "pitch (about y)", "yaw (about z)", "total"];
+    let names = [
+        "roll (about x)",
+        "pitch (about y)",
+        "yaw (about z)",
+        "total",
+    ];
     let colors = [VALUE, SECOND, SLOW, BLACK];
     let series: Vec<_> = (0..4)
         .map(|k| {
@@ -514,7 +540,10 @@ fn verdicts(area: &Area<'_>, log: &RunLog) -> Drawn {
                     .collect();
                 let n = pts.len();
                 chart
-                    .draw_series(pts.into_iter().map(|p| Circle::new(p, size, color.filled())))?
+                    .draw_series(
+                        pts.into_iter()
+                            .map(|p| Circle::new(p, size, color.filled())),
+                    )?
                     .label(format!("{} ({n})", kind.as_str()))
                     .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled()));
             }

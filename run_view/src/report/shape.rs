@@ -240,7 +240,8 @@ fn draw_view(
         let tri: Vec<(f64, f64)> = (0..3).map(|j| at(3 * p + j)).collect();
         chart.draw_series(std::iter::once(Polygon::new(tri, color.mix(0.35).filled())))?;
     }
-    let line = |(a, b): (usize, usize), style: ShapeStyle| PathElement::new(vec![at(a), at(b)], style);
+    let line =
+        |(a, b): (usize, usize), style: ShapeStyle| PathElement::new(vec![at(a), at(b)], style);
     chart
         .draw_series(
             m.diagonal
@@ -308,7 +309,11 @@ fn draw_view(
     }
     // A one-metre scale bar in the lower left corner (10 cm on a view too small for it).
     let (x0, y0) = (cu - 0.92 * half, cv - 0.9 * half);
-    let (bar, bar_text) = if half > 0.65 { (1.0, "1 m") } else { (0.1, "10 cm") };
+    let (bar, bar_text) = if half > 0.65 {
+        (1.0, "1 m")
+    } else {
+        (0.1, "10 cm")
+    };
     chart.draw_series(std::iter::once(PathElement::new(
         vec![(x0, y0), (x0 + bar, y0)],
         BLACK.stroke_width(3),

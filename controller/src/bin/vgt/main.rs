@@ -174,6 +174,37 @@ enum Command {
         #[arg(long)]
         scenario: Option<String>,
     },
+    /// A terminal dashboard of a live run (or a replay): supervisor mode and reasons, step,
+    /// stage, docking errors, actuator lengths and rates, singular values, deadlines,
+    /// latency, bus health. A reader only; waits for a run that has not started and says
+    /// when it has ended. q, Esc or Ctrl-C quits. Exit status 0: quit; 1: the terminal or the
+    /// services failed; 2: bad input.
+    Monitor {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Rig description (TOML) of the run (stroke range, rated speed, thresholds).
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+    },
+    /// Publish a recorded run log back onto the run services under a prefix of its own
+    /// (default "replay"), at the recorded pace times --speed, so `vgt monitor`, the Python
+    /// subscriber or any iceoryx2 client can watch it. Services use the period rig period /
+    /// speed (`vgt status --time-scale SPEED` matches it). Exit status 0: replayed (or
+    /// stopped by SIGINT/SIGTERM); 1: the services failed; 2: bad input (a broken log,
+    /// named row and column).
+    Replay {
+        /// The run log (CSV).
+        #[arg(value_name = "RUN.csv")]
+        log: PathBuf,
+        /// How many times faster than recorded.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        #[command(flatten)]
+        run: RunArgs,
+        /// Rig description (TOML) of the run (its control period numbers the steps).
+        #[arg(long, value_name = "FILE")]
+        rig: Option<PathBuf>,
+    },
 }
 
 /// Which run on this host (several can share it).
@@ -270,6 +301,13 @@ fn main() -> ExitCode {
             rig,
             scenario,
         } => view::report(&log, out.as_deref(), rig.as_deref(), scenario.as_deref()),
+        Command::Monitor { run, rig } => view::monitor(run.prefix, run.domain, rig.as_deref()),
+        Command::Replay {
+            log,
+            speed,
+            run,
+            rig,
+        } => view::replay(&log, speed, run.prefix, run.domain, rig.as_deref()),
     };
     match result {
         Ok(code) => code,

@@ -112,3 +112,49 @@ pub fn report(
         }
     }
 }
+
+/// `vgt monitor`.
+pub fn monitor(
+    prefix: Option<String>,
+    domain: Option<String>,
+    rig: Option<&Path>,
+) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    let rig = crate::load_rig(rig)?;
+    let opts = run_view::monitor::MonitorOptions {
+        prefix,
+        domain,
+        limits: limits(&rig),
+        refresh: std::time::Duration::from_millis(100),
+    };
+    match run_view::monitor::run(&opts) {
+        Ok(()) => Ok(ExitCode::SUCCESS),
+        Err(e) => {
+            eprintln!("vgt monitor: {e}");
+            Ok(ExitCode::from(if e.is_bad_input() { 2 } else { 1 }))
+        }
+    }
+}
+
+/// `vgt replay`.
+pub fn replay(
+    log: &Path,
+    speed: f64,
+    prefix: Option<String>,
+    domain: Option<String>,
+    rig: Option<&Path>,
+) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    let rig = crate::load_rig(rig)?;
+    let opts = run_view::replay::ReplayOptions {
+        speed,
+        prefix,
+        domain,
+        limits: limits(&rig),
+    };
+    match run_view::replay::run(log, &opts, &mut std::io::stdout().lock()) {
+        Ok(_) => Ok(ExitCode::SUCCESS),
+        Err(e) => {
+            eprintln!("vgt replay: {e}");
+            Ok(ExitCode::from(if e.is_bad_input() { 2 } else { 1 }))
+        }
+    }
+}
