@@ -372,8 +372,10 @@ impl<'a> Rebuild<'a> {
         };
         let mut verdict = Verdict::new(k + 1, stamp_ns, axes, kind, reasons);
         verdict.scale = scale;
-        for i in 0..n {
-            verdict.rates_mps[i] = rates[i] * scale;
+        if scale > 0.0 {
+            for (v, r) in verdict.rates_mps.iter_mut().zip(rates) {
+                *v = r * scale;
+            }
         }
 
         let s = &mut self.status;

@@ -336,10 +336,20 @@ impl Summary {
             ));
         }
         if let Some(m) = &log.manipulability {
-            let m = min_finite(m);
-            if m.is_finite() {
-                rows.push(("smallest manipulability".into(), format!("{m:.4e}")));
-            }
+            // 0 is what the controller logs where it computed none (stage 1).
+            let positive: Vec<f64> = m.iter().copied().filter(|v| *v > 0.0).collect();
+            let m = min_finite(&positive);
+            rows.push((
+                "smallest manipulability".into(),
+                if m.is_finite() {
+                    format!(
+                        "{m:.4e} (supervisor scales below {}, holds at {})",
+                        lim.manipulability_slow, lim.manipulability_stop
+                    )
+                } else {
+                    "not computed".into()
+                },
+            ));
         }
         let turn = derived
             .attitude_deg

@@ -10,6 +10,10 @@ use std::error::Error;
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 type Drawn = Result<(), Box<dyn Error>>;
+/// A curve's runs of drawable points.
+type Segments = Vec<Vec<(f64, f64)>>;
+/// A named curve in its colour.
+type Series<N> = (N, RGBColor, Segments);
 
 const WIDTH: u32 = 960;
 /// Below the held threshold.
@@ -190,7 +194,7 @@ fn log_panel(
     log: &RunLog,
     title: &str,
     y_desc: &str,
-    series: &[(&str, RGBColor, Vec<Vec<(f64, f64)>>)],
+    series: &[Series<&str>],
     lines: &[(&str, RGBColor, f64)],
 ) -> Drawn {
     let segs: Vec<&[Vec<(f64, f64)>]> = series.iter().map(|s| s.2.as_slice()).collect();
@@ -248,7 +252,7 @@ fn linear_panel(
     log: &RunLog,
     title: &str,
     y_desc: &str,
-    series: &[(String, RGBColor, Vec<Vec<(f64, f64)>>)],
+    series: &[Series<String>],
     lines: &[(&str, RGBColor, f64)],
 ) -> Drawn {
     let segs: Vec<&[Vec<(f64, f64)>]> = series.iter().map(|s| s.2.as_slice()).collect();
@@ -327,11 +331,7 @@ fn errors(area: &Area<'_>, log: &RunLog) -> Drawn {
     )
 }
 
-fn axis_series(
-    log: &RunLog,
-    values: &[Vec<f64>],
-    scale: f64,
-) -> Vec<(String, RGBColor, Vec<Vec<(f64, f64)>>)> {
+fn axis_series(log: &RunLog, values: &[Vec<f64>], scale: f64) -> Vec<Series<String>> {
     (0..log.axes())
         .map(|i| {
             let c = Palette99::pick(i).to_rgba();

@@ -1,0 +1,350 @@
+//! `vgt report`, `vgt monitor` and `vgt replay` as an operator uses them: the report of a
+//! recorded docking run opened in a real browser (headless Chromium) and seen to show its
+//! figures; the monitor in a pseudo-terminal (tmux) following a replay and a live trio and
+//! quitting on `q`; broken logs refused with exit status 2, row and column named.
+
+use rt_tests::ipc::{unique_domain, unique_prefix};
+use rt_tests::process::ChildGuard;
+use rt_tests::terminal::{TempDir, Tmux};
+use rt_tests::trio::launch_vgt;
+use rt_tests::workspace::binary;
+use std::collections::HashSet;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+/// `vgt simulate --record` of the docking scenario into `path`.
+fn record_docking(path: &Path) {
+    let out = Command::new(binary("vgt"))
+        .args(["simulate", "--scenario", "docking", "--record"])
+        .arg(path)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("vgt simulate runs");
+    assert!(
+        out.status.success(),
+        "vgt simulate failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Headless Chromium's screenshot of `url`, decoded: (width, height, distinct colours,
+/// fraction of pixels that are not white).
+fn screenshot(url: &str, dir: &Path, name: &str) -> (u32, u32, usize, f64) {
+    let profile = dir.join(format!("chromium-profile-{name}"));
+    let png_path = dir.join(format!("{name}.png"));
+    let out = Command::new("chromium")
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+            "--window-size=1100,3200",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("--screenshot={}", png_path.display()))
+        .arg(url)
+        .output()
+        .expect("chromium runs (scripts/test.sh installs it: apt-get install chromium)");
+    assert!(
+        png_path.is_file(),
+        "chromium wrote no screenshot ({}): {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(&png_path).unwrap(),
+    ));
+    let mut reader = decoder.read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let info = reader.next_frame(&mut buf).expect("one frame");
+    let channels = info.color_type.samples();
+    let pixels = &buf[..info.buffer_size()];
+    let mut colours = HashSet::new();
+    let mut inked = 0usize;
+    for px in pixels.chunks_exact(channels) {
+        let rgb = [px[0], px[1 % channels], px[2 % channels]];
+        colours.insert(rgb);
+        if rgb != [255, 255, 255] {
+            inked += 1;
+        }
+    }
+    let n = pixels.len() / channels;
+    (
+        info.width,
+        info.height,
+        colours.len(),
+        inked as f64 / n as f64,
+    )
+}
+
+#[test]
+fn the_report_of_a_recorded_docking_run_shows_its_figures_in_a_browser() {
+    let dir = TempDir::new("report-browser");
+    let log = dir.0.join("docking.csv");
+    record_docking(&log);
+    let out_dir = dir.0.join("docking-report");
+    let out = Command::new(binary("vgt"))
+        .arg("report")
+        .arg(&log)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .expect("vgt report runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "vgt report failed: {stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("index.html"), "{stdout}");
+    let index = out_dir.join("index.html");
+    let html = std::fs::read_to_string(&index).expect("index.html written");
+    let mut figures = 0;
+    for part in html.split("src=\"").skip(1) {
+        let file = part.split('"').next().unwrap();
+        let path = out_dir.join(file);
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{file} is referenced but cannot be read: {e}"));
+        roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{file}: {e}"));
+        figures += 1;
+    }
+    assert!(figures >= 11, "{figures} figures on the page");
+
+    let (bw, bh, blank_colours, blank_ink) = screenshot("about:blank", &dir.0, "blank");
+    let url = format!("file://{}", index.display());
+    let (w, h, colours, ink) = screenshot(&url, &dir.0, "report");
+    assert_eq!((w, h), (bw, bh), "same window for both");
+    assert!(
+        blank_colours <= 2 && blank_ink < 0.01,
+        "a blank page is blank: {blank_colours} colours, {ink}"
+    );
+    // The page's top 3200 px hold the summary and the first shape figures: lines in many
+    // colours (actuators, battens, planes, anti-aliased edges), far from a blank page.
+    assert!(
+        colours > 50,
+        "only {colours} distinct colours: the figures did not render"
+    );
+    assert!(
+        ink > 0.03,
+        "only {:.1} % of the page is not white",
+        ink * 100.0
+    );
+}
+
+#[test]
+fn broken_logs_are_refused_with_status_2_naming_row_and_column() {
+    let dir = TempDir::new("broken-logs");
+    let good = dir.0.join("good.csv");
+    record_docking(&good);
+    let text = std::fs::read_to_string(&good).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+
+    // A missing required column.
+    let col = header.iter().position(|c| *c == "pos_err_m").unwrap();
+    let dropped: String = text
+        .lines()
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| *i != col)
+                .map(|(_, c)| c)
+                .collect::<Vec<_>>()
+                .join(",")
+                + "\n"
+        })
+        .collect();
+    let missing = dir.0.join("missing.csv");
+    std::fs::write(&missing, dropped).unwrap();
+
+    // A non-numeric cell in row 12 and a short row 20.
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let len_col = header.iter().position(|c| *c == "len_3_1_m").unwrap();
+    let mut cells: Vec<String> = lines[12].split(',').map(str::to_string).collect();
+    cells[len_col] = "oops".into();
+    lines[12] = cells.join(",");
+    let broken = dir.0.join("broken.csv");
+    std::fs::write(&broken, lines.join("\n")).unwrap();
+    let mut short_lines: Vec<String> = text.lines().map(str::to_string).collect();
+    short_lines[20] = short_lines[20]
+        .split(',')
+        .take(40)
+        .collect::<Vec<_>>()
+        .join(",");
+    let short = dir.0.join("short.csv");
+    std::fs::write(&short, short_lines.join("\n")).unwrap();
+
+    let cases = [
+        (&missing, vec!["pos_err_m"]),
+        (&broken, vec!["row 12", "len_3_1_m", "oops"]),
+        (&short, vec!["row 20", header[40]]),
+    ];
+    for (log, words) in cases {
+        let out_dir = dir.0.join("never-written");
+        for sub in ["report", "replay"] {
+            let mut cmd = Command::new(binary("vgt"));
+            cmd.arg(sub).arg(log);
+            if sub == "report" {
+                cmd.arg("--out").arg(&out_dir);
+            } else {
+                cmd.args(["--prefix", unique_prefix("broken").as_str()])
+                    .args(["--domain", &unique_domain()]);
+            }
+            let out = cmd.output().expect("vgt runs");
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(
+                out.status.code(),
+                Some(2),
+                "vgt {sub} {}: {stderr}",
+                log.display()
+            );
+            for w in &words {
+                assert!(stderr.contains(w), "vgt {sub}: {w:?} not in {stderr:?}");
+            }
+        }
+        assert!(!out_dir.exists(), "a broken log left a report behind");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(&dir.0)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("partial") || n.contains("never"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// The monitor's command line for tmux: a marker, the monitor, its exit status.
+fn monitor_command(prefix: &str, domain: &str) -> String {
+    format!(
+        "echo before the monitor; IOX2_LOG_LEVEL=Error {} monitor --prefix {prefix} --domain {domain}; echo \"monitor exited $?\"",
+        binary("vgt").display()
+    )
+}
+
+/// The step number the monitor shows in its `step N` field, if any.
+fn shown_step(screen: &str) -> Option<u64> {
+    let i = screen.find("mode running   step ")?;
+    screen[i + "mode running   step ".len()..]
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// Quits with `q`, checks the exit status and that the dashboard is gone from the screen.
+fn quit(tmux: &Tmux) {
+    tmux.keys("q").unwrap();
+    let screen = tmux
+        .wait_for(Duration::from_secs(10), |s| {
+            s.contains("monitor exited").then(|| s.to_string())
+        })
+        .unwrap();
+    assert!(screen.contains("monitor exited 0"), "{screen}");
+    assert!(
+        screen.contains("before the monitor"),
+        "the shell's screen is back: {screen}"
+    );
+    assert!(
+        !screen.contains("VGT monitor"),
+        "the dashboard was left on the terminal: {screen}"
+    );
+}
+
+#[test]
+fn the_monitor_follows_a_replay_from_before_its_start_to_after_its_end() {
+    let dir = TempDir::new("monitor-replay");
+    let log = dir.0.join("docking.csv");
+    record_docking(&log);
+    let prefix = unique_prefix("monitor-replay").to_string();
+    let domain = unique_domain();
+    let tmux = Tmux::start("replay", &monitor_command(&prefix, &domain), 150, 50).unwrap();
+    // Started before the run: it waits for it.
+    tmux.wait_for(Duration::from_secs(20), |s| {
+        (s.contains("VGT monitor") && s.contains("waiting")).then_some(())
+    })
+    .unwrap();
+    let replay = ChildGuard::spawn(
+        "vgt replay",
+        Command::new(binary("vgt"))
+            .arg("replay")
+            .arg(&log)
+            .args(["--speed", "8", "--prefix", &prefix, "--domain", &domain])
+            .env("IOX2_LOG_LEVEL", "Error"),
+    )
+    .unwrap();
+    replay
+        .expect_line(Duration::from_secs(20), |l| l.starts_with("replaying"))
+        .unwrap();
+    let first = tmux
+        .wait_for(Duration::from_secs(30), |s| {
+            (s.contains("live: replay")).then_some(())?;
+            shown_step(s)
+        })
+        .unwrap();
+    // The step moves on while the run goes.
+    let later = tmux
+        .wait_for(Duration::from_secs(30), |s| {
+            shown_step(s).filter(|&k| k >= first + 10)
+        })
+        .unwrap();
+    assert!(later > first);
+    tmux.wait_for(Duration::from_secs(30), |s| {
+        s.contains("stage docking").then_some(())
+    })
+    .unwrap();
+    // The replay ends (a 174 s run at 8x: about 22 s): the monitor says so.
+    replay
+        .expect_line(Duration::from_secs(90), |l| {
+            l.starts_with("replay finished")
+        })
+        .unwrap();
+    let screen = tmux
+        .wait_for(Duration::from_secs(20), |s| {
+            s.contains("run ended").then(|| s.to_string())
+        })
+        .unwrap();
+    assert!(
+        screen.contains("mode running"),
+        "last values kept: {screen}"
+    );
+    quit(&tmux);
+}
+
+#[test]
+fn the_monitor_follows_a_live_trio() {
+    let (launch, prefix, domain) = launch_vgt("monitor-live", &["--timeout-s", "60"]);
+    let tmux = Tmux::start("live", &monitor_command(&prefix, &domain), 150, 50).unwrap();
+    launch
+        .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
+        .unwrap();
+    let first = tmux
+        .wait_for(Duration::from_secs(40), |s| {
+            (s.contains("live:") && s.contains("supervisor")).then_some(())?;
+            shown_step(s)
+        })
+        .unwrap();
+    let later = tmux
+        .wait_for(Duration::from_secs(30), |s| {
+            shown_step(s).filter(|&k| k >= first + 5)
+        })
+        .unwrap();
+    assert!(later > first);
+    let screen = tmux.screen().unwrap();
+    for want in [
+        "simulator",
+        "actuator_proxy",
+        "b4a2",
+        "frames sent",
+        "σ_min task",
+    ] {
+        assert!(screen.contains(want), "{want:?} not on screen:\n{screen}");
+    }
+    // The bus is real here: frames were exchanged.
+    assert!(!screen.contains("frames sent 0,"), "{screen}");
+    quit(&tmux);
+    drop(launch);
+}
