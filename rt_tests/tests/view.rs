@@ -28,9 +28,23 @@ fn record_docking(path: &Path) {
     );
 }
 
-/// Headless Chromium's screenshot of `url`, decoded: (width, height, distinct colours,
-/// fraction of pixels that are not white).
-fn screenshot(url: &str, dir: &Path, name: &str) -> (u32, u32, usize, f64) {
+/// What a screenshot shows.
+struct Shot {
+    width: u32,
+    height: u32,
+    /// Distinct colours.
+    colours: usize,
+    /// Fraction of pixels that are not white.
+    ink: f64,
+    /// Pixels in warm colours, orange to red: the figures' actuators (orange) and limits
+    /// (red). The page's own text is grey, its links blue, its tables pale blue.
+    warm: usize,
+    /// Distinct warm colours (anti-aliased lines give many).
+    warm_colours: usize,
+}
+
+/// Headless Chromium's screenshot of `url`, decoded.
+fn screenshot(url: &str, dir: &Path, name: &str) -> Shot {
     let profile = dir.join(format!("chromium-profile-{name}"));
     let png_path = dir.join(format!("{name}.png"));
     let out = Command::new("chromium")
@@ -66,21 +80,29 @@ fn screenshot(url: &str, dir: &Path, name: &str) -> (u32, u32, usize, f64) {
     let channels = info.color_type.samples();
     let pixels = &buf[..info.buffer_size()];
     let mut colours = HashSet::new();
-    let mut inked = 0usize;
+    let mut warm_colours = HashSet::new();
+    let (mut inked, mut warm) = (0usize, 0usize);
     for px in pixels.chunks_exact(channels) {
         let rgb = [px[0], px[1 % channels], px[2 % channels]];
         colours.insert(rgb);
         if rgb != [255, 255, 255] {
             inked += 1;
         }
+        let [r, g, b] = rgb.map(i32::from);
+        if r > 150 && r - b > 80 && r >= g {
+            warm += 1;
+            warm_colours.insert(rgb);
+        }
     }
     let n = pixels.len() / channels;
-    (
-        info.width,
-        info.height,
-        colours.len(),
-        inked as f64 / n as f64,
-    )
+    Shot {
+        width: info.width,
+        height: info.height,
+        colours: colours.len(),
+        ink: inked as f64 / n as f64,
+        warm,
+        warm_colours: warm_colours.len(),
+    }
 }
 
 #[test]
@@ -116,24 +138,47 @@ fn the_report_of_a_recorded_docking_run_shows_its_figures_in_a_browser() {
     }
     assert!(figures >= 11, "{figures} figures on the page");
 
-    let (bw, bh, blank_colours, blank_ink) = screenshot("about:blank", &dir.0, "blank");
+    let blank = screenshot("about:blank", &dir.0, "blank");
     let url = format!("file://{}", index.display());
-    let (w, h, colours, ink) = screenshot(&url, &dir.0, "report");
-    assert_eq!((w, h), (bw, bh), "same window for both");
+    let page = screenshot(&url, &dir.0, "report");
+    assert_eq!((page.width, page.height), (blank.width, blank.height));
     assert!(
-        blank_colours <= 2 && blank_ink < 0.01,
-        "a blank page is blank: {blank_colours} colours, {ink}"
+        blank.colours <= 2 && blank.ink < 0.01 && blank.warm == 0,
+        "a blank page is blank: {} colours",
+        blank.colours
     );
-    // The page's top 3200 px hold the summary and the first shape figures: lines in many
-    // colours (actuators, battens, planes, anti-aliased edges), far from a blank page.
+    // The page's top 3200 px hold the summary and the first two shape figures: actuators
+    // in orange, battens in blue, the planes filled, anti-aliased.
+    assert!(page.colours > 50, "only {} distinct colours", page.colours);
     assert!(
-        colours > 50,
-        "only {colours} distinct colours: the figures did not render"
-    );
-    assert!(
-        ink > 0.03,
+        page.ink > 0.03,
         "only {:.1} % of the page is not white",
-        ink * 100.0
+        page.ink * 100.0
+    );
+    assert!(
+        page.warm > 5_000 && page.warm_colours > 20,
+        "the figures did not render: {} orange-red pixels in {} colours",
+        page.warm,
+        page.warm_colours
+    );
+    // The same page without its figures would not pass: the images are what is counted.
+    let bare = out_dir.join("bare.html");
+    std::fs::write(&bare, html.replace("<img src=\"", "<img data-src=\"")).unwrap();
+    let without = screenshot(&format!("file://{}", bare.display()), &dir.0, "bare");
+    eprintln!(
+        "report page: {} colours, {:.1} % ink, {} orange-red pixels in {} colours; without \
+         figures: {} orange-red pixels",
+        page.colours,
+        page.ink * 100.0,
+        page.warm,
+        page.warm_colours,
+        without.warm
+    );
+    assert!(
+        without.warm < page.warm / 10,
+        "the check cannot tell figures from text: {} vs {} orange-red pixels",
+        without.warm,
+        page.warm
     );
 }
 
@@ -347,4 +392,95 @@ fn the_monitor_follows_a_live_trio() {
     assert!(!screen.contains("frames sent 0,"), "{screen}");
     quit(&tmux);
     drop(launch);
+}
+
+#[test]
+fn the_python_subscriber_reads_a_replay_as_a_live_run() {
+    use rt_tests::python;
+    python::check_bindings().expect("iceoryx2's Python bindings (scripts/test.sh installs them)");
+    let dir = TempDir::new("replay-python");
+    let log_path = dir.0.join("docking.csv");
+    record_docking(&log_path);
+    let text = std::fs::read_to_string(&log_path).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let first_len = header.iter().position(|c| *c == "len_1_0_m").unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .skip(first_len)
+                .take(12)
+                .map(|c| c.parse().unwrap())
+                .collect()
+        })
+        .collect();
+    let prefix = unique_prefix("replay-python").to_string();
+    let domain = unique_domain();
+    // --speed 4: the services' period is the rig's 0.25 s / 4.
+    let period_ns = (250_000_000u64 / 4).to_string();
+    let sub = ChildGuard::spawn(
+        "subscribe.py",
+        python::command("subscribe.py").args([
+            "--prefix",
+            &prefix,
+            "--domain",
+            &domain,
+            "--period-ns",
+            &period_ns,
+            "--count",
+            "20",
+            "--timeout-s",
+            "60",
+        ]),
+    )
+    .unwrap();
+    sub.expect_line(Duration::from_secs(30), |l| l.contains("\"ready\""))
+        .unwrap();
+    let _replay = ChildGuard::spawn(
+        "vgt replay",
+        Command::new(binary("vgt"))
+            .arg("replay")
+            .arg(&log_path)
+            .args(["--speed", "4", "--prefix", &prefix, "--domain", &domain])
+            .env("IOX2_LOG_LEVEL", "Error"),
+    )
+    .unwrap();
+    let (mut states, mut verdicts) = (0, 0);
+    loop {
+        let line = sub
+            .next_line(Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("subscribe.py stopped: {}", sub.stderr()));
+        let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+        match v["type"].as_str().unwrap() {
+            "sample" => {
+                let p = &v["payload"];
+                match v["service"].as_str().unwrap() {
+                    "actuator_state" => {
+                        // The recorded lengths, bit for bit, at the recorded step.
+                        let step = p["header"]["step"].as_u64().unwrap() as usize;
+                        let got: Vec<f64> = p["lengths_m"].as_array().unwrap()[..12]
+                            .iter()
+                            .map(|x| x.as_f64().unwrap())
+                            .collect();
+                        assert_eq!(got, rows[step], "step {step}");
+                        states += 1;
+                    }
+                    "verdict" => {
+                        assert_eq!(p["kind"].as_u64(), Some(1), "approved: {line}");
+                        verdicts += 1;
+                    }
+                    other => panic!("unexpected service {other}"),
+                }
+            }
+            "invalid" => panic!("a replayed sample broke the contract: {line}"),
+            "done" => break,
+            "timeout" => panic!("subscribe.py timed out: {line}"),
+            _ => {}
+        }
+    }
+    assert!(
+        states >= 20 && verdicts >= 20,
+        "{states} states, {verdicts} verdicts"
+    );
 }
