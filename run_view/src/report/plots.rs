@@ -196,6 +196,7 @@ fn log_panel(
     y_desc: &str,
     series: &[Series<&str>],
     lines: &[(&str, RGBColor, f64)],
+    legend: SeriesLabelPosition,
 ) -> Drawn {
     let segs: Vec<&[Vec<(f64, f64)>]> = series.iter().map(|s| s.2.as_slice()).collect();
     let extra: Vec<f64> = lines.iter().map(|l| l.2).collect();
@@ -238,7 +239,7 @@ fn log_panel(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(legend)
         .label_font(("sans-serif", 12))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.3))
@@ -320,6 +321,7 @@ fn errors(area: &Area<'_>, log: &RunLog) -> Drawn {
         "mm",
         &[("docking plane centroid to port centre", VALUE, pos)],
         &[],
+        SeriesLabelPosition::UpperRight,
     )?;
     log_panel(
         &panels[1],
@@ -328,6 +330,7 @@ fn errors(area: &Area<'_>, log: &RunLog) -> Drawn {
         "deg",
         &[("docking plane normal to approach axis", SECOND, ang)],
         &[],
+        SeriesLabelPosition::UpperRight,
     )
 }
 
@@ -398,6 +401,7 @@ fn sigma(area: &Area<'_>, log: &RunLog, ctx: &RunContext) -> Drawn {
             ("scaled below", SLOW, l.sigma_task_slow),
             ("held at", STOP, l.sigma_task_stop),
         ],
+        SeriesLabelPosition::MiddleLeft,
     )?;
     match &log.sigma_min_fixed {
         Some(v) => log_panel(
@@ -414,6 +418,7 @@ fn sigma(area: &Area<'_>, log: &RunLog, ctx: &RunContext) -> Drawn {
                 ("scaled below", SLOW, l.sigma_jd_slow),
                 ("held at", STOP, l.sigma_jd_stop),
             ],
+            SeriesLabelPosition::MiddleLeft,
         )?,
         None => message(
             &panels[1],
@@ -436,6 +441,7 @@ fn sigma(area: &Area<'_>, log: &RunLog, ctx: &RunContext) -> Drawn {
                 ("scaled below", SLOW, l.manipulability_slow),
                 ("held at", STOP, l.manipulability_stop),
             ],
+            SeriesLabelPosition::MiddleLeft,
         ),
         None => message(
             &panels[2],
@@ -489,6 +495,7 @@ fn momentum(area: &Area<'_>, log: &RunLog, d: &Derived) -> Drawn {
         "relative",
         &[("max(|P| / P scale, |L_c| / L scale)", VALUE, segs)],
         &[],
+        SeriesLabelPosition::UpperRight,
     )
 }
 
