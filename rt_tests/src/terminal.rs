@@ -15,7 +15,9 @@ pub struct Tmux {
 
 impl Tmux {
     /// Starts `command` (a shell command line) in a detached `width` x `height` session. The
-    /// pane stays after the command exits, so what it left on the screen can be read.
+    /// pane stays after the command exits (`remain-on-exit`); a command that exits right
+    /// after printing may still lose that output (tmux can mark the pane dead before reading
+    /// it), so a command whose last words matter should not end at once.
     pub fn start(name: &str, command: &str, width: u16, height: u16) -> Result<Tmux, String> {
         let socket = format!("vgt-test-{name}-{}", std::process::id());
         let t = Tmux {

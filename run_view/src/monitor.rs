@@ -19,7 +19,9 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph, Sparkline};
 use ratatui::Frame;
-use shared_types::transport::{CleanupScope, Ipc, IpcConfig, IpcNode, Liveness, TransportError};
+use shared_types::transport::{
+    iceoryx2, CleanupScope, Ipc, IpcConfig, IpcNode, Liveness, TransportError,
+};
 use shared_types::{
     ActuatorState, JointRates, Payload, SupervisorMode, SupervisorStatus, Verdict, VerdictKind,
 };
@@ -591,8 +593,6 @@ struct Feeds {
     verdicts: iceoryx2::port::subscriber::Subscriber<Ipc, Verdict, ()>,
 }
 
-use shared_types::transport::iceoryx2;
-
 fn subscribe<T: Payload>(
     node: &IpcNode,
 ) -> Result<iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>, TransportError> {
@@ -676,6 +676,9 @@ pub fn run(opts: &MonitorOptions) -> Result<(), MonitorError> {
     use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
     // The period only matters for event deadlines, and the monitor opens no event service.
     let period = Duration::from_secs_f64(opts.limits.period_s.max(1e-3));
+    // iceoryx2's own warnings (no config file, a late port event) would write over the
+    // screen and the progress lines; IOX2_LOG_LEVEL still says otherwise.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let config = IpcConfig::from_args(opts.prefix.as_deref(), opts.domain.as_deref(), period)?;
     let node = IpcNode::create(&config, &format!("monitor-{}", std::process::id()))?;
     let feeds = Feeds::open(&node)?;

@@ -26,7 +26,7 @@
 use crate::log::{LogError, RunLog, Verdict as LoggedVerdict};
 use crate::RigLimits;
 use shared_types::transport::{
-    monotonic_ns, CleanupScope, ContractPublisher, IpcConfig, IpcNode, TransportError,
+    iceoryx2, monotonic_ns, CleanupScope, ContractPublisher, IpcConfig, IpcNode, TransportError,
 };
 use shared_types::{
     ActuatorState, AxisStatus, GroundTruth, JointRates, Prefix, Reasons, ScenarioStage,
@@ -125,6 +125,9 @@ pub fn run(
     }
     let wall_period = Duration::from_secs_f64(period / opts.speed);
     let prefix = opts.prefix.as_deref().unwrap_or(DEFAULT_PREFIX);
+    // iceoryx2's own warnings (no config file, a late port event) would write over the
+    // screen and the progress lines; IOX2_LOG_LEVEL still says otherwise.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let config = IpcConfig::from_args(Some(prefix), opts.domain.as_deref(), wall_period)?;
     let node = IpcNode::create(&config, "replay")?;
     node.remove_dead_nodes(CleanupScope::Prefix(config.prefix()))?;
