@@ -211,3 +211,27 @@ fn a_broken_log_writes_nothing_and_a_rerun_replaces_an_old_report() {
     assert!(out.join("index.html").is_file());
     assert_eq!(report::default_out(&log_path), out);
 }
+
+#[test]
+fn a_log_of_one_row_still_makes_a_complete_report() {
+    let dir = TempDir::new("one-row");
+    let text = docking_log("docking", 1);
+    let one: String = text.lines().take(2).map(|l| format!("{l}\n")).collect();
+    let log_path = dir.0.join("one.csv");
+    std::fs::write(&log_path, one).unwrap();
+    let out = dir.0.join("out");
+    let r = report::run(&log_path, &out, &context("docking")).expect("written");
+    for f in &r.figures {
+        let (all, _, _) = svg_elements(&out.join(&f.file));
+        assert!(all > 10, "{}", f.file);
+    }
+    assert_eq!(
+        r.summary
+            .rows
+            .iter()
+            .find(|(k, _)| k.starts_with("rows"))
+            .unwrap()
+            .1,
+        "1"
+    );
+}

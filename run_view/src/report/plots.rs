@@ -196,7 +196,6 @@ fn log_panel(
     y_desc: &str,
     series: &[Series<&str>],
     lines: &[(&str, RGBColor, f64)],
-    legend: SeriesLabelPosition,
 ) -> Drawn {
     let segs: Vec<&[Vec<(f64, f64)>]> = series.iter().map(|s| s.2.as_slice()).collect();
     let extra: Vec<f64> = lines.iter().map(|l| l.2).collect();
@@ -204,7 +203,8 @@ fn log_panel(
         return message(area, title, "no finite positive value in this log");
     };
     let tr = t_range(log);
-    let mut chart = ChartBuilder::on(area)
+    let (plot, side) = area.split_horizontally(WIDTH - LEGEND);
+    let mut chart = ChartBuilder::on(&plot)
         .caption(title, ("sans-serif", 18))
         .margin(10)
         .x_label_area_size(36)
@@ -217,34 +217,24 @@ fn log_panel(
         .y_label_formatter(&|v| format!("{v:.0e}"))
         .label_style(("sans-serif", 12))
         .draw()?;
+    let mut entries = Vec::new();
     for (name, color, segs) in series {
         let c = *color;
-        chart
-            .draw_series(
-                segs.iter()
-                    .map(move |s| PathElement::new(s.clone(), c.stroke_width(2))),
-            )?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+        chart.draw_series(
+            segs.iter()
+                .map(move |s| PathElement::new(s.clone(), c.stroke_width(2))),
+        )?;
+        entries.push((name.to_string(), c, Mark::Line(2)));
     }
     for (name, color, v) in lines {
         let c = *color;
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(tr.start, *v), (tr.end, *v)],
-                c.stroke_width(1),
-            )))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(1)));
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(tr.start, *v), (tr.end, *v)],
+            c.stroke_width(1),
+        )))?;
+        entries.push((format!("{name} {v}"), c, Mark::Line(1)));
     }
-    chart
-        .configure_series_labels()
-        .position(legend)
-        .label_font(("sans-serif", 12))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .draw()?;
-    Ok(())
+    side_legend(&side, &entries)
 }
 
 /// One linear panel.
@@ -262,7 +252,8 @@ fn linear_panel(
         return message(area, title, "no finite value in this log");
     };
     let tr = t_range(log);
-    let mut chart = ChartBuilder::on(area)
+    let (plot, side) = area.split_horizontally(WIDTH - LEGEND);
+    let mut chart = ChartBuilder::on(&plot)
         .caption(title, ("sans-serif", 18))
         .margin(10)
         .x_label_area_size(36)
@@ -274,35 +265,64 @@ fn linear_panel(
         .y_desc(y_desc)
         .label_style(("sans-serif", 12))
         .draw()?;
+    let mut entries = Vec::new();
     for (name, color, segs) in series {
         let c = *color;
-        chart
-            .draw_series(
-                segs.iter()
-                    .map(move |s| PathElement::new(s.clone(), c.stroke_width(2))),
-            )?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+        chart.draw_series(
+            segs.iter()
+                .map(move |s| PathElement::new(s.clone(), c.stroke_width(2))),
+        )?;
+        entries.push((name.clone(), c, Mark::Line(2)));
     }
     for (name, color, v) in lines {
         let c = *color;
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(tr.start, *v), (tr.end, *v)],
-                8,
-                5,
-                c.stroke_width(2),
-            ))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+        chart.draw_series(DashedLineSeries::new(
+            [(tr.start, *v), (tr.end, *v)],
+            8,
+            5,
+            c.stroke_width(2),
+        ))?;
+        if !entries.iter().any(|e| e.0 == *name) {
+            entries.push((name.to_string(), c, Mark::Dashed));
+        }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 11))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .draw()?;
+    side_legend(&side, &entries)
+}
+
+/// The width of the legend strip right of every time plot, px.
+const LEGEND: u32 = 250;
+
+/// How a legend entry is drawn.
+#[derive(Clone, Copy, Debug)]
+enum Mark {
+    /// A line this wide.
+    Line(u32),
+    /// A dashed line.
+    Dashed,
+    /// A dot of this radius.
+    Dot(i32),
+}
+
+/// A legend in its own strip beside the plot, so it never covers a curve.
+fn side_legend(area: &Area<'_>, entries: &[(String, RGBColor, Mark)]) -> Drawn {
+    for (i, (name, c, mark)) in entries.iter().enumerate() {
+        let y = 46 + 16 * i as i32;
+        match *mark {
+            Mark::Line(w) => {
+                area.draw(&PathElement::new(vec![(4, y), (24, y)], c.stroke_width(w)))?
+            }
+            Mark::Dashed => {
+                area.draw(&PathElement::new(vec![(4, y), (11, y)], c.stroke_width(2)))?;
+                area.draw(&PathElement::new(vec![(16, y), (24, y)], c.stroke_width(2)))?;
+            }
+            Mark::Dot(r) => area.draw(&Circle::new((14, y), r, c.filled()))?,
+        }
+        area.draw_text(
+            name,
+            &("sans-serif", 11).into_font().color(&BLACK),
+            (30, y - 6),
+        )?;
+    }
     Ok(())
 }
 
@@ -321,7 +341,6 @@ fn errors(area: &Area<'_>, log: &RunLog) -> Drawn {
         "mm",
         &[("docking plane centroid to port centre", VALUE, pos)],
         &[],
-        SeriesLabelPosition::UpperRight,
     )?;
     log_panel(
         &panels[1],
@@ -330,7 +349,6 @@ fn errors(area: &Area<'_>, log: &RunLog) -> Drawn {
         "deg",
         &[("docking plane normal to approach axis", SECOND, ang)],
         &[],
-        SeriesLabelPosition::UpperRight,
     )
 }
 
@@ -401,7 +419,6 @@ fn sigma(area: &Area<'_>, log: &RunLog, ctx: &RunContext) -> Drawn {
             ("scaled below", SLOW, l.sigma_task_slow),
             ("held at", STOP, l.sigma_task_stop),
         ],
-        SeriesLabelPosition::MiddleLeft,
     )?;
     match &log.sigma_min_fixed {
         Some(v) => log_panel(
@@ -418,7 +435,6 @@ fn sigma(area: &Area<'_>, log: &RunLog, ctx: &RunContext) -> Drawn {
                 ("scaled below", SLOW, l.sigma_jd_slow),
                 ("held at", STOP, l.sigma_jd_stop),
             ],
-            SeriesLabelPosition::MiddleLeft,
         )?,
         None => message(
             &panels[1],
@@ -441,7 +457,6 @@ fn sigma(area: &Area<'_>, log: &RunLog, ctx: &RunContext) -> Drawn {
                 ("scaled below", SLOW, l.manipulability_slow),
                 ("held at", STOP, l.manipulability_stop),
             ],
-            SeriesLabelPosition::MiddleLeft,
         ),
         None => message(
             &panels[2],
@@ -495,7 +510,6 @@ fn momentum(area: &Area<'_>, log: &RunLog, d: &Derived) -> Drawn {
         "relative",
         &[("max(|P| / P scale, |L_c| / L scale)", VALUE, segs)],
         &[],
-        SeriesLabelPosition::UpperRight,
     )
 }
 
@@ -509,7 +523,8 @@ fn verdicts(area: &Area<'_>, log: &RunLog) -> Drawn {
             "not recorded in this log (no verdict column)",
         )?,
         Some(v) => {
-            let mut chart = ChartBuilder::on(&panels[0])
+            let (plot, side) = panels[0].split_horizontally(WIDTH - LEGEND);
+            let mut chart = ChartBuilder::on(&plot)
                 .caption("Supervisor verdicts", ("sans-serif", 18))
                 .margin(10)
                 .x_label_area_size(36)
@@ -531,29 +546,6 @@ fn verdicts(area: &Area<'_>, log: &RunLog) -> Drawn {
                 })
                 .label_style(("sans-serif", 12))
                 .draw()?;
-            let kinds = [
-                (Verdict::Approved, SECOND, 2),
-                (Verdict::Scaled, SLOW, 3),
-                (Verdict::Held, RGBColor(220, 90, 0), 5),
-                (Verdict::EmergencyStop, STOP, 6),
-            ];
-            for (kind, color, size) in kinds {
-                let pts: Vec<(f64, f64)> = log
-                    .t_s
-                    .iter()
-                    .zip(v)
-                    .filter(|(_, k)| **k == Some(kind))
-                    .map(|(&t, _)| (t, verdict_level(kind)))
-                    .collect();
-                let n = pts.len();
-                chart
-                    .draw_series(
-                        pts.into_iter()
-                            .map(|p| Circle::new(p, size, color.filled())),
-                    )?
-                    .label(format!("{} ({n})", kind.as_str()))
-                    .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled()));
-            }
             // Held and emergency stops also as vertical marks across the panel.
             let marks: Vec<f64> = log
                 .t_s
@@ -565,17 +557,41 @@ fn verdicts(area: &Area<'_>, log: &RunLog) -> Drawn {
             chart.draw_series(marks.into_iter().map(|t| {
                 PathElement::new(vec![(t, -0.5), (t, 3.5)], STOP.mix(0.25).stroke_width(1))
             }))?;
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(("sans-serif", 12))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .draw()?;
+            let kinds = [
+                (Verdict::Approved, SECOND, 2),
+                (Verdict::Scaled, SLOW, 3),
+                (Verdict::Held, RGBColor(220, 90, 0), 5),
+                (Verdict::EmergencyStop, STOP, 6),
+            ];
+            let mut entries = Vec::new();
+            for (kind, color, size) in kinds {
+                let pts: Vec<(f64, f64)> = log
+                    .t_s
+                    .iter()
+                    .zip(v)
+                    .filter(|(_, k)| **k == Some(kind))
+                    .map(|(&t, _)| (t, verdict_level(kind)))
+                    .collect();
+                let n = pts.len();
+                chart.draw_series(
+                    pts.into_iter()
+                        .map(|p| Circle::new(p, size, color.filled())),
+                )?;
+                entries.push((format!("{} ({n})", kind.as_str()), color, Mark::Dot(4)));
+            }
+            let unreadable = v.iter().filter(|k| k.is_none()).count();
+            if unreadable > 0 {
+                entries.push((
+                    format!("unreadable cell ({unreadable})"),
+                    BLACK,
+                    Mark::Dot(1),
+                ));
+            }
+            side_legend(&side, &entries)?;
         }
     }
     let mut series = vec![(
-        "controller stage (0 idle, 1 approach, 2 inverse kinematics)".to_string(),
+        "stage (0 idle, 1 approach, 2 IK)".to_string(),
         VALUE,
         segments(&log.t_s, log.stage.iter().map(|&s| f64::from(s)), false),
     )];

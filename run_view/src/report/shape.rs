@@ -104,7 +104,7 @@ pub fn members(bays: usize) -> Members {
 
 const PANEL: u32 = 440;
 const PANEL_TITLE: u32 = 28;
-const HEADER: u32 = 56;
+const HEADER: u32 = 84;
 
 /// Draws one moment; returns the SVG text.
 pub fn draw(
@@ -155,10 +155,67 @@ fn draw_into(
         &("sans-serif", 15).into_font().color(&BLACK),
         (12, 34),
     )?;
+    legend(&header, !ctx.obstacles.is_empty())?;
     let panels = body.split_evenly((2, 2));
     let views = [View::Front, View::Side, View::Top, View::Iso];
     for (area, view) in panels.iter().zip(views) {
         draw_view(area, view, log, ctx, derived, row)?;
+    }
+    Ok(())
+}
+
+/// One row of legend under the heading, so no legend covers a view.
+fn legend(area: &Area<'_>, obstacle: bool) -> Result<(), Box<dyn std::error::Error>> {
+    let y = 70;
+    let font = ("sans-serif", 13).into_font().color(&BLACK);
+    let mut x = 12;
+    let mut entry = |text: &str,
+                     draw: &dyn Fn(i32) -> Result<(), Box<dyn std::error::Error>>|
+     -> Result<(), Box<dyn std::error::Error>> {
+        draw(x)?;
+        area.draw_text(text, &font, (x + 24, y - 7))?;
+        x += 34 + (text.len() as i32) * 6;
+        Ok(())
+    };
+    let line = |c: RGBColor, w: u32| {
+        move |x: i32| -> Result<(), Box<dyn std::error::Error>> {
+            area.draw(&PathElement::new(
+                vec![(x, y), (x + 18, y)],
+                c.stroke_width(w),
+            ))?;
+            Ok(())
+        }
+    };
+    let fill = |c: RGBColor| {
+        move |x: i32| -> Result<(), Box<dyn std::error::Error>> {
+            area.draw(&Rectangle::new(
+                [(x, y - 6), (x + 18, y + 6)],
+                c.mix(0.35).filled(),
+            ))?;
+            Ok(())
+        }
+    };
+    entry("actuator (active plane)", &line(ACTIVE, 4))?;
+    entry("passive batten", &line(PASSIVE, 2))?;
+    entry("diagonal", &line(DIAGONAL, 1))?;
+    entry("free endplane", &fill(FREE_END))?;
+    entry("docking plane", &fill(DOCKING))?;
+    entry("port, approach axis", &|x| {
+        area.draw(&PathElement::new(
+            vec![(x + 4, y - 5), (x + 14, y + 5)],
+            BLACK.stroke_width(2),
+        ))?;
+        area.draw(&PathElement::new(
+            vec![(x + 4, y + 5), (x + 14, y - 5)],
+            BLACK.stroke_width(2),
+        ))?;
+        Ok(())
+    })?;
+    if obstacle {
+        entry("obstacle", &|x| {
+            area.draw(&Circle::new((x + 9, y), 6, OBSTACLE.mix(0.45).filled()))?;
+            Ok(())
+        })?;
     }
     Ok(())
 }
@@ -303,7 +360,7 @@ fn draw_view(
         ])?;
         chart.draw_series(std::iter::once(Text::new(
             "port".to_string(),
-            (u + 0.04 * half, v + 0.04 * half),
+            (u - 0.11 * half, v + 0.05 * half),
             ("sans-serif", 12).into_font().color(&BLACK),
         )))?;
     }
@@ -323,14 +380,5 @@ fn draw_view(
         (x0 + 0.4 * bar, y0 + 0.08 * half),
         ("sans-serif", 12).into_font().color(&BLACK),
     )))?;
-    if matches!(view, View::Iso) {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(("sans-serif", 12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .draw()?;
-    }
     Ok(())
 }
