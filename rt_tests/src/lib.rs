@@ -4,9 +4,11 @@
 //!
 //! - [`fixtures`]: deterministic payloads by step, shared by the `ipc_probe` publisher and the
 //!   tests that check what arrived;
-//! - [`python`]: running the Python programs of `rt_tests/python/`.
+//! - [`python`]: running the Python programs of `rt_tests/python/`;
+//! - [`terminal`]: a program in a tmux pseudo-terminal, its screen read as text.
 
 pub mod fixtures;
 pub mod python;
+pub mod terminal;
 
 pub use test_support::{ipc, process, trio, workspace};
