@@ -561,7 +561,7 @@ fn run_trio(
     let faults = r.faults.len();
     let c = *trio.counters();
     let steps = c.steps.max(1) as f64;
-    println!(
+    startup::stdout_line(format_args!(
         "actuator_proxy: stopped after {} steps: executed {}, held {} ({} episodes), emergency stops {}, resets {}, refused {}, overruns {}, skipped {}; bus cycle mean {:.1} ms, max {:.1} ms; step work max {:.1} ms of {:.1} ms; verdict deadlines missed {}, state deadlines missed {}; the axes were decelerated to a stop",
         c.steps,
         c.executed,
@@ -578,7 +578,7 @@ fn run_trio(
         wall_period.as_secs_f64() * 1e3,
         stats.verdict_deadlines_missed,
         stats.state_deadlines_missed,
-    );
+    ));
     if faults > 0 {
         tracing::warn!(faults, "faults seen while stopping");
     }

@@ -415,6 +415,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         }
         if self.report.has_fatal() && !self.holding {
             self.hold_inner();
+            tracing::warn!("holding: every reachable axis decelerates to a stop");
         }
         self.report.holding = self.holding;
         self.report.stats = *self.master.stats();
@@ -590,7 +591,6 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 "hold: DECEL_STOP not acknowledged by every processor"
             );
         }
-        tracing::warn!("holding: every reachable axis decelerates to a stop");
     }
 
     /// One control step without a command to execute, not latched: every axis decelerates
@@ -627,6 +627,8 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         let seq = self.seq;
         let start = self.begin_report(seq);
         self.hold_inner();
+        // Asked for (an orderly stop, or after an error already reported): not a warning.
+        tracing::info!("holding: every reachable axis decelerates to a stop");
         self.read_all(None);
         self.report.holding = true;
         self.report.stats = *self.master.stats();

@@ -236,7 +236,13 @@ impl Trio {
                 if self.episode.is_none() {
                     self.episode = Some(k);
                     self.counters.hold_episodes += 1;
-                    tracing::warn!(step = k, "holding: no approval for step {k} ({reason})");
+                    if reason == HoldReason::NoVerdict && self.counters.verdicts == 0 {
+                        // Start-up, as expected: the simulator plans step k + 1 from the
+                        // state of step k, so the first steps can have no verdict.
+                        tracing::info!(step = k, "holding: no approval for step {k} ({reason})");
+                    } else {
+                        tracing::warn!(step = k, "holding: no approval for step {k} ({reason})");
+                    }
                 }
             }
             None => {

@@ -175,6 +175,13 @@ impl LineTiming {
     pub fn t35(&self) -> Duration {
         Duration::from_secs_f64(self.t35_s)
     }
+
+    /// The shortest time `traffic` can take on this line: its bytes on the wire plus the
+    /// 3.5-character silence after every frame (no turnaround, no host delay). A control
+    /// period shorter than this cannot fit one bus cycle.
+    pub fn shortest_cycle_s(&self, traffic: crate::registers::StepTraffic) -> f64 {
+        self.wire_s(traffic.bytes) + traffic.frames as f64 * self.t35_s
+    }
 }
 
 /// Waits until `fd` has input or `timeout` passed; never allocates (serialport's own read

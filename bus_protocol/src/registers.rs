@@ -459,9 +459,44 @@ pub fn units_for(actuators: usize) -> usize {
     actuators.div_ceil(AXES_PER_UNIT)
 }
 
+/// What one control step puts on the line (`docs/bus.md`, "The synchronised start").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StepTraffic {
+    /// Bytes of every frame, requests and replies.
+    pub bytes: usize,
+    /// Frames, each followed by the 3.5-character silence.
+    pub frames: usize,
+}
+
+/// The traffic of one step on `units` processors: per processor a function-16 load of both
+/// axes' command blocks and its 8-byte echo, one 8-byte broadcast release, and per processor
+/// an 8-byte status read and its reply (656 bytes and 25 frames for the paper's 6).
+pub fn step_traffic(units: usize) -> StepTraffic {
+    let load = 9 + 2 * usize::from(holding::BOTH_AXES_COMMAND_LEN);
+    let echo = 8;
+    let release = 8;
+    let read = 8;
+    let reply = 5 + 2 * usize::from(input::STATUS_LEN);
+    StepTraffic {
+        bytes: units * (load + echo + read + reply) + release,
+        frames: 4 * units + 1,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_step_of_the_paper_rig_is_656_bytes_in_25_frames() {
+        assert_eq!(
+            step_traffic(units_for(12)),
+            StepTraffic {
+                bytes: 656,
+                frames: 25
+            }
+        );
+    }
 
     #[test]
     fn i32_round_trip() {

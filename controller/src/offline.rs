@@ -79,7 +79,7 @@ pub fn row<'a>(
 ) -> Row<'a> {
     Row {
         t_s,
-        stage: cmd.stage as u8,
+        stage: crate::record::stage_code(cmd.stage, cmd.finished),
         lengths_m: lengths,
         rates_m_per_s: &cmd.rates[..cmd.joints],
         nodes_m: nodes,
@@ -95,6 +95,9 @@ pub fn row<'a>(
         speed_scale: cmd.speed_scale,
         locked_joints: cmd.locked_joints,
         clearance_m: cmd.clearance_m,
+        // The offline run has no supervisor.
+        verdict: crate::record::VERDICT_NONE,
+        reasons: 0,
     }
 }
 

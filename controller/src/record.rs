@@ -1,24 +1,67 @@
 //! The run log: one CSV row per control step, SI units, the same columns whether the
 //! offline run or the process trio writes it.
 //!
-//! Required columns, in order: `t_s`, `stage`, `len_K_J_m` and `rate_K_J_m_per_s` for
-//! every actuator (K = bay 1..N, J = 0..2), `node_P_J_{x,y,z}_m` for every node (P = plane
-//! 0..2N in chain order), the docking plane's port (`port_{x,y,z}_m`,
-//! `port_axis_{x,y,z}`), `pos_err_m`, `angle_err_rad`, `sigma_min`. Then: `sigma_min_fixed`,
-//! `manipulability`, `speed_scale`, `locked_joints`, `clearance_m`.
+//! **Metadata.** The file opens with comment lines, `# key: value`, one per line, before the
+//! column header: the log describes itself (a CSV reader skips them with its comment option,
+//! e.g. pandas' `comment="#"`). The writers put there (see `vgt`'s `runlog` module):
+//! `format` (`vgt-run-log 2`), `writer` (`vgt launch` or `vgt simulate`), `scenario` and
+//! `scenario_source` (the name and the `--scenario` given), `rig` (the rig file, or `embedded
+//! paper rig`) and `rig_sha256` (of its bytes), `period_s` (the rig's control period),
+//! `time_scale`, `wall_period_s`, `line_speed_baud` and `bus` (launched runs),
+//! `software_version`, `contract_version`, `started_utc` (RFC 3339), `prefix` and `domain`
+//! (launched runs), and the codes of the columns below: `stage_codes`, `verdict_codes`,
+//! `reason_bits`. [`Log::parse`] keeps them in [`Log::metadata`].
+//!
+//! **Columns**, in order: `t_s`, `stage`, `len_K_J_m` and `rate_K_J_m_per_s` for every
+//! actuator (K = bay 1..N, J = 0..2), `node_P_J_{x,y,z}_m` for every node (P = plane 0..2N in
+//! chain order), the docking plane's port (`port_{x,y,z}_m`, `port_axis_{x,y,z}`),
+//! `pos_err_m`, `angle_err_rad`, `sigma_min`. Then: `sigma_min_fixed`, `manipulability`,
+//! `speed_scale`, `locked_joints`, `clearance_m`, `verdict`, `reasons`.
+//!
+//! `stage` is the IPC contract's `ScenarioStage` code ([`STAGE_IDLE`] 1 .. [`STAGE_ABORTED`]
+//! 5, `docs/ipc.md`); `verdict` the contract's `VerdictKind` code of the supervisor's verdict
+//! for the step, 0 when there was none ([`VERDICT_NONE`]: the offline run has no supervisor;
+//! a launched run's first steps have no verdict yet); `reasons` its `Reasons` bits.
 //! Numbers are written in Rust's shortest exact form, so a reader gets back the same f64.
+//! A row is written with one `write` call, so a log cut short (the writer killed) ends with
+//! complete rows only, given an unbuffered writer.
 
+use crate::control::{Outcome, Stage};
 use nalgebra::Vector3;
+use shared_types::ScenarioStage;
 use std::fmt::Write as _;
 use std::io::{self, Write};
+
+/// `stage`: no motion commanded yet (the contract's `ScenarioStage::Idle`).
+pub const STAGE_IDLE: u8 = ScenarioStage::Idle.raw() as u8;
+/// `stage`: stage 1, the approach without inverse kinematics.
+pub const STAGE_APPROACH: u8 = ScenarioStage::Approach.raw() as u8;
+/// `stage`: stage 2, docking under inverse kinematics.
+pub const STAGE_DOCKING: u8 = ScenarioStage::Docking.raw() as u8;
+/// `stage`: docked within tolerance (or the pattern completed).
+pub const STAGE_DOCKED: u8 = ScenarioStage::Docked.raw() as u8;
+/// `stage`: the scenario gave up.
+pub const STAGE_ABORTED: u8 = ScenarioStage::Aborted.raw() as u8;
+/// `verdict`: no supervisor verdict for the step.
+pub const VERDICT_NONE: u8 = 0;
+
+/// The `stage` code of a step of the controller in `stage`, finished with `finished`.
+pub fn stage_code(stage: Stage, finished: Option<Outcome>) -> u8 {
+    match (finished, stage) {
+        (Some(o), _) if o.is_success() => STAGE_DOCKED,
+        (Some(_), _) => STAGE_ABORTED,
+        (None, Stage::Approach) => STAGE_APPROACH,
+        (None, Stage::InverseKinematics) => STAGE_DOCKING,
+    }
+}
 
 /// One row's values.
 #[derive(Clone, Copy, Debug)]
 pub struct Row<'a> {
     /// `t_s`: the start of the step, s since the run's start.
     pub t_s: f64,
-    /// `stage`: 1 approach (no inverse kinematics), 2 inverse kinematics
-    /// ([`Stage`](crate::control::Stage) as `u8`).
+    /// `stage`: the contract's scenario stage code ([`STAGE_IDLE`] ..= [`STAGE_ABORTED`],
+    /// [`stage_code`]).
     pub stage: u8,
     /// `len_K_J_m`: actuator lengths at the step's start, bay-major, m.
     pub lengths_m: &'a [f64],
@@ -47,6 +90,11 @@ pub struct Row<'a> {
     /// `clearance_m`: smallest centroid-to-obstacle-surface distance, m (infinite without
     /// obstacles).
     pub clearance_m: f64,
+    /// `verdict`: the supervisor's verdict for the step, the contract's `VerdictKind` code
+    /// (1 approved, 2 scaled, 3 held, 4 emergency stop), [`VERDICT_NONE`] without one.
+    pub verdict: u8,
+    /// `reasons`: the verdict's `Reasons` bits (the contract's), 0 without a verdict.
+    pub reasons: u32,
 }
 
 /// The header line (without newline) for N bays.
@@ -72,19 +120,32 @@ pub fn header(bays: usize) -> String {
     h.push_str(",port_x_m,port_y_m,port_z_m,port_axis_x,port_axis_y,port_axis_z");
     h.push_str(",pos_err_m,angle_err_rad,sigma_min");
     h.push_str(",sigma_min_fixed,manipulability,speed_scale,locked_joints,clearance_m");
+    h.push_str(",verdict,reasons");
     h
 }
 
-/// Writes a CSV log: header first, then one line per row.
+/// Writes a CSV log: metadata and header first, then one line per row.
 pub struct Recorder<W: Write> {
     out: W,
     line: String,
 }
 
 impl<W: Write> Recorder<W> {
-    /// Starts a log for N bays.
-    pub fn new(mut out: W, bays: usize) -> io::Result<Self> {
-        writeln!(out, "{}", header(bays))?;
+    /// Starts a log for N bays without metadata.
+    pub fn new(out: W, bays: usize) -> io::Result<Self> {
+        Self::with_metadata(out, bays, &[])
+    }
+
+    /// Starts a log for N bays: a `# key: value` line per metadata entry (a newline in a
+    /// value is written as a space), then the header.
+    pub fn with_metadata(mut out: W, bays: usize, metadata: &[(&str, String)]) -> io::Result<Self> {
+        let mut head = String::new();
+        for (k, v) in metadata {
+            let _ = writeln!(head, "# {k}: {}", v.replace(['\n', '\r'], " "));
+        }
+        let _ = writeln!(head, "{}", header(bays));
+        out.write_all(head.as_bytes())?;
+        out.flush()?;
         Ok(Self {
             out,
             line: String::with_capacity(16 * 1024),
@@ -108,7 +169,7 @@ impl<W: Write> Recorder<W> {
         let _ = write!(l, ",{},{},{},{},{},{}", c.x, c.y, c.z, a.x, a.y, a.z);
         let _ = write!(
             l,
-            ",{},{},{},{},{},{},{},{}",
+            ",{},{},{},{},{},{},{},{},{},{}",
             row.pos_err_m,
             row.angle_err_rad,
             row.sigma_min,
@@ -116,7 +177,9 @@ impl<W: Write> Recorder<W> {
             row.manipulability,
             row.speed_scale,
             row.locked_joints,
-            row.clearance_m
+            row.clearance_m,
+            row.verdict,
+            row.reasons
         );
         l.push('\n');
         self.out.write_all(l.as_bytes())
@@ -129,9 +192,11 @@ impl<W: Write> Recorder<W> {
     }
 }
 
-/// A log read back: its header and rows of numbers.
+/// A log read back: its metadata, header and rows of numbers.
 #[derive(Clone, Debug)]
 pub struct Log {
+    /// The `# key: value` lines before the header, in order.
+    pub metadata: Vec<(String, String)>,
     /// The header's column names, in order ([`header`]).
     pub columns: Vec<String>,
     /// One entry per line after the header, one value per column (NaN and `inf` as
@@ -161,29 +226,48 @@ pub enum LogError {
 impl Log {
     /// Parses a CSV log as written by [`Recorder`].
     pub fn parse(text: &str) -> Result<Log, LogError> {
-        let mut lines = text.lines();
-        let columns: Vec<String> = lines
-            .next()
-            .ok_or(LogError::Empty)?
-            .split(',')
-            .map(str::to_string)
-            .collect();
+        let mut lines = text.lines().enumerate();
+        let mut metadata = Vec::new();
+        let header = loop {
+            let (i, line) = lines.next().ok_or(LogError::Empty)?;
+            let Some(comment) = line.strip_prefix('#') else {
+                break line;
+            };
+            let (k, v) = comment.split_once(':').ok_or_else(|| LogError::Line {
+                line: i + 1,
+                reason: "a comment line that is not `# key: value`".into(),
+            })?;
+            metadata.push((k.trim().to_string(), v.trim().to_string()));
+        };
+        let columns: Vec<String> = header.split(',').map(str::to_string).collect();
         let mut rows = Vec::new();
-        for (i, line) in lines.enumerate() {
+        for (i, line) in lines {
             let row: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
             let row = row.map_err(|e| LogError::Line {
-                line: i + 2,
+                line: i + 1,
                 reason: e.to_string(),
             })?;
             if row.len() != columns.len() {
                 return Err(LogError::Line {
-                    line: i + 2,
+                    line: i + 1,
                     reason: format!("{} values for {} columns", row.len(), columns.len()),
                 });
             }
             rows.push(row);
         }
-        Ok(Log { columns, rows })
+        Ok(Log {
+            metadata,
+            columns,
+            rows,
+        })
+    }
+
+    /// A metadata value.
+    pub fn meta(&self, key: &str) -> Option<&str> {
+        self.metadata
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
     }
 
     /// Index of a column.

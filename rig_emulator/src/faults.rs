@@ -261,6 +261,28 @@ impl FromStr for FaultCommand {
     }
 }
 
+/// The command as a line of the language (parses back to the same command).
+impl fmt::Display for FaultCommand {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let on_off = |on: bool| if on { "on" } else { "off" };
+        match *self {
+            FaultCommand::CrcRate(r) => write!(f, "crc {r}"),
+            FaultCommand::NoiseRate(r) => write!(f, "noise {r}"),
+            FaultCommand::DropRate(r) => write!(f, "drop {r}"),
+            FaultCommand::Late { rate, delay_s } => write!(f, "late {rate} {delay_s}"),
+            FaultCommand::Silent { unit, on } => write!(f, "silent {unit} {}", on_off(on)),
+            FaultCommand::Stuck { axis, on } => write!(f, "stuck {axis} {}", on_off(on)),
+            FaultCommand::Alarm { axis } => write!(f, "alarm {axis}"),
+            FaultCommand::Glitch { axis, pulses } => write!(f, "glitch {axis} {pulses}"),
+            FaultCommand::Reboot { unit, down_s } => write!(f, "reboot {unit} {down_s}"),
+            FaultCommand::Garbage { bytes } => write!(f, "garbage {bytes}"),
+            FaultCommand::Clear => f.write_str("clear"),
+            FaultCommand::Status => f.write_str("status"),
+            FaultCommand::Quit => f.write_str("quit"),
+        }
+    }
+}
+
 impl FaultCommand {
     /// Checks unit ids and axis indices against the rig's size.
     pub fn check_targets(&self, units: usize, axes: usize) -> Result<(), String> {
@@ -346,6 +368,38 @@ mod tests {
                 down_s: 1.5
             })
         );
+    }
+
+    #[test]
+    fn every_command_prints_as_a_line_that_parses_back() {
+        let all = [
+            FaultCommand::CrcRate(0.3),
+            FaultCommand::NoiseRate(0.01),
+            FaultCommand::DropRate(1.0),
+            FaultCommand::Late {
+                rate: 0.25,
+                delay_s: 0.05,
+            },
+            FaultCommand::Silent { unit: 3, on: true },
+            FaultCommand::Silent { unit: 3, on: false },
+            FaultCommand::Stuck { axis: 11, on: true },
+            FaultCommand::Alarm { axis: 0 },
+            FaultCommand::Glitch {
+                axis: 4,
+                pulses: -200,
+            },
+            FaultCommand::Reboot {
+                unit: 6,
+                down_s: 1.5,
+            },
+            FaultCommand::Garbage { bytes: 17 },
+            FaultCommand::Clear,
+            FaultCommand::Status,
+            FaultCommand::Quit,
+        ];
+        for c in all {
+            assert_eq!(c.to_string().parse(), Ok(c), "{c}");
+        }
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! structure, on a serial line. See `docs/bus.md`.
 
 use bus_protocol::line;
+use bus_protocol::registers::MotionState;
 use clap::Parser;
 use controller::rig::Rig;
 use rig_emulator::config::EmulatorConfig;
@@ -26,7 +27,9 @@ use std::time::Duration;
 /// commands on standard input, one per line: crc RATE | noise RATE | drop RATE |
 /// late RATE [DELAY_S] | silent UNIT on|off | stuck AXIS on|off | alarm AXIS |
 /// glitch AXIS PULSES | reboot UNIT [DOWN_S] | garbage N | clear | status | quit.
-/// Units are 1..=6, axes (actuators) 0..=11.
+/// Units are 1..=6, axes (actuators) 0..=11. Each accepted command is answered
+/// `rig_emulator: ok COMMAND` on standard output (vgt launch owns this input and forwards
+/// `vgt inject` there).
 ///
 /// With --time-scale X the motors, the drives (their watchdog included) and the structure
 /// run X times faster than the wall clock (the line keeps its real timing), for a proxy
@@ -61,6 +64,11 @@ struct Cli {
     /// Also print the pty path alone on the first line (for scripts).
     #[arg(long)]
     print_path: bool,
+    /// Stop when standard input closes (its owner, e.g. vgt launch, ended or died), once
+    /// every axis stands still and the line has been quiet for 0.3 s (10 s at most): the
+    /// proxy's last commands, which decelerate the axes, are still served.
+    #[arg(long)]
+    stop_when_input_closes: bool,
     /// The run (with --prefix, the ground truth is published over iceoryx2 under it) and
     /// its time scale: emulated seconds per wall second for the motors, the drives and the
     /// structure.
@@ -176,18 +184,22 @@ fn main() -> ExitCode {
         },
     };
     if cli.print_path {
-        println!("{path}");
+        startup::stdout_line(format_args!("{path}"));
     }
-    println!(
+    startup::stdout_line(format_args!(
         "rig_emulator: listening on {path} ({units} processors, unit ids 1..={units}, {} axes, {} baud, {:?} parity, {} stop bit(s)); connect with: actuator_proxy --bus {path}",
         rig.actuator_count(),
         cfg.bus.baud,
         cfg.bus.parity,
         cfg.bus.stop_bits
-    );
-    let _ = std::io::stdout().flush();
+    ));
 
-    spawn_stdin(handle.clone(), units, rig.actuator_count());
+    spawn_stdin(
+        handle.clone(),
+        units,
+        rig.actuator_count(),
+        cli.stop_when_input_closes,
+    );
     if let Some(p) = &cli.truth_log {
         match std::fs::File::create(p) {
             Ok(f) => spawn_truth_log(handle.clone(), f),
@@ -201,8 +213,14 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => {
             let log = handle.log();
-            println!(
-                "rig_emulator: stopped; frames ok {}, bad {}, replies {} (corrupted {}, dropped {}, late {}), unanswered {}, broadcasts {}, watchdog stops {}",
+            let moving = moving_axes(&handle);
+            if moving > 0 {
+                tracing::warn!(moving, "rig emulator stopped with axes still moving");
+            } else {
+                tracing::info!("rig emulator stopped, every axis standing still");
+            }
+            startup::stdout_line(format_args!(
+                "rig_emulator: stopped; frames ok {}, bad {}, replies {} (corrupted {}, dropped {}, late {}), unanswered {}, broadcasts {}, watchdog stops {}, axes moving {moving}",
                 log.frames_ok,
                 log.frames_bad,
                 log.replies,
@@ -212,7 +230,7 @@ fn main() -> ExitCode {
                 log.unanswered,
                 log.broadcasts,
                 log.watchdog_stops
-            );
+            ));
             ExitCode::SUCCESS
         }
         Err(e) => fail(e),
@@ -239,11 +257,41 @@ fn print_status(h: &EmulatorHandle) {
     if let Some(e) = &t.structure_error {
         s.push_str(&format!(" structure_error=\"{e}\""));
     }
-    println!("{s}");
-    let _ = std::io::stdout().flush();
+    startup::stdout_line(format_args!("{s}"));
 }
 
-fn spawn_stdin(h: EmulatorHandle, units: usize, axes: usize) {
+/// Axes whose motion state is not `stopped`.
+fn moving_axes(h: &EmulatorHandle) -> usize {
+    h.truth()
+        .motion_states
+        .iter()
+        .filter(|&&c| MotionState::from_code(c) != Some(MotionState::Stopped))
+        .count()
+}
+
+/// After the input closed: stops the emulator once every axis stands still and no frame came
+/// for [`QUIET`], or after [`LAST_CALL`] whatever the axes do.
+fn stop_when_still(h: &EmulatorHandle) {
+    const QUIET: Duration = Duration::from_millis(300);
+    const LAST_CALL: Duration = Duration::from_secs(10);
+    let start = std::time::Instant::now();
+    let mut frames = h.with_log(|l| l.frames_ok + l.frames_bad);
+    let mut quiet_since = std::time::Instant::now();
+    while start.elapsed() < LAST_CALL && !h.stopping() {
+        std::thread::sleep(Duration::from_millis(20));
+        let now = h.with_log(|l| l.frames_ok + l.frames_bad);
+        if now != frames {
+            frames = now;
+            quiet_since = std::time::Instant::now();
+        } else if quiet_since.elapsed() >= QUIET && moving_axes(h) == 0 {
+            break;
+        }
+    }
+    tracing::info!("standard input closed: stopping");
+    h.stop();
+}
+
+fn spawn_stdin(h: EmulatorHandle, units: usize, axes: usize, stop_when_closed: bool) {
     std::thread::spawn(move || {
         let stdin = std::io::stdin();
         for line in stdin.lock().lines() {
@@ -261,15 +309,17 @@ fn spawn_stdin(h: EmulatorHandle, units: usize, axes: usize) {
                     if c == FaultCommand::Status {
                         print_status(&h);
                     } else {
-                        println!("rig_emulator: ok {line}");
-                        let _ = std::io::stdout().flush();
+                        startup::stdout_line(format_args!("rig_emulator: ok {line}"));
                         h.inject(c);
                     }
                 }
                 Err(e) => eprintln!("rig_emulator: {e}"),
             }
         }
-        // End of input: keep running (a launcher may close stdin); stop with `quit` or a signal.
+        // End of input: keep running unless told otherwise; stop with `quit` or a signal.
+        if stop_when_closed {
+            stop_when_still(&h);
+        }
     });
 }
 

@@ -17,7 +17,7 @@ import math
 
 import iceoryx2 as iox2
 
-CONTRACT_VERSION = 1
+CONTRACT_VERSION = 2
 CONTRACT_VERSION_ATTRIBUTE = "vgt.contract_version"
 
 MAX_BAYS = 16
@@ -33,6 +33,8 @@ PAYLOAD_IDS = {
     "supervisor_status": 4,
     "ground_truth": 5,
     "control": 6,
+    "run_info": 7,
+    "fault_request": 8,
 }
 
 VERDICT_KINDS = {1: "approved", 2: "scaled", 3: "held", 4: "emergency_stop"}
@@ -45,6 +47,22 @@ SUPERVISOR_MODES = {
 }
 SCENARIO_STAGES = {1: "idle", 2: "approach", 3: "docking", 4: "docked", 5: "aborted"}
 CONTROL_COMMANDS = {1: "reset", 2: "emergency_stop", 3: "shutdown"}
+RUN_STATES = {1: "starting", 2: "running", 3: "stopping"}
+BUS_KINDS = {1: "emulator", 2: "device"}
+FAULT_KINDS = {
+    1: "crc",
+    2: "noise",
+    3: "drop",
+    4: "late",
+    5: "silent",
+    6: "stuck",
+    7: "alarm",
+    8: "glitch",
+    9: "reboot",
+    10: "garbage",
+    11: "clear",
+}
+FAULT_OUTCOMES = {1: "applied", 2: "refused", 3: "unanswered"}
 NOTIFICATIONS = {
     1: "sample",
     2: "port_created",
@@ -90,6 +108,7 @@ REASON_BITS = [
     "latched",
 ]
 
+u8 = ctypes.c_uint8
 u32 = ctypes.c_uint32
 u64 = ctypes.c_uint64
 f64 = ctypes.c_double
@@ -247,8 +266,97 @@ class Control(ctypes.Structure):
         return "vgt::Control"
 
 
-PAYLOADS = [ActuatorState, JointRates, Verdict, SupervisorStatus, GroundTruth, Control]
-STRUCTS = [Header, BusHealth] + PAYLOADS
+class EmulatorFaults(ctypes.Structure):
+    """The emulator's faults in force, part of RunInfo."""
+
+    _fields_ = [
+        ("crc_rate", f64),
+        ("noise_rate", f64),
+        ("drop_rate", f64),
+        ("late_rate", f64),
+        ("late_delay_s", f64),
+        ("stuck_axes", u64),
+        ("silent_units", u32),
+        ("_reserved", u32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "vgt::EmulatorFaults"
+
+
+class RunInfo(ctypes.Structure):
+    """`{prefix}/run_info`, 952 bytes. Text fields: UTF-8, zero padded (`text()`)."""
+
+    SERVICE = "run_info"
+    _fields_ = [
+        ("header", Header),
+        ("launcher_pid", u32),
+        ("state", u32),
+        ("axis_count", u32),
+        ("bus_kind", u32),
+        ("baud", u32),
+        ("simulator_restarts", u32),
+        ("time_scale", f64),
+        ("period_s", f64),
+        ("wall_period_ns", u64),
+        ("started_unix_ns", u64),
+        ("pids", u32 * 4),
+        ("faults_injected", u64),
+        ("last_fault_stamp_ns", u64),
+        ("last_fault_origin_pid", u32),
+        ("last_fault_outcome", u32),
+        ("faults", EmulatorFaults),
+        ("scenario", u8 * 64),
+        ("rig", u8 * 256),
+        ("rig_sha256", u8 * 32),
+        ("bus", u8 * 128),
+        ("record", u8 * 256),
+        ("software", u8 * 32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "vgt::RunInfo"
+
+
+class FaultRequest(ctypes.Structure):
+    """`{prefix}/fault_request`, 72 bytes."""
+
+    SERVICE = "fault_request"
+    _fields_ = [
+        ("header", Header),
+        ("kind", u32),
+        ("origin_pid", u32),
+        ("target", u32),
+        ("on", u32),
+        ("rate", f64),
+        ("seconds", f64),
+        ("amount", f64),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "vgt::FaultRequest"
+
+
+def text(field):
+    """A text field's value: its bytes up to the first zero, as UTF-8."""
+    raw = bytes(field)
+    return raw.split(b"\0", 1)[0].decode("utf-8")
+
+
+PAYLOADS = [
+    ActuatorState,
+    JointRates,
+    Verdict,
+    SupervisorStatus,
+    GroundTruth,
+    Control,
+    RunInfo,
+    FaultRequest,
+]
+STRUCTS = [Header, BusHealth, EmulatorFaults] + PAYLOADS
 
 
 def _periodic(history_size, subscriber_max_buffer_size):
@@ -271,6 +379,24 @@ PUBSUB_QOS = {
     "supervisor_status": _periodic(1, 4),
     "ground_truth": _periodic(1, 16),
     "control": {
+        "max_publishers": 8,
+        "max_subscribers": 4,
+        "max_nodes": 16,
+        "history_size": 0,
+        "subscriber_max_buffer_size": 8,
+        "subscriber_max_borrowed_samples": 2,
+        "enable_safe_overflow": True,
+    },
+    "run_info": {
+        "max_publishers": 1,
+        "max_subscribers": 8,
+        "max_nodes": 16,
+        "history_size": 1,
+        "subscriber_max_buffer_size": 2,
+        "subscriber_max_borrowed_samples": 2,
+        "enable_safe_overflow": True,
+    },
+    "fault_request": {
         "max_publishers": 8,
         "max_subscribers": 4,
         "max_nodes": 16,
@@ -305,6 +431,8 @@ EVENT_QOS = {
     "ground_truth": _event(2, 8, None),
     "control": _event(8, 4, None),
     "estop": _event(8, 8, None),
+    "run_info": _event(1, 8, None),
+    "fault_request": _event(8, 4, None),
 }
 
 

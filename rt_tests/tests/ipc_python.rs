@@ -12,8 +12,8 @@ use rt_tests::process::ChildGuard;
 use rt_tests::{fixtures, python};
 use serde_json::Value;
 use shared_types::{
-    ActuatorState, BusHealth, Control, Deadline, GroundTruth, Header, JointRates, ServiceId,
-    SupervisorStatus, Verdict, MAX_AXES,
+    ActuatorState, BusHealth, Control, Deadline, EmulatorFaults, FaultRequest, GroundTruth, Header,
+    JointRates, RunInfo, ServiceId, SupervisorStatus, Verdict, MAX_AXES,
 };
 
 const PROBE: &str = env!("CARGO_BIN_EXE_ipc_probe");
@@ -179,6 +179,54 @@ fn check_layout(layout: &Value) {
             [header, node_count, _reserved, time_s, nodes_m]
         ),
         rust_layout!(Control, "Control", [header, command, origin_pid]),
+        rust_layout!(
+            EmulatorFaults,
+            "EmulatorFaults",
+            [
+                crc_rate,
+                noise_rate,
+                drop_rate,
+                late_rate,
+                late_delay_s,
+                stuck_axes,
+                silent_units,
+                _reserved
+            ]
+        ),
+        rust_layout!(
+            RunInfo,
+            "RunInfo",
+            [
+                header,
+                launcher_pid,
+                state,
+                axis_count,
+                bus_kind,
+                baud,
+                simulator_restarts,
+                time_scale,
+                period_s,
+                wall_period_ns,
+                started_unix_ns,
+                pids,
+                faults_injected,
+                last_fault_stamp_ns,
+                last_fault_origin_pid,
+                last_fault_outcome,
+                faults,
+                scenario,
+                rig,
+                rig_sha256,
+                bus,
+                record,
+                software
+            ]
+        ),
+        rust_layout!(
+            FaultRequest,
+            "FaultRequest",
+            [header, kind, origin_pid, target, on, rate, seconds, amount]
+        ),
     ];
     assert_eq!(
         structs.as_object().map(|o| o.len()),

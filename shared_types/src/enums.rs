@@ -83,6 +83,10 @@ contract_enum! {
         GroundTruth = 5 => "ground_truth",
         /// [`crate::Control`]
         Control = 6 => "control",
+        /// [`crate::RunInfo`]
+        RunInfo = 7 => "run_info",
+        /// [`crate::FaultRequest`]
+        FaultRequest = 8 => "fault_request",
     }
 }
 
@@ -141,6 +145,69 @@ contract_enum! {
         EmergencyStop = 2 => "emergency_stop",
         /// Orderly stop of the whole trio.
         Shutdown = 3 => "shutdown",
+    }
+}
+
+contract_enum! {
+    /// Where a launched run is in its life ([`crate::RunInfo`]).
+    RunState {
+        /// The processes are being started.
+        Starting = 1 => "starting",
+        /// Every process is up; the scenario runs.
+        Running = 2 => "running",
+        /// The run ends: the processes are being stopped.
+        Stopping = 3 => "stopping",
+    }
+}
+
+contract_enum! {
+    /// What is on the other end of the run's serial line ([`crate::RunInfo`]).
+    BusKind {
+        /// The rig emulator, on a pseudo-terminal started by the launcher.
+        Emulator = 1 => "emulator",
+        /// A serial device: the real drives.
+        Device = 2 => "device",
+    }
+}
+
+contract_enum! {
+    /// A fault the rig emulator can inject ([`crate::FaultRequest`]; the emulator's fault
+    /// language, `rig_emulator::faults`).
+    FaultKind {
+        /// Corrupt this fraction of replies (`rate`).
+        Crc = 1 => "crc",
+        /// Flip a bit in this fraction of requests (`rate`).
+        Noise = 2 => "noise",
+        /// Execute but do not answer this fraction of requests (`rate`).
+        Drop = 3 => "drop",
+        /// Answer this fraction of requests (`rate`) `seconds` late.
+        Late = 4 => "late",
+        /// Processor `target` (unit id) hears nothing (`on`) or again (`on` = 0).
+        Silent = 5 => "silent",
+        /// Axis `target` does not move (`on`) or moves again (`on` = 0).
+        Stuck = 6 => "stuck",
+        /// The drive of axis `target` raises an alarm now.
+        Alarm = 7 => "alarm",
+        /// The encoder of axis `target` jumps by `amount` pulses.
+        Glitch = 8 => "glitch",
+        /// Processor `target` loses power for `seconds`.
+        Reboot = 9 => "reboot",
+        /// `amount` random bytes appear on the line now.
+        Garbage = 10 => "garbage",
+        /// Every fault off.
+        Clear = 11 => "clear",
+    }
+}
+
+contract_enum! {
+    /// What became of the last [`crate::FaultRequest`] ([`crate::RunInfo`]).
+    FaultOutcome {
+        /// The emulator took it.
+        Applied = 1 => "applied",
+        /// The launcher refused it (no emulator in the run, or a target the rig lacks).
+        Refused = 2 => "refused",
+        /// The emulator did not acknowledge it in time.
+        Unanswered = 3 => "unanswered",
     }
 }
 

@@ -73,6 +73,11 @@ pub enum ContractError {
         /// The field.
         field: &'static str,
     },
+    /// A text field that is not UTF-8 followed by zero bytes only.
+    BadText {
+        /// The field.
+        field: &'static str,
+    },
     /// Fields that contradict each other (e.g. an emergency-stop verdict with non-zero rates).
     Inconsistent {
         /// What contradicts what.
@@ -113,6 +118,9 @@ impl fmt::Display for ContractError {
                 write!(f, "{field}[{index}] is beyond the count but not zero")
             }
             Self::ReservedNotZero { field } => write!(f, "reserved field {field} is not zero"),
+            Self::BadText { field } => {
+                write!(f, "{field} is not UTF-8 text padded with zero bytes")
+            }
             Self::Inconsistent { what } => write!(f, "inconsistent payload: {what}"),
         }
     }

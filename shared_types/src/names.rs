@@ -149,11 +149,15 @@ pub enum ServiceId {
     Control,
     /// `{prefix}/estop`: event only, [`crate::Notification::EmergencyStop`], anyone → all.
     EmergencyStop,
+    /// `{prefix}/run_info`: [`crate::RunInfo`], launcher → tools (`vgt status`, `vgt inject`).
+    RunInfo,
+    /// `{prefix}/fault_request`: [`crate::FaultRequest`], tools (`vgt inject`) → launcher.
+    FaultRequest,
 }
 
 impl ServiceId {
     /// Every service.
-    pub const ALL: [ServiceId; 7] = [
+    pub const ALL: [ServiceId; 9] = [
         Self::ActuatorState,
         Self::JointRates,
         Self::Verdict,
@@ -161,6 +165,8 @@ impl ServiceId {
         Self::GroundTruth,
         Self::Control,
         Self::EmergencyStop,
+        Self::RunInfo,
+        Self::FaultRequest,
     ];
 
     /// The part after `{prefix}/`.
@@ -173,6 +179,8 @@ impl ServiceId {
             Self::GroundTruth => "ground_truth",
             Self::Control => "control",
             Self::EmergencyStop => "estop",
+            Self::RunInfo => "run_info",
+            Self::FaultRequest => "fault_request",
         }
     }
 

@@ -749,3 +749,6 @@ assert_layout!(GroundTruth, size = 2424, align = 8, {
 assert_layout!(Control, size = 40, align = 8, {
     header @ 0, command @ 32, origin_pid @ 36,
 });
+
+mod run;
+pub use run::{text_of, write_text, EmulatorFaults, FaultRequest, RunInfo, MAX_UNITS};

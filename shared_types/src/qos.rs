@@ -115,6 +115,29 @@ pub(crate) const fn pubsub(service: ServiceId) -> Option<PubSubQos> {
             enable_safe_overflow: true,
             publisher_max_loaned_samples: 2,
         }),
+        // One launcher per run; a tool that joins late gets the run's settings at once.
+        ServiceId::RunInfo => Some(PubSubQos {
+            max_publishers: 1,
+            max_subscribers: 8,
+            max_nodes: MAX_NODES,
+            history_size: 1,
+            subscriber_max_buffer_size: 2,
+            subscriber_max_borrowed_samples: 2,
+            enable_safe_overflow: true,
+            publisher_max_loaned_samples: 2,
+        }),
+        // Any tool may ask; only the launcher (which owns the emulator's input) listens. A
+        // fault is never replayed to a late joiner.
+        ServiceId::FaultRequest => Some(PubSubQos {
+            max_publishers: 8,
+            max_subscribers: 4,
+            max_nodes: MAX_NODES,
+            history_size: 0,
+            subscriber_max_buffer_size: 8,
+            subscriber_max_borrowed_samples: 2,
+            enable_safe_overflow: true,
+            publisher_max_loaned_samples: 2,
+        }),
         ServiceId::EmergencyStop => None,
     }
 }
@@ -128,6 +151,9 @@ pub(crate) const fn event(service: ServiceId) -> EventQos {
         ServiceId::GroundTruth => (2, 8, Deadline::None),
         ServiceId::Control => (8, 4, Deadline::None),
         ServiceId::EmergencyStop => (8, 8, Deadline::None),
+        // Sporadic: no deadline, so a tool opens them whatever the run's period.
+        ServiceId::RunInfo => (1, 8, Deadline::None),
+        ServiceId::FaultRequest => (8, 4, Deadline::None),
     };
     EventQos {
         max_notifiers,

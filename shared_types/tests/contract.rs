@@ -64,6 +64,26 @@ fn control() -> Control {
     Control::new(8, 5_000, ControlCommand::Reset, 42)
 }
 
+fn run_info() -> RunInfo {
+    let mut i = RunInfo::new(8, 6_000);
+    i.launcher_pid = 4242;
+    i.state = RunState::Running.raw();
+    i.axis_count = 12;
+    i.baud = 1_000_000;
+    i.time_scale = 3.5;
+    i.period_s = 0.25;
+    i.wall_period_ns = 71_428_571;
+    i.faults.crc_rate = 0.3;
+    i.faults.stuck_axes = 1 << 2;
+    assert!(write_text(&mut i.scenario, "docking"));
+    assert!(write_text(&mut i.bus, "/dev/pts/7"));
+    i
+}
+
+fn fault(kind: FaultKind) -> FaultRequest {
+    FaultRequest::new(8, 7_000, kind, 42)
+}
+
 #[test]
 fn layout_matches_docs() {
     // The same numbers as the compile-time assertions and docs/ipc.md.
@@ -92,6 +112,17 @@ fn layout_matches_docs() {
             align_of::<GroundTruth>(),
         ),
         ("Control", size_of::<Control>(), align_of::<Control>()),
+        (
+            "EmulatorFaults",
+            size_of::<EmulatorFaults>(),
+            align_of::<EmulatorFaults>(),
+        ),
+        ("RunInfo", size_of::<RunInfo>(), align_of::<RunInfo>()),
+        (
+            "FaultRequest",
+            size_of::<FaultRequest>(),
+            align_of::<FaultRequest>(),
+        ),
     ];
     let expected: &[(&str, usize, usize)] = &[
         ("Header", 32, 8),
@@ -102,6 +133,9 @@ fn layout_matches_docs() {
         ("SupervisorStatus", 120, 8),
         ("GroundTruth", 2424, 8),
         ("Control", 40, 8),
+        ("EmulatorFaults", 56, 8),
+        ("RunInfo", 952, 8),
+        ("FaultRequest", 72, 8),
     ];
     assert_eq!(table, expected);
 
@@ -117,6 +151,10 @@ fn layout_matches_docs() {
     assert_eq!(offset_of!(SupervisorStatus, resets), 112);
     assert_eq!(offset_of!(GroundTruth, nodes_m), 48);
     assert_eq!(offset_of!(Control, origin_pid), 36);
+    assert_eq!(offset_of!(RunInfo, faults), 128);
+    assert_eq!(offset_of!(RunInfo, scenario), 184);
+    assert_eq!(offset_of!(RunInfo, software), 920);
+    assert_eq!(offset_of!(FaultRequest, amount), 64);
     // Every payload starts with the header.
     assert_eq!(offset_of!(ActuatorState, header), 0);
     assert_eq!(offset_of!(JointRates, header), 0);
@@ -124,6 +162,8 @@ fn layout_matches_docs() {
     assert_eq!(offset_of!(SupervisorStatus, header), 0);
     assert_eq!(offset_of!(GroundTruth, header), 0);
     assert_eq!(offset_of!(Control, header), 0);
+    assert_eq!(offset_of!(RunInfo, header), 0);
+    assert_eq!(offset_of!(FaultRequest, header), 0);
 }
 
 #[test]
@@ -134,6 +174,9 @@ fn type_names_are_explicit_and_match_the_trait() {
     assert_eq!(type_name_of::<SupervisorStatus>(), "vgt::SupervisorStatus");
     assert_eq!(type_name_of::<GroundTruth>(), "vgt::GroundTruth");
     assert_eq!(type_name_of::<Control>(), "vgt::Control");
+    assert_eq!(type_name_of::<RunInfo>(), "vgt::RunInfo");
+    assert_eq!(type_name_of::<FaultRequest>(), "vgt::FaultRequest");
+    assert_eq!(type_name_of::<EmulatorFaults>(), "vgt::EmulatorFaults");
     fn check<T: Payload>() {
         assert_eq!(type_name_of::<T>(), T::TYPE_NAME);
         assert!(T::SERVICE.pubsub_qos().is_some());
@@ -145,6 +188,8 @@ fn type_names_are_explicit_and_match_the_trait() {
     check::<SupervisorStatus>();
     check::<GroundTruth>();
     check::<Control>();
+    check::<RunInfo>();
+    check::<FaultRequest>();
 }
 
 #[test]
@@ -155,6 +200,31 @@ fn valid_payloads_pass() {
     assert_eq!(status().validate(), Ok(()));
     assert_eq!(truth().validate(), Ok(()));
     assert_eq!(control().validate(), Ok(()));
+    assert_eq!(run_info().validate(), Ok(()));
+    assert_eq!(run_info().scenario(), Ok("docking"));
+    for kind in FaultKind::ALL {
+        let mut f = fault(*kind);
+        match kind {
+            FaultKind::Crc | FaultKind::Noise | FaultKind::Drop => f.rate = 0.25,
+            FaultKind::Late => {
+                f.rate = 0.1;
+                f.seconds = 0.2;
+            }
+            FaultKind::Silent | FaultKind::Reboot => f.target = 6,
+            FaultKind::Stuck => {
+                f.target = 11;
+                f.on = 1;
+            }
+            FaultKind::Alarm => f.target = 0,
+            FaultKind::Glitch => {
+                f.target = 3;
+                f.amount = -200.0;
+            }
+            FaultKind::Garbage => f.amount = 16.0,
+            FaultKind::Clear => {}
+        }
+        assert_eq!(f.validate(), Ok(()), "{kind}");
+    }
     let mut scaled = Verdict::new(3, 0, 3, VerdictKind::Scaled, Reasons::RATE_LIMIT);
     scaled.scale = 0.5;
     scaled.rates_mps[1] = -2e-4;
@@ -181,6 +251,80 @@ fn zeroed_payloads_are_rejected() {
     ));
     assert!(Verdict::new_zeroed().validate().is_err());
     assert!(Control::new_zeroed().validate().is_err());
+    assert!(RunInfo::new_zeroed().validate().is_err());
+    assert!(FaultRequest::new_zeroed().validate().is_err());
+}
+
+#[test]
+fn run_info_and_fault_requests_are_checked() {
+    // Text: UTF-8, then zeros only; too long is cut at a character boundary.
+    let mut i = run_info();
+    i.scenario[20] = b'x';
+    assert_eq!(
+        i.validate(),
+        Err(ContractError::BadText { field: "scenario" })
+    );
+    let mut i = run_info();
+    i.bus[0] = 0xff;
+    assert!(i.validate().is_err());
+    let mut field = [0u8; 4];
+    assert!(!write_text(&mut field, "abcdé"));
+    assert_eq!(text_of("f", &field), Ok("abcd"));
+    let mut field = [0u8; 5];
+    assert!(!write_text(&mut field, "abcdé"));
+    assert_eq!(text_of("f", &field), Ok("abcd"));
+    // Settings.
+    for bad in [0.0, -1.0, f64::NAN] {
+        let mut i = run_info();
+        i.time_scale = bad;
+        assert!(i.validate().is_err(), "time_scale {bad}");
+    }
+    let mut i = run_info();
+    i.baud = 100;
+    assert!(i.validate().is_err());
+    let mut i = run_info();
+    i.wall_period_ns = 0;
+    assert!(i.validate().is_err());
+    let mut i = run_info();
+    i.faults.crc_rate = 1.5;
+    assert!(i.validate().is_err());
+    let mut i = run_info();
+    i.last_fault_outcome = 9;
+    assert!(i.validate().is_err());
+    i.last_fault_outcome = FaultOutcome::Applied.raw();
+    assert_eq!(i.last_fault_outcome(), Ok(Some(FaultOutcome::Applied)));
+    // Fault requests: ranges, and the fields a kind does not use must be zero.
+    let mut f = fault(FaultKind::Crc);
+    f.rate = 1.5;
+    assert!(f.validate().is_err());
+    f.rate = 0.5;
+    f.target = 3;
+    assert!(f.validate().is_err(), "crc takes no target");
+    let mut f = fault(FaultKind::Silent);
+    f.target = 0;
+    assert!(f.validate().is_err(), "units start at 1");
+    f.target = MAX_UNITS + 1;
+    assert!(f.validate().is_err());
+    let mut f = fault(FaultKind::Stuck);
+    f.target = 48;
+    assert!(f.validate().is_err());
+    f.target = 2;
+    f.on = 2;
+    assert!(f.validate().is_err());
+    let mut f = fault(FaultKind::Glitch);
+    f.amount = 0.5;
+    assert!(f.validate().is_err(), "pulses are whole");
+    let mut f = fault(FaultKind::Garbage);
+    f.amount = 0.0;
+    assert!(f.validate().is_err(), "at least one byte");
+    f.amount = 2000.0;
+    assert!(f.validate().is_err());
+    let mut f = fault(FaultKind::Late);
+    f.seconds = 61.0;
+    assert!(f.validate().is_err());
+    let mut f = fault(FaultKind::Clear);
+    f.kind = 12;
+    assert!(f.validate().is_err());
 }
 
 #[test]
@@ -537,7 +681,9 @@ fn prefixes_and_service_names() {
             "supervisor_status",
             "ground_truth",
             "control",
-            "estop"
+            "estop",
+            "run_info",
+            "fault_request"
         ]
     );
 }
@@ -565,6 +711,20 @@ fn qos_is_coherent() {
     assert_eq!(ServiceId::JointRates.pubsub_qos().unwrap().history_size, 0);
     assert_eq!(ServiceId::Verdict.pubsub_qos().unwrap().history_size, 0);
     assert_eq!(ServiceId::Control.pubsub_qos().unwrap().history_size, 0);
+    assert_eq!(
+        ServiceId::FaultRequest.pubsub_qos().unwrap().history_size,
+        0
+    );
+    // One launcher per run; a late tool gets its settings at once, whatever the period.
+    let run = ServiceId::RunInfo.pubsub_qos().unwrap();
+    assert_eq!((run.max_publishers, run.history_size), (1, 1));
+    assert_eq!(
+        ServiceId::RunInfo
+            .event_qos()
+            .deadline
+            .duration(Duration::from_millis(100)),
+        None
+    );
     let period = Duration::from_millis(100);
     assert_eq!(
         ServiceId::Verdict.event_qos().deadline.duration(period),

@@ -109,7 +109,7 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
                         let outcome = core.outcome().map_or("?", |o| o.as_str());
                         tracing::info!(outcome, step = state.header.step, "scenario finished");
                         // For the launcher, which reports it.
-                        println!("outcome: {outcome}");
+                        startup::stdout_line(format_args!("outcome: {outcome}"));
                     }
                 }
                 Err(e) => {

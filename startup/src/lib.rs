@@ -24,7 +24,9 @@
 //! - [`init_logging`]: `tracing` to stderr, filtered by `RUST_LOG` (default `info`), in
 //!   colour only on a terminal; iceoryx2's own log goes through the same subscriber;
 //! - [`open_node`]: the process's iceoryx2 node, after the stale resources of dead processes
-//!   of the same run were removed.
+//!   of the same run were removed;
+//! - [`stdout_line`]: a line on standard output that never panics, also when whoever read it
+//!   (a launcher) is gone.
 #![deny(missing_docs)]
 
 use shared_types::transport::iceoryx2::prelude::{set_log_level, LogLevel};
@@ -145,6 +147,17 @@ pub fn init_logging() {
         LevelFilter::ERROR => LogLevel::Error,
         _ => LogLevel::Fatal,
     });
+}
+
+/// Writes `line` and a newline to standard output and flushes it, ignoring a closed pipe:
+/// `println!` panics when the reader (the launcher) died, and a process of the run must then
+/// still stop its axes and clean up.
+pub fn stdout_line(line: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_fmt(line);
+    let _ = out.write_all(b"\n");
+    let _ = out.flush();
 }
 
 /// The process's node `{prefix}/{role}` in the run of `config`, after removing the stale

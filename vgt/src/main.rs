@@ -1,14 +1,17 @@
 //! `vgt`: the rig operator's command.
 //!
 //! Subcommands are thin wrappers around the controller library; each lives in its own module:
-//! [`launch`] (the trio on this host, with [`children`]), [`status`] (a live run's status and
-//! reset), [`simulate`] (a scenario offline), [`model`], [`reach`] and [`singularity`] (the
-//! rig's model, how far it docks, its singularities).
+//! [`launch`] (the trio on this host, with [`children`]), [`status`] (a live run's status,
+//! reset and emergency stop), [`inject`] (a fault into a launched run's emulator),
+//! [`simulate`] (a scenario offline), [`model`], [`reach`] and [`singularity`] (the rig's
+//! model, how far it docks, its singularities); [`runlog`] is the run log's metadata.
 
 mod children;
+mod inject;
 mod launch;
 mod model;
 mod reach;
+mod runlog;
 mod simulate;
 mod singularity;
 mod status;
@@ -63,9 +66,16 @@ enum Command {
     },
     /// Run the docking experiment on this host: the simulator, the supervisor and the
     /// actuator proxy as three processes sharing memory (iceoryx2), against the rig
-    /// emulator or, with --bus, the real drives. Prints the run's summary like `simulate`.
-    /// Exit status 0: docked; 1: the scenario stopped with a reason or did not finish;
-    /// 2: bad input; 3: a process died (the others were stopped).
+    /// emulator or, with --bus, the real drives. Every input is checked before anything
+    /// starts; a run already live with the same --prefix and --domain is refused. Shows a
+    /// progress line while it runs (stderr), prints the run log's path and, at the end, the
+    /// run's summary (the supervisor's and the proxy's counts, the log's rows). Ctrl-C stops
+    /// it in order: the proxy decelerates every axis to a stop, then the others stop.
+    ///
+    /// Exit status: 0 docked; 1 the scenario or the supervisor stopped the run with a reason,
+    /// or it did not finish in time; 2 bad input or a device that cannot be opened (nothing
+    /// was started); 3 a process died (the others were stopped; a dead simulator is first
+    /// restarted, up to 3 times a minute); 130 interrupted (Ctrl-C, SIGINT, SIGTERM).
     Launch {
         /// Shipped scenario name or scenario file.
         #[arg(long, default_value = "docking")]
@@ -77,22 +87,23 @@ enum Command {
         /// rig emulator is started on a pseudo-terminal.
         #[arg(long, value_name = "DEVICE")]
         bus: Option<String>,
-        /// Write the run log (CSV, one row per control step, the emulator's true nodes).
+        /// Write the run log (CSV, one row per control step with its verdict, the emulator's
+        /// true nodes; metadata in its first `#` lines). Created before anything starts.
         #[arg(long, value_name = "FILE.csv")]
         record: Option<PathBuf>,
         /// Run this many times faster than real time (default: 1 on real drives, 3.5 on the
-        /// emulator).
-        #[arg(long)]
+        /// emulator). Refused when the period it gives is shorter than one bus cycle.
+        #[arg(long, value_name = "X", allow_negative_numbers = true)]
         time_scale: Option<f64>,
-        /// Line speed of the bus in bits/s (default: the rig's on real drives, 1000000 on
-        /// the emulator).
+        /// Line speed of the bus in bits/s (default: 115200 on real drives, 1000000 on the
+        /// emulator).
         #[arg(long)]
         baud: Option<u32>,
         #[command(flatten)]
         run: startup::RunId,
         /// Give up after this many seconds of wall time (default: the scenario's time limit,
         /// time-scaled, plus a minute).
-        #[arg(long)]
+        #[arg(long, value_name = "SECONDS")]
         timeout_s: Option<f64>,
     },
     /// Classify a configuration as regular, kinematically or dynamically singular (§IV), and
@@ -135,29 +146,40 @@ enum Command {
         #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u64).range(1..))]
         starts: u64,
     },
-    /// Show a running trio: its processes, the supervisor's mode, step, counters and
-    /// latched faults, the last actuator state and the simulator's stage.
+    /// Show a live run: its own settings (scenario, rig, bus, time scale, period, start time,
+    /// run log, as the launcher publishes them), its processes, the supervisor's mode, step,
+    /// counters and latched faults, the last actuator state, the simulator's stage and the
+    /// emulator faults in force. No flag must match the run: it reads them from the run.
+    /// Exit status: 0 shown; 1 no live process in the run; 2 bad input.
     Status {
         #[command(flatten)]
         run: startup::RunId,
-        /// Rig description (TOML) of the run; default: the paper's 4-bay rig.
-        #[arg(long, value_name = "FILE")]
-        rig: Option<PathBuf>,
-        /// The run's time scale (it sets the period the services were opened with).
-        #[arg(long, default_value_t = 3.5)]
-        time_scale: f64,
+        /// Print one JSON object (one per refresh with --watch).
+        #[arg(long)]
+        json: bool,
+        /// Refresh once a second until Ctrl-C.
+        #[arg(long)]
+        watch: bool,
     },
-    /// Clear the supervisor's latched faults (after an emergency stop) so the run can go on.
+    /// Clear the run's latched faults (after an emergency stop) so it can go on. Waits for
+    /// the supervisor's status: exit 0 only when the latch cleared (and stayed clear a few
+    /// periods); 1 with the reasons still latched (the fault is still there) or no answer.
     Reset {
         #[command(flatten)]
         run: startup::RunId,
-        /// Rig description (TOML) of the run; default: the paper's 4-bay rig.
-        #[arg(long, value_name = "FILE")]
-        rig: Option<PathBuf>,
-        /// The run's time scale (it sets the period the services were opened with).
-        #[arg(long, default_value_t = 3.5)]
-        time_scale: f64,
     },
+    /// Latch an emergency stop at once: every axis stops (the proxy holds), the supervisor
+    /// latches `operator_estop` until `vgt reset`. Exit 0 once the supervisor and the proxy
+    /// confirm it; 1 otherwise.
+    Estop {
+        #[command(flatten)]
+        run: startup::RunId,
+    },
+    /// Inject a fault into the rig emulator of a run launched with `vgt launch` (its
+    /// launcher owns the emulator's input). Refused when the run drives real hardware.
+    /// Exit status: 0 the emulator applied it; 1 it did not (or no launched run); 2 bad input
+    /// or a run on real drives.
+    Inject(inject::InjectArgs),
 }
 
 fn main() -> ExitCode {
@@ -191,7 +213,8 @@ fn main() -> ExitCode {
             domain: run.domain,
             baud,
             timeout_s,
-        }),
+        })
+        .map_err(Into::into),
         Command::Singularity {
             rig,
             bays,
@@ -211,32 +234,18 @@ fn main() -> ExitCode {
             samples: samples as usize,
             starts: starts as usize,
         }),
-        Command::Status {
-            run,
-            rig,
-            time_scale,
-        } => status::status(
-            run.prefix.as_deref(),
-            run.domain.as_deref(),
-            rig.as_deref(),
-            time_scale,
-        ),
-        Command::Reset {
-            run,
-            rig,
-            time_scale,
-        } => status::reset(
-            run.prefix.as_deref(),
-            run.domain.as_deref(),
-            rig.as_deref(),
-            time_scale,
-        ),
+        Command::Status { run, json, watch } => {
+            status::status(&run, json, watch).map_err(Into::into)
+        }
+        Command::Reset { run } => status::reset(&run).map_err(Into::into),
+        Command::Estop { run } => status::estop(&run).map_err(Into::into),
+        Command::Inject(args) => inject::run(&args).map_err(Into::into),
     };
     match result {
         Ok(code) => code,
         Err(e) => {
             eprintln!("vgt: {e}");
-            ExitCode::from(2)
+            ExitCode::from(launch::EXIT_BAD_INPUT)
         }
     }
 }

@@ -1,26 +1,33 @@
 //! `vgt simulate`: a scenario run offline, controller and plant in one process.
 
+use crate::runlog::{self, RigSource};
 use controller::offline::{simulate, Summary};
-use controller::record::Recorder;
 use controller::scenario::Scenario;
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::Path;
 use std::process::ExitCode;
 
 pub fn run(
-    scenario: &str,
+    scenario_arg: &str,
     rig_path: Option<&Path>,
     record: Option<&Path>,
     every: usize,
 ) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let rig = controller::rig::Rig::load_or_default(rig_path)?;
-    let scenario = Scenario::load(scenario, &rig)?;
+    let scenario = Scenario::load(scenario_arg, &rig)?;
     let mut recorder = match record {
         Some(path) => {
-            let file =
-                File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-            Some(Recorder::new(BufWriter::new(file), rig.bays)?)
+            let source = RigSource::of(rig_path)?;
+            let meta = runlog::Meta {
+                writer: "vgt simulate",
+                scenario: &scenario.name,
+                scenario_source: scenario_arg,
+                rig: &source,
+                period_s: rig.control.period_s,
+                time_scale: None,
+                launch: None,
+                started_unix_ns: runlog::unix_now_ns(),
+            };
+            Some(runlog::create(path, rig.bays, &meta)?)
         }
         None => None,
     };
@@ -39,7 +46,12 @@ pub fn run(
     if let Some(r) = recorder {
         r.finish()?;
     }
-    print_summary(&scenario.name, &summary, started.elapsed().as_secs_f64());
+    print_summary(
+        &scenario.name,
+        summary.outcome.as_str(),
+        &summary,
+        started.elapsed().as_secs_f64(),
+    );
     Ok(if summary.outcome.is_success() {
         ExitCode::SUCCESS
     } else {
@@ -47,29 +59,42 @@ pub fn run(
     })
 }
 
-/// The run's summary as an operator reads it (also used by `vgt launch`).
-pub fn print_summary(name: &str, s: &Summary, wall_s: f64) {
-    println!("scenario {name}: {}", s.outcome.as_str());
+/// The run's summary as an operator reads it (also used by `vgt launch`, which says how the
+/// run ended itself). A figure nothing measured is printed `n/a`, never NaN.
+pub fn print_summary(name: &str, outcome: &str, s: &Summary, wall_s: f64) {
+    println!("scenario {name}: {outcome}");
     println!(
         "  steps {} ({:.1} s simulated, {:.2} s wall)",
         s.steps, s.simulated_s, wall_s
     );
     println!(
-        "  final error: position {:.3} mm, angle {:.4} deg",
-        s.position_error_m * 1e3,
-        s.angle_error_rad.to_degrees()
+        "  final error: position {} mm, angle {} deg",
+        fixed(s.position_error_m * 1e3, 3),
+        fixed(s.angle_error_rad.to_degrees(), 4)
     );
     println!(
-        "  tightest stroke margin {:.2} mm",
-        s.tightest_stroke_margin_m * 1e3
+        "  tightest stroke margin {} mm",
+        fixed(s.tightest_stroke_margin_m * 1e3, 2)
     );
     println!(
-        "  fastest actuator {:.3} mm/s",
-        s.fastest_rate_m_per_s * 1e3
+        "  fastest actuator {} mm/s",
+        fixed(s.fastest_rate_m_per_s * 1e3, 3)
     );
-    println!("  smallest singular value met {:.4e}", s.smallest_sigma);
     println!(
-        "  largest momentum residual {:.3e} (relative)",
-        s.momentum_residual
+        "  smallest singular value met {}",
+        finite(s.smallest_sigma).map_or("n/a".into(), |v| format!("{v:.4e}"))
     );
+    println!(
+        "  largest momentum residual {} (relative)",
+        finite(s.momentum_residual).map_or("n/a".into(), |v| format!("{v:.3e}"))
+    );
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// `v` with `decimals` decimals, or `n/a` when it is not a number (nothing measured it).
+pub fn fixed(v: f64, decimals: usize) -> String {
+    finite(v).map_or("n/a".into(), |v| format!("{v:.decimals$}"))
 }

@@ -170,14 +170,19 @@ fn docking_reaches_a_far_tilted_port_in_two_stages() {
     assert!(start_normal.angle(&Vector3::from(port.axis)) >= 10f64.to_radians());
     assert_docked("docking", nodes.last().unwrap(), 8, &port, &s.tolerance);
 
-    // Stage 1 first, then stage 2 to the end.
+    // Stage 1 first, then stage 2 to the last row, which says docked (the contract's
+    // stage codes: 2 approach, 3 docking, 4 docked).
     let stage = log.values("stage").unwrap();
     let first_ik = stage
         .iter()
-        .position(|&s| s == 2.0)
+        .position(|&s| s == 3.0)
         .expect("stage 2 happens");
-    assert!(first_ik > 10 && stage[..first_ik].iter().all(|&s| s == 1.0));
-    assert!(stage[first_ik..].iter().all(|&s| s == 2.0));
+    assert!(first_ik > 10 && stage[..first_ik].iter().all(|&s| s == 2.0));
+    let (last, ik) = stage[first_ik..].split_last().unwrap();
+    assert!(ik.iter().all(|&s| s == 3.0));
+    assert_eq!(*last, 4.0);
+    // Offline: no supervisor, so no verdict in any row.
+    assert!(log.values("verdict").unwrap().iter().all(|&v| v == 0.0));
     // In stage 2 the centroid's velocity points at the port's centre.
     let mut angles: Vec<f64> = (first_ik..nodes.len() - 1)
         .map(|i| {
@@ -313,7 +318,7 @@ fn pseudokinematic_docking_turns_the_free_endplane_as_prescribed() {
         &s.tolerance,
     );
     let stage = log.values("stage").unwrap();
-    let first_ik = stage.iter().position(|&s| s == 2.0).unwrap();
+    let first_ik = stage.iter().position(|&s| s == 3.0).unwrap();
     // Over stage 2 the free endplane's angular velocity (from its nodes) matches the pattern.
     let rot = s.free_endplane_rotation.unwrap();
     let axis = Vector3::from(rot.axis).normalize();

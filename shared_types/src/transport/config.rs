@@ -50,6 +50,7 @@ pub struct IpcConfig {
     prefix: Prefix,
     domain: Option<String>,
     period: Duration,
+    observer: bool,
 }
 
 impl IpcConfig {
@@ -63,6 +64,7 @@ impl IpcConfig {
             prefix,
             domain: None,
             period,
+            observer: false,
         })
     }
 
@@ -110,6 +112,24 @@ impl IpcConfig {
         Ok(self)
     }
 
+    /// An observer of the run (`vgt status`, `vgt reset`, ...): its node only *opens* the
+    /// run's services, never creates one, and states no deadline, so it joins a run whatever
+    /// the run's period (read it from a service, [`EventListener::deadline`]), and a tool
+    /// started before the run can never create a service the run then fails to open. Opening
+    /// a service no process of the run created yet fails (`DoesNotExist`).
+    ///
+    /// [`EventListener::deadline`]: super::EventListener::deadline
+    #[must_use]
+    pub fn observer(mut self) -> Self {
+        self.observer = true;
+        self
+    }
+
+    /// True for an [observer](Self::observer).
+    pub fn is_observer(&self) -> bool {
+        self.observer
+    }
+
     /// The run prefix.
     pub fn prefix(&self) -> &Prefix {
         &self.prefix
@@ -120,7 +140,7 @@ impl IpcConfig {
         self.domain.as_deref()
     }
 
-    /// The control period.
+    /// The control period (an [observer](Self::observer)'s is not used for any service).
     pub fn period(&self) -> Duration {
         self.period
     }

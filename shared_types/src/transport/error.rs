@@ -160,4 +160,23 @@ impl TransportError {
             _ => None,
         }
     }
+
+    /// True when a service to open does not exist (an [observer](super::IpcConfig::observer)
+    /// found no run, or not this part of it).
+    pub fn service_missing(&self) -> bool {
+        use iceoryx2::service::builder::event::EventOpenError;
+        use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+        matches!(
+            self,
+            Self::PubSubService {
+                source: PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::DoesNotExist
+                ),
+                ..
+            } | Self::EventService {
+                source: EventOpenOrCreateError::EventOpenError(EventOpenError::DoesNotExist),
+                ..
+            }
+        )
+    }
 }

@@ -83,7 +83,7 @@ impl IpcNode {
     }
 
     /// Opens (or creates) the publish-subscribe service of payload `T` with the contract's QoS
-    /// and version attribute.
+    /// and version attribute (an [observer](IpcConfig::observer) only opens).
     pub fn pubsub<T: Payload>(&self) -> Result<PubSubFactory<T>, TransportError> {
         let name = self.config.service_name(T::SERVICE);
         let Some(qos) = T::SERVICE.pubsub_qos() else {
@@ -93,7 +93,8 @@ impl IpcNode {
                 name,
             });
         };
-        self.node
+        let builder = self
+            .node
             .service_builder(&service_name(&name)?)
             .publish_subscribe::<T>()
             .max_publishers(qos.max_publishers)
@@ -102,13 +103,18 @@ impl IpcNode {
             .history_size(qos.history_size)
             .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
             .subscriber_max_borrowed_samples(qos.subscriber_max_borrowed_samples)
-            .enable_safe_overflow(qos.enable_safe_overflow)
-            .open_or_create_with_attributes(&version_verifier()?)
-            .map_err(|source| TransportError::PubSubService { name, source })
+            .enable_safe_overflow(qos.enable_safe_overflow);
+        let verifier = version_verifier()?;
+        let opened = if self.config.is_observer() {
+            builder.open_with_attributes(&verifier).map_err(Into::into)
+        } else {
+            builder.open_or_create_with_attributes(&verifier)
+        };
+        opened.map_err(|source| TransportError::PubSubService { name, source })
     }
 
     /// Opens (or creates) the event service of `service` with the contract's QoS, deadline and
-    /// version attribute.
+    /// version attribute (an [observer](IpcConfig::observer) only opens, stating no deadline).
     pub fn event(&self, service: ServiceId) -> Result<EventFactory, TransportError> {
         let name = self.config.service_name(service);
         let qos = service.event_qos();
@@ -123,13 +129,18 @@ impl IpcNode {
             .notifier_created_event(event_id(qos.notifier_created_event))
             .notifier_dropped_event(event_id(qos.notifier_dropped_event))
             .notifier_dead_event(event_id(qos.notifier_dead_event));
-        let builder = match qos.deadline.duration(self.config.period()) {
-            Some(deadline) => builder.deadline(deadline),
-            None => builder.disable_deadline(),
+        let verifier = version_verifier()?;
+        let opened = if self.config.is_observer() {
+            // Whatever deadline the run has: the observer reads it, it does not state one.
+            builder.open_with_attributes(&verifier).map_err(Into::into)
+        } else {
+            match qos.deadline.duration(self.config.period()) {
+                Some(deadline) => builder.deadline(deadline),
+                None => builder.disable_deadline(),
+            }
+            .open_or_create_with_attributes(&verifier)
         };
-        builder
-            .open_or_create_with_attributes(&version_verifier()?)
-            .map_err(|source| TransportError::EventService { name, source })
+        opened.map_err(|source| TransportError::EventService { name, source })
     }
 
     /// A publisher of `T` with its notifier.

@@ -1,0 +1,212 @@
+//! The run's own settings and state as it publishes them ([`RunInfo`], service `run_info`),
+//! and the fault requests of `vgt inject` it forwards to the rig emulator's input, answered
+//! in the same [`RunInfo`].
+
+use crate::children::Process;
+use crate::inject::command_of;
+use rig_emulator::faults::FaultCommand;
+use shared_types::transport::{monotonic_ns, ContractPublisher, IpcNode, TransportError};
+use shared_types::{EmulatorFaults, FaultOutcome, FaultRequest, RunInfo, RunState};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// How long the emulator has to acknowledge a fault command.
+const ACK_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// Index of each process's pid in [`RunInfo::pids`].
+#[derive(Clone, Copy, Debug)]
+pub enum Slot {
+    Simulator = 0,
+    Supervisor = 1,
+    Proxy = 2,
+    Emulator = 3,
+}
+
+impl Slot {
+    /// The slot of a process by its binary's name.
+    pub fn of(name: &str) -> Option<Slot> {
+        match name {
+            "simulator" => Some(Slot::Simulator),
+            "supervisor" => Some(Slot::Supervisor),
+            "actuator_proxy" => Some(Slot::Proxy),
+            "rig_emulator" => Some(Slot::Emulator),
+            _ => None,
+        }
+    }
+}
+
+/// A fault command sent to the emulator, waiting for its `ok`.
+struct Pending {
+    request: FaultRequest,
+    command: FaultCommand,
+    line: String,
+    since: Instant,
+}
+
+/// The run's [`RunInfo`] and its publisher.
+pub struct RunPublisher {
+    pub info: RunInfo,
+    publisher: ContractPublisher<RunInfo>,
+    pending: VecDeque<Pending>,
+    failed: bool,
+}
+
+impl RunPublisher {
+    /// Opens the run's `run_info` service with `info` (state `starting`).
+    pub fn new(node: &IpcNode, info: RunInfo) -> Result<Self, TransportError> {
+        Ok(Self {
+            info,
+            publisher: node.publisher::<RunInfo>()?,
+            pending: VecDeque::new(),
+            failed: false,
+        })
+    }
+
+    /// Publishes the current info (the newest step seen in its header). A failure is logged
+    /// once: the run goes on without it.
+    pub fn publish(&mut self, step: u64) {
+        self.info.header.step = step;
+        self.info.header.stamp_ns = monotonic_ns().unwrap_or(0);
+        if let Err(e) = self.publisher.publish(&self.info) {
+            if !self.failed {
+                tracing::error!("cannot publish the run's info: {e}");
+            }
+            self.failed = true;
+        }
+    }
+
+    /// Sets the run's state.
+    pub fn set_state(&mut self, state: RunState) {
+        self.info.state = state.raw();
+    }
+
+    /// Records the pid of the process `name` (0: it is gone).
+    pub fn set_pid(&mut self, name: &str, pid: u32) {
+        if let Some(slot) = Slot::of(name) {
+            self.info.pids[slot as usize] = pid;
+        }
+    }
+
+    fn answer(&mut self, request: &FaultRequest, outcome: FaultOutcome) {
+        self.info.faults_injected += 1;
+        self.info.last_fault_stamp_ns = request.header.stamp_ns;
+        self.info.last_fault_origin_pid = request.origin_pid;
+        self.info.last_fault_outcome = outcome.raw();
+    }
+
+    /// A `vgt inject` request: checked against the rig, then sent to the emulator's input
+    /// (answered when it acknowledges), or refused at once.
+    pub fn on_request(
+        &mut self,
+        request: &FaultRequest,
+        emulator: Option<&mut Process>,
+        units: usize,
+        axes: usize,
+    ) {
+        let origin = request.origin_pid;
+        let refuse = |why: String| {
+            tracing::warn!(origin_pid = origin, "fault request refused: {why}");
+        };
+        let Some(emulator) = emulator else {
+            refuse("this run drives real hardware, not the rig emulator".into());
+            self.answer(request, FaultOutcome::Refused);
+            return;
+        };
+        let command =
+            match command_of(request).and_then(|c| c.check_targets(units, axes).map(|_| c)) {
+                Ok(c) => c,
+                Err(e) => {
+                    refuse(e);
+                    self.answer(request, FaultOutcome::Refused);
+                    return;
+                }
+            };
+        let line = command.to_string();
+        if let Err(e) = emulator.send_line(&line) {
+            refuse(format!("cannot write to the rig emulator: {e}"));
+            self.answer(request, FaultOutcome::Unanswered);
+            return;
+        }
+        self.pending.push_back(Pending {
+            request: *request,
+            command,
+            line,
+            since: Instant::now(),
+        });
+    }
+
+    /// A line of the emulator's output: the acknowledgement of the oldest pending command.
+    pub fn on_emulator_line(&mut self, line: &str) {
+        let Some(acked) = line.strip_prefix("rig_emulator: ok ") else {
+            return;
+        };
+        let Some(i) = self.pending.iter().position(|p| p.line == acked.trim()) else {
+            return;
+        };
+        let Some(p) = self.pending.remove(i) else {
+            return;
+        };
+        apply(&mut self.info.faults, p.command);
+        tracing::warn!(
+            origin_pid = p.request.origin_pid,
+            "fault injected into the rig emulator: {} (vgt inject)",
+            p.line
+        );
+        self.answer(&p.request, FaultOutcome::Applied);
+    }
+
+    /// Pending commands the emulator did not acknowledge in time.
+    pub fn expire(&mut self) {
+        while let Some(p) = self.pending.front() {
+            if p.since.elapsed() < ACK_TIMEOUT {
+                break;
+            }
+            let request = p.request;
+            tracing::warn!(
+                "the rig emulator did not acknowledge the fault command `{}`",
+                p.line
+            );
+            self.pending.pop_front();
+            self.answer(&request, FaultOutcome::Unanswered);
+        }
+    }
+}
+
+/// The faults in force after `command`.
+fn apply(f: &mut EmulatorFaults, command: FaultCommand) {
+    let bit = |on: bool, mask: u64, set: &mut u64| {
+        if on {
+            *set |= mask;
+        } else {
+            *set &= !mask;
+        }
+    };
+    match command {
+        FaultCommand::CrcRate(r) => f.crc_rate = r,
+        FaultCommand::NoiseRate(r) => f.noise_rate = r,
+        FaultCommand::DropRate(r) => f.drop_rate = r,
+        FaultCommand::Late { rate, delay_s } => {
+            f.late_rate = rate;
+            f.late_delay_s = delay_s;
+        }
+        FaultCommand::Silent { unit, on } => {
+            let mut units = u64::from(f.silent_units);
+            bit(on, 1 << (unit - 1), &mut units);
+            f.silent_units = units as u32;
+        }
+        FaultCommand::Stuck { axis, on } => bit(on, 1 << axis, &mut f.stuck_axes),
+        FaultCommand::Clear => {
+            *f = EmulatorFaults {
+                late_delay_s: f.late_delay_s,
+                ..EmulatorFaults::default()
+            }
+        }
+        // One-shot: nothing stays in force.
+        FaultCommand::Alarm { .. }
+        | FaultCommand::Glitch { .. }
+        | FaultCommand::Reboot { .. }
+        | FaultCommand::Garbage { .. }
+        | FaultCommand::Status
+        | FaultCommand::Quit => {}
+    }
+}
