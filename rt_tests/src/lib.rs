@@ -4,9 +4,12 @@
 //!
 //! - [`fixtures`]: deterministic payloads by step, shared by the `ipc_probe` publisher and the
 //!   tests that check what arrived;
-//! - [`python`]: running the Python programs of `rt_tests/python/`.
+//! - [`python`]: running the Python programs of `rt_tests/python/`;
+//! - [`operate`]: what the tests of operating a launched run share (a short scenario, the
+//!   run's status, its `/dev/shm` files).
 
 pub mod fixtures;
+pub mod operate;
 pub mod python;
 
 pub use test_support::{ipc, process, trio, workspace};

@@ -231,7 +231,7 @@ fn status_shows_the_live_trio_and_a_crash_leaves_nothing_that_blocks_the_next_st
     );
     for process in ["simulator", "supervisor", "actuator_proxy", "launcher"] {
         assert!(
-            text.contains(&format!("/{process} (pid")),
+            text.contains(&format!("process {process} (pid")),
             "{process} missing:\n{text}"
         );
     }

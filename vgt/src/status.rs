@@ -10,7 +10,7 @@ use crate::launch::lock::TOOL_ROLE;
 use crate::runlog::{hex, utc};
 use serde_json::{json, Value};
 use shared_types::transport::{
-    monotonic_ns, CleanupScope, ContractSubscriber, IpcConfig, IpcNode, Liveness,
+    monotonic_ns, CleanupScope, ContractPublisher, ContractSubscriber, IpcConfig, IpcNode, Liveness,
 };
 use shared_types::{
     ActuatorState, AxisStatus, BusKind, Control, ControlCommand, JointRates, Payload, Reasons,
@@ -451,6 +451,9 @@ struct Supervision {
     obs: Observer,
     status: ContractSubscriber<SupervisorStatus>,
     period: Duration,
+    /// Kept while the tool waits: a sample lives in its publisher's shared memory, and the
+    /// peers read it when they wake (within a period).
+    control: ContractPublisher<Control>,
 }
 
 impl Supervision {
@@ -460,10 +463,20 @@ impl Supervision {
             return Ok(Err(format!("run {}: no supervisor", obs.describe())));
         };
         let period = obs.period()?.unwrap_or(Duration::from_millis(250));
+        let control = match optional(obs.node().publisher::<Control>())? {
+            Some(c) => c,
+            None => {
+                return Ok(Err(format!(
+                    "run {}: nobody takes requests",
+                    obs.describe()
+                )))
+            }
+        };
         Ok(Ok(Self {
             obs,
             status,
             period,
+            control,
         }))
     }
 
@@ -477,13 +490,9 @@ impl Supervision {
         poll(timeout, || latest(&self.status).filter(|s| done(s)))
     }
 
-    fn send(&self, command: ControlCommand, step: u64) -> Result<(), String> {
-        let mut control = self
-            .obs
-            .node()
-            .publisher::<Control>()
-            .map_err(|e| format!("cannot reach the run: {e}"))?;
-        let sent = control
+    fn send(&mut self, command: ControlCommand, step: u64) -> Result<(), String> {
+        let sent = self
+            .control
             .publish(&Control::new(
                 step,
                 monotonic_ns().map_err(|e| e.to_string())?,
@@ -502,9 +511,10 @@ impl Supervision {
 }
 
 /// Clears the run's latched faults: exit 0 only when the supervisor reports the latch clear
-/// (and still clear a few periods later), 1 with the reasons still latched otherwise.
+/// (and still clear a few periods later) and the proxy executes approved commands again; 1
+/// with the reasons still latched otherwise.
 pub fn reset(run: &startup::RunId) -> Result<ExitCode, String> {
-    let sup = match Supervision::open(run, "reset")? {
+    let mut sup = match Supervision::open(run, "reset")? {
         Ok(s) => s,
         Err(e) => {
             println!("{e}");
@@ -550,8 +560,25 @@ pub fn reset(run: &startup::RunId) -> Result<ExitCode, String> {
         );
         return Ok(ExitCode::from(1));
     }
+    // The proxy has latches of its own (a bus or drive fault): cleared only when it executes
+    // approved commands again, which its actuator states say (no axis holding).
+    if let Some(states) = sup.obs.subscriber::<ActuatorState>()? {
+        let executing = poll(PATIENCE.max(sup.period * 10), || {
+            latest(&states).filter(|s| {
+                (0..s.lengths().len())
+                    .all(|i| s.status(i).is_ok_and(|b| !b.contains(AxisStatus::HOLDING)))
+            })
+        });
+        if executing.is_none() {
+            println!(
+                "run {}: the supervisor cleared its latch, but the actuator proxy still holds every axis (its log says why)",
+                sup.obs.describe()
+            );
+            return Ok(ExitCode::from(1));
+        }
+    }
     println!(
-        "run {}: {} at step {}; mode {}",
+        "run {}: {} at step {}; mode {}; the actuator proxy executes again",
         sup.obs.describe(),
         if was_latched {
             "latch cleared"
@@ -567,7 +594,7 @@ pub fn reset(run: &startup::RunId) -> Result<ExitCode, String> {
 /// Latches an emergency stop at once (the estop event stops every axis, the supervisor
 /// latches `operator_estop`): exit 0 once the supervisor and the proxy confirm it.
 pub fn estop(run: &startup::RunId) -> Result<ExitCode, String> {
-    let sup = match Supervision::open(run, "estop")? {
+    let mut sup = match Supervision::open(run, "estop")? {
         Ok(s) => s,
         Err(e) => {
             println!("{e}");

@@ -457,7 +457,7 @@ impl Run<'_> {
             .find_map(|c| c.exited().map(|s| Ending::Died(c.name, s.to_string())))
     }
 
-    /// 5. Watches the run until it ends; returns how.
+    /// Watches the run until it ends (step 5); returns how.
     fn watch_until_done(&mut self, period: Duration, started: Instant, limit: Duration) -> Ending {
         let ports = self.ports;
         let waitset = match ports.node.waitset() {
@@ -631,8 +631,8 @@ impl Run<'_> {
         self.info.set_pid(name, 0);
     }
 
-    /// 6. Stops the run in order: the proxy decelerates every axis to a stop and exits; then
-    /// the simulator and the supervisor; then the emulator, once the axes stand still.
+    /// Stops the run in order (step 6): the proxy decelerates every axis to a stop and exits;
+    /// then the simulator and the supervisor; then the emulator, once the axes stand still.
     fn stop_all(&mut self) {
         self.info.set_state(RunState::Stopping);
         self.info.publish(self.watch.last_step.unwrap_or(0));
