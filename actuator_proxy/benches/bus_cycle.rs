@@ -11,27 +11,10 @@
 use actuator_proxy::config::ProxyConfig;
 use actuator_proxy::proxy::ActuatorProxy;
 use bus_protocol::line;
-use bus_protocol::registers::{holding, input, units_for};
+use bus_protocol::registers::{step_traffic, units_for};
 use controller::rig::Rig;
 use rig_emulator::config::EmulatorConfig;
 use rig_emulator::emulator::PtyEmulator;
-
-struct Cycle {
-    bytes: usize,
-    frames: usize,
-}
-
-fn cycle_shape(units: usize) -> Cycle {
-    let load_req = 9 + 2 * usize::from(holding::BOTH_AXES_COMMAND_LEN);
-    let load_resp = 8;
-    let release = 8;
-    let read_req = 8;
-    let read_resp = 5 + 2 * usize::from(input::STATUS_LEN);
-    Cycle {
-        bytes: units * (load_req + load_resp + read_req + read_resp) + release,
-        frames: units * 4 + 1,
-    }
-}
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let k = ((sorted.len() - 1) as f64 * p).round() as usize;
@@ -69,7 +52,7 @@ fn bench(rig: &Rig, baud: u32, turnaround_s: f64, cycles: usize) {
 
     times.sort_by(f64::total_cmp);
     let timing = ecfg.bus.timing();
-    let shape = cycle_shape(units_for(n));
+    let shape = step_traffic(units_for(n));
     let wire = timing.wire_s(shape.bytes);
     let silences = shape.frames as f64 * timing.t35_s;
     let minimum = wire + silences;

@@ -82,6 +82,25 @@ pub struct EventQos {
 
 const MAX_NODES: usize = 16;
 
+/// A sporadic service's: its own publisher and subscriber capacities.
+const fn sporadic(
+    max_publishers: usize,
+    max_subscribers: usize,
+    history_size: usize,
+    subscriber_max_buffer_size: usize,
+) -> PubSubQos {
+    PubSubQos {
+        max_publishers,
+        max_subscribers,
+        max_nodes: MAX_NODES,
+        history_size,
+        subscriber_max_buffer_size,
+        subscriber_max_borrowed_samples: 2,
+        enable_safe_overflow: true,
+        publisher_max_loaned_samples: 2,
+    }
+}
+
 const fn periodic(history_size: usize, subscriber_max_buffer_size: usize) -> PubSubQos {
     PubSubQos {
         max_publishers: 2,
@@ -105,39 +124,12 @@ pub(crate) const fn pubsub(service: ServiceId) -> Option<PubSubQos> {
         ServiceId::SupervisorStatus => Some(periodic(1, 4)),
         ServiceId::GroundTruth => Some(periodic(1, 16)),
         // Any tool may send a request: more publishers; a reset is never replayed.
-        ServiceId::Control => Some(PubSubQos {
-            max_publishers: 8,
-            max_subscribers: 4,
-            max_nodes: MAX_NODES,
-            history_size: 0,
-            subscriber_max_buffer_size: 8,
-            subscriber_max_borrowed_samples: 2,
-            enable_safe_overflow: true,
-            publisher_max_loaned_samples: 2,
-        }),
+        ServiceId::Control => Some(sporadic(8, 4, 0, 8)),
         // One launcher per run; a tool that joins late gets the run's settings at once.
-        ServiceId::RunInfo => Some(PubSubQos {
-            max_publishers: 1,
-            max_subscribers: 8,
-            max_nodes: MAX_NODES,
-            history_size: 1,
-            subscriber_max_buffer_size: 2,
-            subscriber_max_borrowed_samples: 2,
-            enable_safe_overflow: true,
-            publisher_max_loaned_samples: 2,
-        }),
+        ServiceId::RunInfo => Some(sporadic(1, 8, 1, 2)),
         // Any tool may ask; only the launcher (which owns the emulator's input) listens. A
         // fault is never replayed to a late joiner.
-        ServiceId::FaultRequest => Some(PubSubQos {
-            max_publishers: 8,
-            max_subscribers: 4,
-            max_nodes: MAX_NODES,
-            history_size: 0,
-            subscriber_max_buffer_size: 8,
-            subscriber_max_borrowed_samples: 2,
-            enable_safe_overflow: true,
-            publisher_max_loaned_samples: 2,
-        }),
+        ServiceId::FaultRequest => Some(sporadic(8, 4, 0, 8)),
         ServiceId::EmergencyStop => None,
     }
 }

@@ -322,17 +322,7 @@ impl Snapshot {
                 s.latched_faults().map_or("?".into(), |r| r.to_string()),
                 s.last_reasons().map_or("?".into(), |r| r.to_string()),
             );
-            println!(
-                "  commands: {} checked, {} approved, {} scaled, {} held, {} emergency stops, {} resets; missed deadlines: simulator {}, proxy {}",
-                s.commands_checked,
-                s.approved,
-                s.scaled,
-                s.held,
-                s.emergency_stops,
-                s.resets,
-                s.missed_deadlines_simulator,
-                s.missed_deadlines_proxy
-            );
+            println!("  supervisor counts: {}", counters(s));
         } else {
             println!("  supervisor: no status published");
         }
@@ -375,6 +365,22 @@ impl Snapshot {
             println!("  simulator restarts: {}", i.simulator_restarts);
         }
     }
+}
+
+/// The supervisor's counters as one phrase (`vgt status` and the launch summary).
+pub fn counters(s: &SupervisorStatus) -> String {
+    format!(
+        "{} commands checked: {} approved, {} scaled, {} held, {} emergency stops, {} resets; missed deadlines: simulator {}, proxy {}; {} contract violations",
+        s.commands_checked,
+        s.approved,
+        s.scaled,
+        s.held,
+        s.emergency_stops,
+        s.resets,
+        s.missed_deadlines_simulator,
+        s.missed_deadlines_proxy,
+        s.contract_violations
+    )
 }
 
 /// The docking plane's distance to its port, as the simulator's model sees it.
@@ -457,22 +463,18 @@ struct Supervision {
 }
 
 impl Supervision {
-    fn open(run: &startup::RunId, kind: &str) -> Result<Result<Self, String>, String> {
+    /// Joins the run's supervision as the tool `kind`; `None` (said why) when the run has no
+    /// supervisor or takes no requests.
+    fn open(run: &startup::RunId, kind: &str) -> Result<Option<Self>, String> {
         let obs = Observer::open(run, kind)?;
-        let Some(status) = obs.subscriber::<SupervisorStatus>()? else {
-            return Ok(Err(format!("run {}: no supervisor", obs.describe())));
+        let status = obs.subscriber::<SupervisorStatus>()?;
+        let control = optional(obs.node().publisher::<Control>())?;
+        let (Some(status), Some(control)) = (status, control) else {
+            println!("run {}: no supervisor", obs.describe());
+            return Ok(None);
         };
         let period = obs.period()?.unwrap_or(Duration::from_millis(250));
-        let control = match optional(obs.node().publisher::<Control>())? {
-            Some(c) => c,
-            None => {
-                return Ok(Err(format!(
-                    "run {}: nobody takes requests",
-                    obs.describe()
-                )))
-            }
-        };
-        Ok(Ok(Self {
+        Ok(Some(Self {
             obs,
             status,
             period,
@@ -514,12 +516,8 @@ impl Supervision {
 /// (and still clear a few periods later) and the proxy executes approved commands again; 1
 /// with the reasons still latched otherwise.
 pub fn reset(run: &startup::RunId) -> Result<ExitCode, String> {
-    let mut sup = match Supervision::open(run, "reset")? {
-        Ok(s) => s,
-        Err(e) => {
-            println!("{e}");
-            return Ok(ExitCode::from(1));
-        }
+    let Some(mut sup) = Supervision::open(run, "reset")? else {
+        return Ok(ExitCode::from(1));
     };
     let Some(before) = sup.wait(4, |_| true) else {
         println!(
@@ -594,12 +592,8 @@ pub fn reset(run: &startup::RunId) -> Result<ExitCode, String> {
 /// Latches an emergency stop at once (the estop event stops every axis, the supervisor
 /// latches `operator_estop`): exit 0 once the supervisor and the proxy confirm it.
 pub fn estop(run: &startup::RunId) -> Result<ExitCode, String> {
-    let mut sup = match Supervision::open(run, "estop")? {
-        Ok(s) => s,
-        Err(e) => {
-            println!("{e}");
-            return Ok(ExitCode::from(1));
-        }
+    let Some(mut sup) = Supervision::open(run, "estop")? else {
+        return Ok(ExitCode::from(1));
     };
     // The event first: the proxy stops every axis the moment it wakes.
     sup.obs

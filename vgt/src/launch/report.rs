@@ -131,18 +131,7 @@ pub fn print_report(r: &Report<'_>) {
         None => println!("  no ground truth (real drives): errors are the simulator's model"),
     }
     match &r.supervisor {
-        Some(s) => println!(
-            "  supervisor: {} commands checked: {} approved, {} scaled, {} held, {} emergency stops, {} resets; missed deadlines: simulator {}, proxy {}; {} contract violations",
-            s.commands_checked,
-            s.approved,
-            s.scaled,
-            s.held,
-            s.emergency_stops,
-            s.resets,
-            s.missed_deadlines_simulator,
-            s.missed_deadlines_proxy,
-            s.contract_violations
-        ),
+        Some(s) => println!("  supervisor: {}", crate::status::counters(s)),
         None => println!("  supervisor: no status received"),
     }
     println!(
