@@ -5,9 +5,12 @@
 //! - [`fixtures`]: deterministic payloads by step, shared by the `ipc_probe` publisher and the
 //!   tests that check what arrived;
 //! - [`python`]: running the Python programs of `rt_tests/python/`;
+//! - [`operate`]: what the tests of operating a launched run share (a short scenario, the
+//!   run's status, its `/dev/shm` files).
 //! - [`terminal`]: a program in a tmux pseudo-terminal, its screen read as text.
 
 pub mod fixtures;
+pub mod operate;
 pub mod python;
 pub mod terminal;
 
