@@ -187,7 +187,8 @@ fn broken_logs_are_refused_with_status_2_naming_row_and_column() {
     let dir = TempDir::new("broken-logs");
     let good = dir.0.join("good.csv");
     record_docking(&good);
-    let text = std::fs::read_to_string(&good).unwrap();
+    // The broken copies below count rows from the header: they leave out the metadata lines.
+    let text = without_metadata(&std::fs::read_to_string(&good).unwrap());
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
 
     // A missing required column.
@@ -401,7 +402,7 @@ fn the_python_subscriber_reads_a_replay_as_a_live_run() {
     let dir = TempDir::new("replay-python");
     let log_path = dir.0.join("docking.csv");
     record_docking(&log_path);
-    let text = std::fs::read_to_string(&log_path).unwrap();
+    let text = without_metadata(&std::fs::read_to_string(&log_path).unwrap());
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let first_len = header.iter().position(|c| *c == "len_1_0_m").unwrap();
     let rows: Vec<Vec<f64>> = text
@@ -483,4 +484,12 @@ fn the_python_subscriber_reads_a_replay_as_a_live_run() {
         states >= 20 && verdicts >= 20,
         "{states} states, {verdicts} verdicts"
     );
+}
+
+/// A run log's text without its `#` metadata lines: the header first.
+fn without_metadata(text: &str) -> String {
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| format!("{l}\n"))
+        .collect()
 }

@@ -154,7 +154,8 @@ pub struct RunLog {
     pub bays: usize,
     /// Simulated time of every row, s.
     pub t_s: Vec<f64>,
-    /// The controller's stage of every row (0 idle, 1 approach, 2 inverse kinematics).
+    /// The scenario's stage of every row, as the contract's `ScenarioStage` codes (1 idle,
+    /// 2 approach, 3 docking by inverse kinematics, 4 docked, 5 aborted).
     pub stage: Vec<u8>,
     /// Actuator lengths, `[row][axis]`, m; axis `3 (k-1) + j`.
     pub lengths_m: Vec<Vec<f64>>,

@@ -315,11 +315,10 @@ impl<'a> Rebuild<'a> {
         cmd.source_step = k;
         cmd.period_s = self.period_s;
         let last = row + 1 == log.rows();
-        cmd.stage = match log.stage[row] {
+        cmd.stage = match ScenarioStage::try_from(u32::from(log.stage[row])) {
             _ if last && self.docked => ScenarioStage::Docked,
-            0 => ScenarioStage::Idle,
-            1 => ScenarioStage::Approach,
-            _ => ScenarioStage::Docking,
+            Ok(stage) => stage,
+            Err(_) => ScenarioStage::Docking,
         }
         .raw();
         for i in 0..n {

@@ -1,12 +1,12 @@
 //! The workspace's binaries, as built next to the running test (`target/<profile>/`), and the
-//! guarantee that a test never runs a stale one: a binary older than any source file of the
-//! workspace's crates is refused with the command that rebuilds it.
+//! guarantee that a test never runs a stale one: a binary older than any source file it was
+//! built from (cargo's dep-info file beside it lists them) is refused with the command that
+//! rebuilds it.
 //!
 //! (A test cannot build them itself: `cargo test` holds the build directory's lock while its
 //! tests run, so a nested `cargo build` would wait for ever.)
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 use std::time::SystemTime;
 
 /// The workspace's root directory (the folder of the top-level `Cargo.toml`).
@@ -38,9 +38,9 @@ pub fn binary(name: &str) -> PathBuf {
                 path.display()
             )
         });
-    if let Some((newest, source)) = newest_source() {
+    if let Some((newest, source)) = newest_source(&path) {
         assert!(
-            built >= *newest,
+            built >= newest,
             "{} is older than {}: run `cargo build --workspace --bins` before the tests",
             path.display(),
             source.display()
@@ -49,53 +49,47 @@ pub fn binary(name: &str) -> PathBuf {
     path
 }
 
-/// The newest source file of the crates that are built into binaries (their `src/` folders,
-/// their manifests and the lock file), computed once per test binary.
-fn newest_source() -> Option<&'static (SystemTime, PathBuf)> {
-    static NEWEST: OnceLock<Option<(SystemTime, PathBuf)>> = OnceLock::new();
-    NEWEST
-        .get_or_init(|| {
-            let root = root();
-            let mut newest: Option<(SystemTime, PathBuf)> = None;
-            let mut consider = |p: PathBuf| {
-                if let Ok(t) = std::fs::metadata(&p).and_then(|m| m.modified()) {
-                    if newest.as_ref().is_none_or(|(n, _)| t > *n) {
-                        newest = Some((t, p));
-                    }
-                }
-            };
-            consider(root.join("Cargo.lock"));
-            consider(root.join("Cargo.toml"));
-            let Ok(entries) = std::fs::read_dir(&root) else {
-                return newest;
-            };
-            for entry in entries.flatten() {
-                let krate = entry.path();
-                // Test-only crates are not inside any binary the tests launch.
-                let name = entry.file_name();
-                if name == "test_support" || name == "rt_tests" || name == "target" {
-                    continue;
-                }
-                if krate.join("Cargo.toml").is_file() {
-                    consider(krate.join("Cargo.toml"));
-                    visit(&krate.join("src"), &mut consider);
-                }
-            }
-            newest
-        })
-        .as_ref()
+/// The newest of the files the binary at `path` was built from, as listed by cargo's dep-info
+/// file `path.d` (sources of the workspace's crates and of their dependencies); `None` when
+/// there is no such file (then nothing is known to be newer).
+fn newest_source(path: &Path) -> Option<(SystemTime, PathBuf)> {
+    let info = std::fs::read_to_string(path.with_extension("d")).ok()?;
+    // "target: dep dep ..."; a space inside a path is escaped as "\ ".
+    let (_, deps) = info.split_once(": ")?;
+    let deps = deps.replace("\\ ", "\u{0}");
+    deps.split_whitespace()
+        .map(|d| PathBuf::from(d.replace('\u{0}', " ")))
+        .filter_map(|p| Some((std::fs::metadata(&p).ok()?.modified().ok()?, p)))
+        .max_by_key(|(t, _)| *t)
 }
 
-fn visit(dir: &Path, consider: &mut impl FnMut(PathBuf)) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let p = entry.path();
-        if p.is_dir() {
-            visit(&p, consider);
-        } else {
-            consider(p);
-        }
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_newest_dependency_is_found_in_cargos_dep_info() {
+        let dir = std::env::temp_dir().join(format!("vgt-depinfo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (old, new) = (dir.join("old.rs"), dir.join("with space.rs"));
+        std::fs::write(&old, "").unwrap();
+        std::fs::write(&new, "").unwrap();
+        let past = SystemTime::now() - std::time::Duration::from_secs(3600);
+        std::fs::File::options()
+            .write(true)
+            .open(&old)
+            .unwrap()
+            .set_modified(past)
+            .unwrap();
+        let bin = dir.join("bin");
+        let escaped = new.display().to_string().replace(' ', "\\ ");
+        std::fs::write(
+            bin.with_extension("d"),
+            format!("{}: {} {escaped}\n", bin.display(), old.display()),
+        )
+        .unwrap();
+        let (_, newest) = newest_source(&bin).expect("dependencies listed");
+        assert_eq!(newest, new);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

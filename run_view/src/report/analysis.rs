@@ -17,12 +17,14 @@ pub struct Moment {
     pub stage: String,
 }
 
-/// The controller stage numbers of the log, as words.
+/// The log's stage codes (the contract's `ScenarioStage`), as words.
 pub fn stage_name(stage: u8) -> &'static str {
     match stage {
-        0 => "idle",
-        1 => "stage 1, approach",
-        2 => "stage 2, inverse kinematics",
+        1 => "idle",
+        2 => "stage 1, approach",
+        3 => "stage 2, inverse kinematics",
+        4 => "docked",
+        5 => "aborted",
         _ => "unknown stage",
     }
 }

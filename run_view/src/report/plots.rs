@@ -581,17 +581,13 @@ fn verdicts(area: &Area<'_>, log: &RunLog) -> Drawn {
             }
             let unreadable = v.iter().filter(|k| k.is_none()).count();
             if unreadable > 0 {
-                entries.push((
-                    format!("unreadable cell ({unreadable})"),
-                    BLACK,
-                    Mark::Dot(1),
-                ));
+                entries.push((format!("no verdict ({unreadable})"), BLACK, Mark::Dot(1)));
             }
             side_legend(&side, &entries)?;
         }
     }
     let mut series = vec![(
-        "stage (0 idle, 1 approach, 2 IK)".to_string(),
+        "stage (1 idle, 2 approach, 3 IK, 4 docked, 5 aborted)".to_string(),
         VALUE,
         segments(&log.t_s, log.stage.iter().map(|&s| f64::from(s)), false),
     )];

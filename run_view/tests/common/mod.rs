@@ -10,7 +10,8 @@ use controller::scenario::Scenario;
 use nalgebra::Vector3;
 use run_view::{RunContext, Sphere};
 
-/// The docking run's log text, every `every`-th step.
+/// The docking run's log text, every `every`-th step, without the optional `verdict` and
+/// `reasons` columns (an offline run has no supervisor): each test adds what it needs.
 pub fn docking_log(scenario: &str, every: usize) -> String {
     let rig = Rig::paper_default();
     let scenario = Scenario::load(scenario, &rig).expect("shipped scenario");
@@ -19,7 +20,8 @@ pub fn docking_log(scenario: &str, every: usize) -> String {
         rec.write(row).expect("in memory")
     })
     .expect("the offline run");
-    String::from_utf8(rec.finish().expect("in memory")).expect("utf-8")
+    let text = String::from_utf8(rec.finish().expect("in memory")).expect("utf-8");
+    drop_column(&drop_column(&text, "verdict"), "reasons")
 }
 
 /// The paper's rig with the momentum audit of `controller::audit` and the obstacles of
