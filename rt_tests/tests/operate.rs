@@ -408,3 +408,71 @@ fn a_clean_launch_is_quiet_and_its_summary_agrees_with_the_processes() {
     assert!(!out.contains("NaN"), "{out}");
     let _ = std::fs::remove_file(record);
 }
+
+#[test]
+fn on_a_terminal_the_progress_line_updates_in_place() {
+    use std::io::Read;
+    use std::os::fd::FromRawFd;
+    let (mut master, mut slave) = (0, 0);
+    // SAFETY: openpty fills two descriptors we then own; no name, termios or size given.
+    let r = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert_eq!(r, 0, "openpty: {}", std::io::Error::last_os_error());
+    // SAFETY: both descriptors are ours alone from here on.
+    let (mut master, slave) = unsafe {
+        (
+            std::fs::File::from_raw_fd(master),
+            std::fs::File::from_raw_fd(slave),
+        )
+    };
+    let reader = std::thread::spawn(move || {
+        let mut out = Vec::new();
+        // Ends with EIO once the last holder of the terminal's other side is gone.
+        let _ = master.read_to_end(&mut out);
+        String::from_utf8_lossy(&out).into_owned()
+    });
+    let prefix = rt_tests::ipc::unique_prefix("tty").to_string();
+    let domain = rt_tests::ipc::unique_domain();
+    let sc = scenario();
+    let mut child = Command::new(binary("vgt"))
+        .args([
+            "launch",
+            "--scenario",
+            &sc,
+            "--prefix",
+            &prefix,
+            "--domain",
+            &domain,
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(slave)
+        .spawn()
+        .unwrap();
+    let end = Instant::now() + DOCKS;
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            panic!("vgt launch did not end");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(status.success(), "{status}");
+    let tty = reader.join().unwrap();
+    let updates = tty.matches("\r\u{1b}[Kstep ").count();
+    assert!(updates >= 5, "{updates} in-place updates: {tty:?}");
+    assert!(
+        !tty.contains("progress:"),
+        "plain lines on a terminal: {tty:?}"
+    );
+    remove_shm(&domain);
+}
