@@ -356,8 +356,22 @@ fn a_dead_simulator_is_restarted_and_counted() {
     let err = run.launcher.stderr();
     assert!(err.contains("the simulator exited"), "{err}");
     assert!(err.contains("restarted it"), "{err}");
-    run.launcher.signal(libc::SIGINT).unwrap();
-    let (code, out) = run.finish(Duration::from_secs(120));
-    assert!(matches!(code, Some(0 | 130)), "{out}");
+    let (code, out) = run.finish(Duration::from_secs(240));
     assert!(out.contains("simulator restarts 1"), "{out}");
+    // Docked only if docked in truth too: a restarted simulator that cannot resume from the
+    // live state (its model starts the scenario again) says docked where the emulator's
+    // truth is far from the port, and the launcher must not call that a success.
+    let truth_mm: f64 = out
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("final error: position "))
+        .and_then(|r| r.split_whitespace().next()?.parse().ok())
+        .expect("the final true error");
+    match code {
+        Some(0) => assert!(truth_mm <= 3.0, "exit 0 at {truth_mm} mm from the port: {out}"),
+        Some(1) => assert!(
+            truth_mm > 3.0 || !out.contains("docked"),
+            "exit 1 yet docked in truth: {out}"
+        ),
+        other => panic!("exit {other:?}: {out}"),
+    }
 }

@@ -72,6 +72,13 @@ pub const RESTARTS: usize = 3;
 /// See [`RESTARTS`].
 pub const RESTART_WINDOW: Duration = Duration::from_secs(60);
 
+/// How far the emulator's true docking plane may be from the port, in multiples of the
+/// scenario's tolerance, when the simulator says docked: the drives ramp inside every step
+/// while the model integrates straight lines, so the two part by up to about 1 mm over a run
+/// (`rt_tests/tests/trio.rs`); a model that lost the structure (a simulator restarted
+/// without the live state) is off by centimetres.
+const TRUTH_SLACK: f64 = 3.0;
+
 /// The default time scale on the emulator: the default docking finishes in about a minute.
 const EMULATOR_TIME_SCALE: f64 = 3.5;
 /// The emulator's line speed for launched runs: a time-scaled step must still fit one bus
@@ -311,6 +318,12 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         summary.outcome = o;
     }
     let truth_seen = summary.momentum_residual.is_finite();
+    // Docked by the model must be docked in truth, where there is one.
+    let truth_disagrees = truth_seen
+        && scenario.docking_port.is_some()
+        && summary.outcome == Outcome::Docked
+        && !(summary.position_error_m <= TRUTH_SLACK * scenario.tolerance.position_m
+            && summary.angle_error_rad <= TRUTH_SLACK * scenario.tolerance.angle_rad);
     print_report(&Report {
         scenario: &scenario.name,
         ending: ending.clone(),
@@ -324,8 +337,17 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         record: record.as_deref(),
         simulator_restarts: run.info.info.simulator_restarts,
     });
+    if truth_disagrees {
+        println!(
+            "  NOT DOCKED in truth: the simulator's model says docked, but the emulator's docking plane is {:.2} mm and {:.3} deg from the port (tolerance {:.2} mm, {:.3} deg, {TRUTH_SLACK} x accepted)",
+            summary.position_error_m * 1e3,
+            summary.angle_error_rad.to_degrees(),
+            scenario.tolerance.position_m * 1e3,
+            scenario.tolerance.angle_rad.to_degrees()
+        );
+    }
     Ok(ExitCode::from(match ending {
-        Ending::Scenario if summary.outcome.is_success() => EXIT_DOCKED,
+        Ending::Scenario if summary.outcome.is_success() && !truth_disagrees => EXIT_DOCKED,
         Ending::Scenario | Ending::Timeout(_) => EXIT_STOPPED,
         Ending::Died(..) => EXIT_DIED,
         Ending::Interrupted => EXIT_INTERRUPTED,
