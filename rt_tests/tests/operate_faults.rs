@@ -367,7 +367,10 @@ fn a_dead_simulator_is_restarted_and_counted() {
         .and_then(|r| r.split_whitespace().next()?.parse().ok())
         .expect("the final true error");
     match code {
-        Some(0) => assert!(truth_mm <= 3.0, "exit 0 at {truth_mm} mm from the port: {out}"),
+        Some(0) => assert!(
+            truth_mm <= 3.0,
+            "exit 0 at {truth_mm} mm from the port: {out}"
+        ),
         Some(1) => assert!(
             truth_mm > 3.0 || !out.contains("docked"),
             "exit 1 yet docked in truth: {out}"

@@ -49,6 +49,11 @@ impl RigSource {
     }
 }
 
+/// This software's name and version, `vgt X.Y.Z`.
+pub fn software() -> String {
+    format!("vgt {}", env!("CARGO_PKG_VERSION"))
+}
+
 /// Bytes as lower-case hexadecimal.
 pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
@@ -149,10 +154,7 @@ pub fn metadata(m: &Meta<'_>) -> Vec<(&'static str, String)> {
         ));
     }
     out.extend([
-        (
-            "software_version",
-            format!("vgt {}", env!("CARGO_PKG_VERSION")),
-        ),
+        ("software_version", software()),
         ("contract_version", CONTRACT_VERSION.to_string()),
         ("started_utc", utc(m.started_unix_ns)),
         (

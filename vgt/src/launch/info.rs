@@ -4,11 +4,92 @@
 
 use crate::children::Process;
 use crate::inject::command_of;
+use crate::runlog::{self, RigSource};
 use rig_emulator::faults::FaultCommand;
-use shared_types::transport::{monotonic_ns, ContractPublisher, IpcNode, TransportError};
-use shared_types::{EmulatorFaults, FaultOutcome, FaultRequest, RunInfo, RunState};
+use shared_types::transport::{
+    monotonic_ns, ContractPublisher, IpcConfig, IpcNode, TransportError,
+};
+use shared_types::{
+    write_text, BusKind, EmulatorFaults, FaultOutcome, FaultRequest, RunInfo, RunState,
+};
 use std::collections::VecDeque;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
+
+/// What the run is, as its log's metadata and its [`RunInfo`] both state it.
+pub struct Settings<'a> {
+    pub scenario: &'a str,
+    /// The `--scenario` given.
+    pub scenario_source: &'a str,
+    pub rig: &'a RigSource,
+    pub axes: usize,
+    /// The rig's control period, s.
+    pub period_s: f64,
+    pub time_scale: f64,
+    pub wall_period: Duration,
+    pub baud: u32,
+    /// The real bus device; `None`: the rig emulator.
+    pub device: Option<&'a str>,
+    pub config: &'a IpcConfig,
+    pub started_unix_ns: u64,
+    /// The run log, absolute.
+    pub record: Option<PathBuf>,
+}
+
+impl Settings<'_> {
+    /// The bus as text: the device, or the emulator (its pseudo-terminal is known only once
+    /// it runs).
+    fn bus(&self) -> &str {
+        self.device.unwrap_or("the rig emulator (pseudo-terminal)")
+    }
+
+    /// The run log's metadata.
+    pub fn log_meta(&self) -> runlog::Meta<'_> {
+        runlog::Meta {
+            writer: "vgt launch",
+            scenario: self.scenario,
+            scenario_source: self.scenario_source,
+            rig: self.rig,
+            period_s: self.period_s,
+            time_scale: Some(self.time_scale),
+            launch: Some(runlog::LaunchMeta {
+                baud: self.baud,
+                bus: self.bus(),
+                prefix: self.config.prefix().as_str(),
+                domain: self.config.domain(),
+            }),
+            started_unix_ns: self.started_unix_ns,
+        }
+    }
+
+    /// The run's info, state `starting`.
+    pub fn run_info(&self) -> RunInfo {
+        let mut info = RunInfo::new(0, monotonic_ns().unwrap_or(0));
+        info.launcher_pid = std::process::id();
+        info.axis_count = self.axes as u32;
+        info.bus_kind = match self.device {
+            None => BusKind::Emulator,
+            Some(_) => BusKind::Device,
+        }
+        .raw();
+        info.baud = self.baud;
+        info.time_scale = self.time_scale;
+        info.period_s = self.period_s;
+        info.wall_period_ns = self.wall_period.as_nanos() as u64;
+        info.started_unix_ns = self.started_unix_ns;
+        write_text(&mut info.scenario, self.scenario);
+        if let Some(p) = &self.rig.path {
+            write_text(&mut info.rig, &p.display().to_string());
+        }
+        info.rig_sha256 = self.rig.sha256;
+        write_text(&mut info.bus, self.bus());
+        if let Some(p) = &self.record {
+            write_text(&mut info.record, &p.display().to_string());
+        }
+        write_text(&mut info.software, &runlog::software());
+        info
+    }
+}
 
 /// How long the emulator has to acknowledge a fault command.
 const ACK_TIMEOUT: Duration = Duration::from_secs(3);

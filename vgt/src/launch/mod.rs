@@ -42,8 +42,8 @@ use shared_types::transport::iceoryx2::service::port_factory::PortFactory;
 use shared_types::transport::iceoryx2::waitset::WaitSetRunResult;
 use shared_types::transport::{monotonic_ns, ContractSubscriber, IpcConfig, IpcNode};
 use shared_types::{
-    write_text, ActuatorState, BusKind, Control, ControlCommand, FaultRequest, GroundTruth,
-    JointRates, Payload, RunInfo, RunState, SupervisorStatus, Verdict,
+    write_text, ActuatorState, Control, ControlCommand, FaultRequest, GroundTruth, JointRates,
+    Payload, RunState, SupervisorStatus, Verdict,
 };
 use std::fs::File;
 use std::path::PathBuf;
@@ -202,34 +202,26 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
     let _lock = RunLock::acquire(&config)?;
 
     // 3. The log, then the bus.
-    let started_unix_ns = runlog::unix_now_ns();
-    let bus_text = args
-        .bus
-        .clone()
-        .unwrap_or_else(|| "the rig emulator (pseudo-terminal)".into());
-    let record = args
-        .record
-        .as_ref()
-        .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
+    let settings = info::Settings {
+        scenario: &scenario.name,
+        scenario_source: &args.scenario,
+        rig: &rig_source,
+        axes: rig.actuator_count(),
+        period_s: rig.control.period_s,
+        time_scale: scale,
+        wall_period,
+        baud,
+        device: args.bus.as_deref(),
+        config: &config,
+        started_unix_ns: runlog::unix_now_ns(),
+        record: args
+            .record
+            .as_ref()
+            .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone())),
+    };
+    let record = settings.record.clone();
     let recorder = match &record {
-        Some(p) => {
-            let meta = runlog::Meta {
-                writer: "vgt launch",
-                scenario: &scenario.name,
-                scenario_source: &args.scenario,
-                rig: &rig_source,
-                period_s: rig.control.period_s,
-                time_scale: Some(scale),
-                launch: Some(runlog::LaunchMeta {
-                    baud,
-                    bus: &bus_text,
-                    prefix: config.prefix().as_str(),
-                    domain: config.domain(),
-                }),
-                started_unix_ns,
-            };
-            Some(runlog::create(p, rig.bays, &meta)?)
-        }
+        Some(p) => Some(runlog::create(p, rig.bays, &settings.log_meta())?),
         None => None,
     };
     if let Some(device) = &args.bus {
@@ -243,33 +235,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
 
     // 4. The launcher's node and the run's settings, then the processes.
     let ports = Ports::open(&config).map_err(|e| format!("cannot join the run: {e}"))?;
-    let mut info = RunInfo::new(0, monotonic_ns().unwrap_or(0));
-    info.launcher_pid = std::process::id();
-    info.axis_count = rig.actuator_count() as u32;
-    info.bus_kind = if emulated {
-        BusKind::Emulator
-    } else {
-        BusKind::Device
-    }
-    .raw();
-    info.baud = baud;
-    info.time_scale = scale;
-    info.period_s = rig.control.period_s;
-    info.wall_period_ns = wall_period.as_nanos() as u64;
-    info.started_unix_ns = started_unix_ns;
-    write_text(&mut info.scenario, &scenario.name);
-    if let Some(p) = &rig_source.path {
-        write_text(&mut info.rig, &p.display().to_string());
-    }
-    info.rig_sha256 = rig_source.sha256;
-    write_text(&mut info.bus, &bus_text);
-    if let Some(p) = &record {
-        write_text(&mut info.record, &p.display().to_string());
-    }
-    write_text(
-        &mut info.software,
-        &format!("vgt {}", env!("CARGO_PKG_VERSION")),
-    );
+    let info = settings.run_info();
     let info = RunPublisher::new(&ports.node, info).map_err(|e| e.to_string())?;
     let control = ports.node.publisher().map_err(|e| e.to_string())?;
 
