@@ -82,6 +82,12 @@ fn estop_stops_the_axes_reset_resumes_and_reset_after_an_alarm_tells_the_truth()
         "stopped at step {} after the request at step {k0} (+{allowed} allowed)",
         first.header.step
     );
+    eprintln!(
+        "e-stop: requested after step {k0}, every axis stopped by step {} (the tool ran {} ms, the period is {} ms)",
+        first.header.step,
+        took.as_millis(),
+        period.as_millis()
+    );
     let still: Vec<&ActuatorState> = after
         .iter()
         .filter(|s| s.header.step >= first.header.step + 2)

@@ -82,7 +82,7 @@ pub struct EventQos {
 
 const MAX_NODES: usize = 16;
 
-/// A sporadic service's: its own publisher and subscriber capacities.
+/// A service's configuration with these capacities (the rest is common to every service).
 const fn sporadic(
     max_publishers: usize,
     max_subscribers: usize,
@@ -101,17 +101,9 @@ const fn sporadic(
     }
 }
 
+/// A periodic service's: two publishers, eight subscribers.
 const fn periodic(history_size: usize, subscriber_max_buffer_size: usize) -> PubSubQos {
-    PubSubQos {
-        max_publishers: 2,
-        max_subscribers: 8,
-        max_nodes: MAX_NODES,
-        history_size,
-        subscriber_max_buffer_size,
-        subscriber_max_borrowed_samples: 2,
-        enable_safe_overflow: true,
-        publisher_max_loaned_samples: 2,
-    }
+    sporadic(2, 8, history_size, subscriber_max_buffer_size)
 }
 
 pub(crate) const fn pubsub(service: ServiceId) -> Option<PubSubQos> {

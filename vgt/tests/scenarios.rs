@@ -73,6 +73,12 @@ fn run_and_check_common(name: &str) -> Log {
         run.stdout
     );
     let log = run.log.unwrap();
+    // The log describes itself.
+    assert_eq!(log.meta("writer"), Some("vgt simulate"));
+    assert_eq!(log.meta("scenario"), Some(name));
+    assert_eq!(log.meta("rig"), Some("embedded paper rig"));
+    assert_eq!(log.meta("rig_sha256").map(str::len), Some(64));
+    assert!(log.meta("started_utc").is_some_and(|t| t.ends_with('Z')));
     for column in [
         "t_s",
         "stage",
