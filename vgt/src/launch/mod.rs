@@ -42,8 +42,8 @@ use shared_types::transport::iceoryx2::service::port_factory::PortFactory;
 use shared_types::transport::iceoryx2::waitset::WaitSetRunResult;
 use shared_types::transport::{monotonic_ns, ContractSubscriber, IpcConfig, IpcNode};
 use shared_types::{
-    write_text, ActuatorState, BusKind, Control, ControlCommand, FaultRequest, GroundTruth,
-    JointRates, Payload, RunInfo, RunState, SupervisorStatus, Verdict,
+    write_text, ActuatorState, Control, ControlCommand, FaultRequest, GroundTruth, JointRates,
+    Payload, RunState, SupervisorStatus, Verdict,
 };
 use std::fs::File;
 use std::path::PathBuf;
@@ -71,6 +71,13 @@ pub const EXIT_INTERRUPTED: u8 = 130;
 pub const RESTARTS: usize = 3;
 /// See [`RESTARTS`].
 pub const RESTART_WINDOW: Duration = Duration::from_secs(60);
+
+/// How far the emulator's true docking plane may be from the port, in multiples of the
+/// scenario's tolerance, when the simulator says docked: the drives ramp inside every step
+/// while the model integrates straight lines, so the two part by up to about 1 mm over a run
+/// (`rt_tests/tests/trio.rs`); a model that lost the structure (a simulator restarted
+/// without the live state) is off by centimetres.
+const TRUTH_SLACK: f64 = 3.0;
 
 /// The default time scale on the emulator: the default docking finishes in about a minute.
 const EMULATOR_TIME_SCALE: f64 = 3.5;
@@ -195,34 +202,26 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
     let _lock = RunLock::acquire(&config)?;
 
     // 3. The log, then the bus.
-    let started_unix_ns = runlog::unix_now_ns();
-    let bus_text = args
-        .bus
-        .clone()
-        .unwrap_or_else(|| "the rig emulator (pseudo-terminal)".into());
-    let record = args
-        .record
-        .as_ref()
-        .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()));
+    let settings = info::Settings {
+        scenario: &scenario.name,
+        scenario_source: &args.scenario,
+        rig: &rig_source,
+        axes: rig.actuator_count(),
+        period_s: rig.control.period_s,
+        time_scale: scale,
+        wall_period,
+        baud,
+        device: args.bus.as_deref(),
+        config: &config,
+        started_unix_ns: runlog::unix_now_ns(),
+        record: args
+            .record
+            .as_ref()
+            .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone())),
+    };
+    let record = settings.record.clone();
     let recorder = match &record {
-        Some(p) => {
-            let meta = runlog::Meta {
-                writer: "vgt launch",
-                scenario: &scenario.name,
-                scenario_source: &args.scenario,
-                rig: &rig_source,
-                period_s: rig.control.period_s,
-                time_scale: Some(scale),
-                launch: Some(runlog::LaunchMeta {
-                    baud,
-                    bus: &bus_text,
-                    prefix: config.prefix().as_str(),
-                    domain: config.domain(),
-                }),
-                started_unix_ns,
-            };
-            Some(runlog::create(p, rig.bays, &meta)?)
-        }
+        Some(p) => Some(runlog::create(p, rig.bays, &settings.log_meta())?),
         None => None,
     };
     if let Some(device) = &args.bus {
@@ -236,33 +235,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
 
     // 4. The launcher's node and the run's settings, then the processes.
     let ports = Ports::open(&config).map_err(|e| format!("cannot join the run: {e}"))?;
-    let mut info = RunInfo::new(0, monotonic_ns().unwrap_or(0));
-    info.launcher_pid = std::process::id();
-    info.axis_count = rig.actuator_count() as u32;
-    info.bus_kind = if emulated {
-        BusKind::Emulator
-    } else {
-        BusKind::Device
-    }
-    .raw();
-    info.baud = baud;
-    info.time_scale = scale;
-    info.period_s = rig.control.period_s;
-    info.wall_period_ns = wall_period.as_nanos() as u64;
-    info.started_unix_ns = started_unix_ns;
-    write_text(&mut info.scenario, &scenario.name);
-    if let Some(p) = &rig_source.path {
-        write_text(&mut info.rig, &p.display().to_string());
-    }
-    info.rig_sha256 = rig_source.sha256;
-    write_text(&mut info.bus, &bus_text);
-    if let Some(p) = &record {
-        write_text(&mut info.record, &p.display().to_string());
-    }
-    write_text(
-        &mut info.software,
-        &format!("vgt {}", env!("CARGO_PKG_VERSION")),
-    );
+    let info = settings.run_info();
     let info = RunPublisher::new(&ports.node, info).map_err(|e| e.to_string())?;
     let control = ports.node.publisher().map_err(|e| e.to_string())?;
 
@@ -311,6 +284,12 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         summary.outcome = o;
     }
     let truth_seen = summary.momentum_residual.is_finite();
+    // Docked by the model must be docked in truth, where there is one.
+    let truth_disagrees = truth_seen
+        && scenario.docking_port.is_some()
+        && summary.outcome == Outcome::Docked
+        && !(summary.position_error_m <= TRUTH_SLACK * scenario.tolerance.position_m
+            && summary.angle_error_rad <= TRUTH_SLACK * scenario.tolerance.angle_rad);
     print_report(&Report {
         scenario: &scenario.name,
         ending: ending.clone(),
@@ -324,8 +303,17 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         record: record.as_deref(),
         simulator_restarts: run.info.info.simulator_restarts,
     });
+    if truth_disagrees {
+        println!(
+            "  NOT DOCKED in truth: the simulator's model says docked, but the emulator's docking plane is {:.2} mm and {:.3} deg from the port (tolerance {:.2} mm, {:.3} deg, {TRUTH_SLACK} x accepted)",
+            summary.position_error_m * 1e3,
+            summary.angle_error_rad.to_degrees(),
+            scenario.tolerance.position_m * 1e3,
+            scenario.tolerance.angle_rad.to_degrees()
+        );
+    }
     Ok(ExitCode::from(match ending {
-        Ending::Scenario if summary.outcome.is_success() => EXIT_DOCKED,
+        Ending::Scenario if summary.outcome.is_success() && !truth_disagrees => EXIT_DOCKED,
         Ending::Scenario | Ending::Timeout(_) => EXIT_STOPPED,
         Ending::Died(..) => EXIT_DIED,
         Ending::Interrupted => EXIT_INTERRUPTED,
