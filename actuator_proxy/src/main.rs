@@ -452,9 +452,14 @@ fn run_trio(
             }
             // Verdicts already here whose events the next wait takes.
             drain_verdicts(&verdicts, &mut trio, &mut stats, &mut supervisor_silent);
-            let step = trio.step(proxy, due.step, || monotonic_ns().unwrap_or(0));
+            let boundary = schedule.boundary(due.step);
+            let step = trio.step(proxy, due.step, boundary, || monotonic_ns().unwrap_or(0));
             stats.cycle_sum_s += step.bus_cycle_s;
             stats.cycle_max_s = stats.cycle_max_s.max(step.bus_cycle_s);
+            // Known before publishing (which takes microseconds), so the state says it.
+            let overran = Instant::now() > schedule.boundary(due.step + 1);
+            stats.overruns += u64::from(overran);
+            trio.set_loop_counters(stats.overruns, stats.skipped);
             match states.publish(trio.state()) {
                 Ok(p) if p.missed_deadline => stats.state_deadlines_missed += 1,
                 Ok(_) => {}
@@ -463,8 +468,7 @@ fn run_trio(
             let done = Instant::now();
             let work = done.saturating_duration_since(schedule.boundary(due.step));
             stats.work_max_s = stats.work_max_s.max(work.as_secs_f64());
-            if done > schedule.boundary(due.step + 1) {
-                stats.overruns += 1;
+            if overran {
                 let quiet = last_overrun_log.is_some_and(|t| t.elapsed() < Duration::from_secs(1));
                 if !quiet {
                     tracing::warn!(
@@ -562,11 +566,12 @@ fn run_trio(
     let c = *trio.counters();
     let steps = c.steps.max(1) as f64;
     println!(
-        "actuator_proxy: stopped after {} steps: executed {}, held {} ({} episodes), emergency stops {}, resets {}, refused {}, overruns {}, skipped {}; bus cycle mean {:.1} ms, max {:.1} ms; step work max {:.1} ms of {:.1} ms; verdict deadlines missed {}, state deadlines missed {}; the axes were decelerated to a stop",
+        "actuator_proxy: stopped after {} steps: executed {}, held {} ({} episodes), missed deadlines {}, emergency stops {}, resets {}, refused {}, overruns {}, skipped {}; bus cycle mean {:.1} ms, max {:.1} ms; step work max {:.1} ms of {:.1} ms; verdict deadlines missed {}, state deadlines missed {}; the axes were decelerated to a stop",
         c.steps,
         c.executed,
         c.held,
         c.hold_episodes,
+        c.missed_deadlines,
         c.emergency_stops,
         c.resets,
         c.refused,

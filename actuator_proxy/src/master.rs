@@ -19,8 +19,8 @@ use crate::config::MasterSettings;
 use crate::error::BusError;
 use bus_protocol::line::LineTiming;
 use bus_protocol::registers::{
-    both_axes_registers, holding, input, AxisCommandBlock, Identity, UnitStatusRegs, AXES_PER_UNIT,
-    BROADCAST_UNIT,
+    self, both_axes_registers, holding, input, AxisCommandBlock, Identity, UnitStatusRegs,
+    AXES_PER_UNIT, BROADCAST_UNIT, MAX_WRITE_REGISTERS,
 };
 use bus_protocol::rtu::{self, FrameVec, ReplyScan, ReplyShape, MAX_FRAME};
 use rmodbus::{client::ModbusRequest, consts::ModbusFunction, ModbusProto};
@@ -82,6 +82,8 @@ pub struct BusMaster<P: SerialPort + AsRawFd> {
     line_free_at: Instant,
     /// When the last request frame started to be written.
     sent_at: Instant,
+    /// When its last byte left the port (in the line model).
+    request_end: Instant,
     stats: BusStats,
     events: heapless::Vec<BusEvent, MAX_EVENTS>,
     events_dropped: u32,
@@ -103,6 +105,7 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
             rx: [0; 2 * MAX_FRAME],
             line_free_at: Instant::now(),
             sent_at: Instant::now(),
+            request_end: Instant::now(),
             stats: BusStats::default(),
             events: heapless::Vec::new(),
             events_dropped: 0,
@@ -185,7 +188,16 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
         self.stats.frames_sent += 1;
         self.port.write_all(&self.tx).map_err(|e| io(&e))?;
         let _ = self.port.flush();
-        Ok(start + self.timing.wire(self.tx.len()))
+        self.request_end = start + self.timing.wire(self.tx.len());
+        Ok(self.request_end)
+    }
+
+    /// When the processors acted on the last frame sent: its end on the wire plus the
+    /// 3.5-character silence that tells a slave the frame is complete. A processor samples
+    /// its status for a read then, so this (not when the reply arrived, which a busy host
+    /// may delay) is the instant a read-back describes.
+    pub fn last_frame_acted_at(&self) -> Instant {
+        self.request_end + self.timing.t35()
     }
 
     /// Waits until the line has been silent for the 3.5-character interval (bounded),
@@ -455,7 +467,7 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
         address: u16,
         values: &[u16],
     ) -> Result<(), BusError> {
-        if values.is_empty() || values.len() > 123 {
+        if values.is_empty() || values.len() > MAX_WRITE_REGISTERS {
             return Err(BusError::Encode);
         }
         ModbusRequest::new(unit, ModbusProto::Rtu)
@@ -484,6 +496,34 @@ impl<P: SerialPort + AsRawFd> BusMaster<P> {
     ) -> Result<(), BusError> {
         let regs = both_axes_registers(blocks);
         self.write_registers(unit, holding::AXIS_COMMAND_BASE, &regs)
+    }
+
+    /// Writes the step table (map 1.1): the command blocks of the processors with unit ids
+    /// `1..=units.len()` and the release `seq`, in as few frames as fit (one up to 7
+    /// processors). Frames without the release go first, so the last one starts every
+    /// loaded MOVE with SEQ `seq` at once. `unit` 0 broadcasts (the control step);
+    /// another unit id writes the same frames to that processor alone, acknowledged.
+    pub fn write_step_table(
+        &mut self,
+        unit: u8,
+        seq: u16,
+        units: &[[AxisCommandBlock; AXES_PER_UNIT]],
+    ) -> Result<(), BusError> {
+        let per = holding::STEP_SLICES_PER_FRAME;
+        if units.is_empty() || units.len() > usize::from(holding::STEP_TABLE_UNITS) {
+            return Err(BusError::Encode);
+        }
+        let mut regs = [0u16; MAX_WRITE_REGISTERS];
+        // Chunks after the first (units 8.., without the release), then the first.
+        for c in (0..units.len().div_ceil(per)).rev() {
+            let chunk = &units[c * per..units.len().min((c + 1) * per)];
+            let release = (c == 0).then_some(seq);
+            let first = registers::unit_id(c * per);
+            let (address, n) = registers::step_table_frame(release, first, chunk, &mut regs)
+                .ok_or(BusError::Encode)?;
+            self.write_registers(unit, address, &regs[..n])?;
+        }
+        Ok(())
     }
 
     /// Releases every loaded MOVE with SEQ `seq` on every processor at once (broadcast).

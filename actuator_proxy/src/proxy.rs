@@ -5,23 +5,31 @@
 //! One step ([`ActuatorProxy::step_lengths`] / [`ActuatorProxy::step_rates`]):
 //! 1. check the request (length count, finite, soft range, rated speed): nothing reaches the
 //!    bus otherwise;
-//! 2. load a MOVE (target, speed, ramps, the step's sequence number) on every axis, one
-//!    frame per processor;
-//! 3. release them all with one broadcast (only when every processor took its load);
-//! 4. read back every processor's status and turn encoder counts into lengths;
-//! 5. check every axis: alarm, overflow, limit, drive watchdog, rejected or unapplied
-//!    command, implausible encoder jump, stall; and every processor: reachable, not rebooted;
-//! 6. on any fatal fault: hold (DECEL_STOP to every axis still reachable) until [`ActuatorProxy::reset`].
+//! 2. one broadcast frame, the step table (map 1.1), loads a MOVE (target, speed, ramps,
+//!    the step's sequence number) on every axis and releases them all at the same instant;
+//! 3. read back every processor's status, one frame each, and turn encoder counts into
+//!    lengths; a processor that missed the broadcast (its RELEASE_SEQ is not the step's) is
+//!    given its command and release on its own, acknowledged, one transaction late, and
+//!    read again;
+//! 4. check every axis: alarm, overflow, limit, drive watchdog, rejected or unapplied
+//!    command (its APPLIED_SEQ), implausible encoder jump, stall; and every processor:
+//!    reachable, not rebooted;
+//! 5. on any fatal fault: hold (DECEL_STOP to every axis still reachable) until [`ActuatorProxy::reset`].
+//!
+//! A held step ([`ActuatorProxy::hold_step`]) and an emergency stop work the same way: one
+//! broadcast stop, then the read-back checks that every axis applied it and repeats it to a
+//! processor that did not.
 //!
 //! A step does not allocate (checked by a test with a counting allocator).
 
 use crate::config::{CheckSettings, ProxyConfig};
-use crate::error::{StartError, StepError};
+use crate::error::{BusError, StartError, StepError};
 use crate::master::BusMaster;
 pub use crate::report::{AxisReport, Fault, ProcessorInfo, StepReport};
 use bus_protocol::registers::{
     self, axis_flags, proc_flags, AxisCommandBlock, AxisStatusRegs, Command, ExecResult, Identity,
-    AXES_PER_UNIT, BROADCAST_UNIT, MAP_VERSION_MAJOR, MAP_VERSION_MINOR, PROCESSOR_ID, SPEED_SCALE,
+    UnitStatusRegs, AXES_PER_UNIT, BROADCAST_UNIT, MAP_VERSION_MAJOR, MAP_VERSION_MINOR,
+    PROCESSOR_ID, SPEED_SCALE,
 };
 use controller::rig::Rig;
 use serialport::SerialPort;
@@ -34,6 +42,18 @@ pub const MAX_AXES: usize = controller::MAX_JOINTS;
 pub const MAX_UNITS: usize = MAX_AXES / AXES_PER_UNIT;
 /// Most faults one step reports.
 pub const MAX_FAULTS: usize = 64;
+
+/// What the read-back must find applied on every processor after a broadcast, and so what
+/// a processor that missed the broadcast is sent again.
+#[derive(Clone, Copy, Debug)]
+enum Expect {
+    /// Nothing was commanded (read back only).
+    Nothing,
+    /// The step table with this SEQ went out: every processor must have released it.
+    Released(u16),
+    /// This stop command with this SEQ went out by broadcast: every axis must have applied it.
+    Stopped { command: Command, seq: u16 },
+}
 
 /// The actuator proxy.
 pub struct ActuatorProxy<P: SerialPort + AsRawFd> {
@@ -53,6 +73,9 @@ pub struct ActuatorProxy<P: SerialPort + AsRawFd> {
     processors: [Option<ProcessorInfo>; MAX_UNITS],
     boot_counts: [u16; MAX_UNITS],
     target_pulses: [i32; MAX_AXES],
+    /// The command blocks of the last step table, per processor (to repeat to one that
+    /// missed the broadcast).
+    step_blocks: [[AxisCommandBlock; AXES_PER_UNIT]; MAX_UNITS],
     /// Commanded lengths, unrounded: rates integrate here so that rates below one pulse per
     /// step are not lost to rounding.
     cmd_length_m: [f64; MAX_AXES],
@@ -104,6 +127,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             processors: [None; MAX_UNITS],
             boot_counts: [0; MAX_UNITS],
             target_pulses: [0; MAX_AXES],
+            step_blocks: [[AxisCommandBlock::default(); AXES_PER_UNIT]; MAX_UNITS],
             cmd_length_m: [0.0; MAX_AXES],
             last_pos: [0; MAX_AXES],
             last_read_s: [0.0; MAX_AXES],
@@ -184,6 +208,13 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     /// Drive-clock seconds since the proxy connected.
     fn clock_s(&self) -> f64 {
         self.t0.elapsed().as_secs_f64() * self.time_scale
+    }
+
+    /// Drive-clock seconds at which the processors acted on the last frame sent (a
+    /// broadcast's start, a read's sample).
+    fn acted_s(&self) -> f64 {
+        let at = self.master.last_frame_acted_at();
+        at.saturating_duration_since(self.t0).as_secs_f64() * self.time_scale
     }
 
     /// The soft length range `(min, max)` the proxy keeps every target in.
@@ -324,6 +355,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         self.report.faults.clear();
         self.report.faults_dropped = 0;
         self.report.released = false;
+        self.report.released_at = None;
         for a in self.report.axes[..self.n_axes].iter_mut() {
             a.fresh = false;
         }
@@ -346,50 +378,50 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     fn run_step(&mut self, targets: &[i32; MAX_AXES]) -> Result<&StepReport, StepError> {
         let seq = self.next_seq();
         let start = self.begin_report(seq);
-        // 1. Load every processor.
-        let mut all_loaded = true;
+        // 1. One broadcast loads and releases every axis (the step table).
         for u in 0..self.n_units {
-            let mut blocks = [AxisCommandBlock::default(); AXES_PER_UNIT];
-            for (k, b) in blocks.iter_mut().enumerate() {
+            for k in 0..AXES_PER_UNIT {
                 let i = u * AXES_PER_UNIT + k;
-                if i < self.n_axes {
-                    *b = AxisCommandBlock {
+                self.step_blocks[u][k] = if i < self.n_axes {
+                    AxisCommandBlock {
                         command: Command::Move.code(),
                         seq,
                         target_pulses: targets[i],
                         speed: self.speed_for(i, targets[i]),
                         accel: self.ramp_pps2,
                         decel: self.ramp_pps2,
-                    };
-                }
-            }
-            if let Err(e) = self.master.load(registers::unit_id(u), &blocks) {
-                all_loaded = false;
-                self.fault(Fault::UnitUnreachable {
-                    unit: registers::unit_id(u),
-                    error: e,
-                });
+                    }
+                } else {
+                    AxisCommandBlock::default()
+                };
             }
         }
-        // 2. Release them together, only if every processor took its load.
-        if all_loaded {
-            match self.master.release_all(seq) {
-                Ok(()) => {
-                    self.report.released = true;
-                    self.released_at_s = Some(self.clock_s());
-                    self.target_pulses[..self.n_axes].copy_from_slice(&targets[..self.n_axes]);
-                }
-                Err(e) => self.fault(Fault::UnitUnreachable {
-                    unit: BROADCAST_UNIT,
-                    error: e,
-                }),
+        let n_units = self.n_units;
+        let sent = self
+            .master
+            .write_step_table(BROADCAST_UNIT, seq, &self.step_blocks[..n_units]);
+        match sent {
+            Ok(()) => {
+                self.report.released = true;
+                self.report.released_at = Some(self.master.last_frame_acted_at());
+                self.released_at_s = Some(self.acted_s());
+                self.target_pulses[..self.n_axes].copy_from_slice(&targets[..self.n_axes]);
             }
+            Err(e) => self.fault(Fault::UnitUnreachable {
+                unit: BROADCAST_UNIT,
+                error: e,
+            }),
         }
         for i in 0..self.n_axes {
             self.report.axes[i].target_pulses = self.target_pulses[i];
         }
-        // 3. Read back and check.
-        self.read_all(self.report.released.then_some(seq));
+        // 2. Read back and check (and repeat the step to a processor that missed it).
+        let expect = if self.report.released {
+            Expect::Released(seq)
+        } else {
+            Expect::Nothing
+        };
+        self.read_all(expect);
         self.finish(start);
         Ok(&self.report)
     }
@@ -398,7 +430,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     pub fn read_back(&mut self) -> &StepReport {
         let seq = self.seq;
         let start = self.begin_report(seq);
-        self.read_all(None);
+        self.read_all(Expect::Nothing);
         self.finish(start);
         &self.report
     }
@@ -426,7 +458,11 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         }
     }
 
-    fn read_all(&mut self, applied: Option<u16>) {
+    fn read_all(&mut self, expect: Expect) {
+        let applied = match expect {
+            Expect::Released(seq) => Some(seq),
+            _ => None,
+        };
         for u in 0..self.n_units {
             let unit = registers::unit_id(u);
             let mut st = match self.master.read_status(unit) {
@@ -436,19 +472,22 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                     continue;
                 }
             };
-            if let Some(seq) = applied {
-                if st.release_seq != seq && st.boot_count == self.boot_counts[u] {
-                    self.fault(Fault::ReleaseRepeated { unit });
-                    let again = self
-                        .master
-                        .write_register(unit, registers::holding::RELEASE, seq)
-                        .and_then(|_| self.master.read_status(unit));
-                    match again {
-                        Ok(s) => st = s,
-                        Err(e) => {
-                            self.fault(Fault::UnitUnreachable { unit, error: e });
-                            continue;
-                        }
+            let mut released_at_s = self.released_at_s;
+            if self.missed_broadcast(u, &st, expect) {
+                self.fault(Fault::BroadcastRepeated { unit });
+                let again = match self.repeat_broadcast(u, expect) {
+                    Ok(()) => {
+                        // Its axes started on the repeated release, not the broadcast.
+                        released_at_s = Some(self.acted_s());
+                        self.master.read_status(unit)
+                    }
+                    Err(e) => Err(e),
+                };
+                match again {
+                    Ok(s) => st = s,
+                    Err(e) => {
+                        self.fault(Fault::UnitUnreachable { unit, error: e });
+                        continue;
                     }
                 }
             }
@@ -458,8 +497,8 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                     boot_count: st.boot_count,
                 });
             }
-            let now = self.clock_s();
-            let since = match (applied, self.released_at_s) {
+            let now = self.acted_s();
+            let since = match (applied, released_at_s) {
                 (Some(_), Some(t)) => (now - t).max(0.0),
                 _ => 0.0,
             };
@@ -470,6 +509,38 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 }
                 self.check_axis(i, &st.axes[k], applied, now);
                 self.report.axes[i].since_release_s = since;
+            }
+        }
+    }
+
+    /// True when processor `u` (which has not rebooted: that is a fault of its own) shows
+    /// that it did not execute the broadcast `expect`.
+    fn missed_broadcast(&self, u: usize, st: &UnitStatusRegs, expect: Expect) -> bool {
+        if st.boot_count != self.boot_counts[u] {
+            return false;
+        }
+        match expect {
+            Expect::Nothing => false,
+            Expect::Released(seq) => st.release_seq != seq,
+            Expect::Stopped { seq, .. } => (0..AXES_PER_UNIT)
+                .any(|k| u * AXES_PER_UNIT + k < self.n_axes && st.axes[k].applied_seq != seq),
+        }
+    }
+
+    /// Sends processor `u` alone, acknowledged, what it missed of the broadcast `expect`.
+    fn repeat_broadcast(&mut self, u: usize, expect: Expect) -> Result<(), BusError> {
+        let unit = registers::unit_id(u);
+        match expect {
+            Expect::Nothing => Ok(()),
+            Expect::Released(seq) => {
+                let blocks = self.step_blocks[u];
+                self.master.load(unit, &blocks)?;
+                self.master
+                    .write_register(unit, registers::holding::RELEASE, seq)
+            }
+            Expect::Stopped { command, seq } => {
+                let blocks = [self.stop_block(command, seq); AXES_PER_UNIT];
+                self.master.load(unit, &blocks)
             }
         }
     }
@@ -553,16 +624,32 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         };
     }
 
-    fn stop_blocks(&mut self, command: Command) -> [AxisCommandBlock; AXES_PER_UNIT] {
-        let seq = self.next_seq();
-        [AxisCommandBlock {
+    fn stop_block(&self, command: Command, seq: u16) -> AxisCommandBlock {
+        AxisCommandBlock {
             command: command.code(),
             seq,
             target_pulses: 0,
             speed: 0,
             accel: self.ramp_pps2,
             decel: self.ramp_pps2,
-        }; AXES_PER_UNIT]
+        }
+    }
+
+    fn stop_blocks(&mut self, command: Command) -> [AxisCommandBlock; AXES_PER_UNIT] {
+        let seq = self.next_seq();
+        [self.stop_block(command, seq); AXES_PER_UNIT]
+    }
+
+    /// `command` (a stop) to every processor by one broadcast; what the read-back must then
+    /// find applied.
+    fn broadcast_stop(&mut self, command: Command) -> Expect {
+        let blocks = self.stop_blocks(command);
+        // A broadcast has no answer; the read-back tells who missed it.
+        let _ = self.master.load(BROADCAST_UNIT, &blocks);
+        Expect::Stopped {
+            command,
+            seq: blocks[0].seq,
+        }
     }
 
     /// DECEL_STOP to every processor that listens, at once (broadcast); then to each one, to
@@ -594,8 +681,8 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     }
 
     /// One control step without a command to execute, not latched: every axis decelerates
-    /// to a stop (DECEL_STOP by broadcast, then to each processor), every processor is read
-    /// back, and the commanded lengths follow the measured ones, so the next executed step
+    /// to a stop (DECEL_STOP by broadcast; the read-back of every processor checks that each
+    /// axis applied it, and repeats it to a processor that did not), and the commanded lengths follow the measured ones, so the next executed step
     /// starts from where the axes stand (not from a target they never reached). Used when no
     /// approval came for the step; the next [`Self::step_rates`] moves again. A fatal fault
     /// found on the way still latches the hold like any step's. While latched it only reads
@@ -606,8 +693,8 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         }
         let seq = self.seq;
         let start = self.begin_report(seq);
-        self.decelerate_all();
-        self.read_all(None);
+        let stop = self.broadcast_stop(Command::DecelStop);
+        self.read_all(stop);
         for i in 0..self.n_axes {
             let a = &mut self.report.axes[i];
             if a.fresh {
@@ -627,22 +714,22 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         let seq = self.seq;
         let start = self.begin_report(seq);
         self.hold_inner();
-        self.read_all(None);
+        self.read_all(Expect::Nothing);
         self.report.holding = true;
         self.report.stats = *self.master.stats();
         self.report.bus_cycle_s = start.elapsed().as_secs_f64();
         &self.report
     }
 
-    /// Stops every axis at once (broadcast and per processor) and holds.
+    /// Stops every axis at once (STOP_NOW by broadcast, checked on every processor's
+    /// read-back and repeated to one that missed it) and holds.
     pub fn stop_now(&mut self) -> &StepReport {
         self.holding = true;
-        let blocks = self.stop_blocks(Command::StopNow);
-        let _ = self.master.load(BROADCAST_UNIT, &blocks);
-        for u in 0..self.n_units {
-            let _ = self.master.load(registers::unit_id(u), &blocks);
-        }
-        self.read_back()
+        let start = self.begin_report(self.seq);
+        let stop = self.broadcast_stop(Command::StopNow);
+        self.read_all(stop);
+        self.finish(start);
+        &self.report
     }
 
     /// Operator reset after a hold: resets latched alarms on every axis, re-reads every
@@ -674,9 +761,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
 }
 
 /// A processor speaks a compatible map when its major version is ours and its minor version
-/// is at least ours (minor versions only add registers). (Always true for the minor while
-/// ours is 0; kept for when it is not.)
-#[allow(clippy::absurd_extreme_comparisons)]
+/// is at least ours (minor versions only add registers; the step needs 1.1's step table).
 fn map_compatible(major: u8, minor: u8) -> bool {
     major == MAP_VERSION_MAJOR && minor >= MAP_VERSION_MINOR
 }
@@ -717,4 +802,18 @@ fn check_identity(unit: u8, id: &Identity) -> Result<(), StartError> {
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::map_compatible;
+
+    #[test]
+    fn the_step_needs_map_1_1_or_a_later_minor() {
+        assert!(map_compatible(1, 1));
+        assert!(map_compatible(1, 7));
+        assert!(!map_compatible(1, 0), "1.0 has no step table");
+        assert!(!map_compatible(2, 1));
+        assert!(!map_compatible(0, 1));
+    }
 }

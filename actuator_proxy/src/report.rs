@@ -7,6 +7,7 @@ use crate::master::BusStats;
 use crate::proxy::{MAX_AXES, MAX_FAULTS};
 use bus_protocol::registers::{axis_flags, AxisStatusRegs, ExecResult, Identity};
 use bus_protocol::BusError;
+use std::time::Instant;
 
 /// A fault the proxy detected. `is_fatal` ones make it hold.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -15,9 +16,10 @@ pub enum Fault {
     UnitUnreachable { unit: u8, error: BusError },
     /// A transaction failed once but succeeded on a retry (reported, not fatal).
     BusRecovered { unit: u8, error: BusError },
-    /// A processor missed the broadcast release (line noise) and was released on its own,
-    /// one transaction late (reported, not fatal).
-    ReleaseRepeated { unit: u8 },
+    /// A processor missed a broadcast (line noise): the step table (its MOVEs and their
+    /// release) or a stop. It was sent the same on its own, acknowledged, one transaction
+    /// late (reported, not fatal).
+    BroadcastRepeated { unit: u8 },
     /// A processor's boot counter changed or it lost its configuration: its state and
     /// position reference are lost.
     UnitRebooted { unit: u8, boot_count: u16 },
@@ -52,7 +54,7 @@ impl Fault {
     pub fn is_fatal(&self) -> bool {
         !matches!(
             self,
-            Fault::BusRecovered { .. } | Fault::ReleaseRepeated { .. }
+            Fault::BusRecovered { .. } | Fault::BroadcastRepeated { .. }
         )
     }
 }
@@ -66,9 +68,9 @@ impl std::fmt::Display for Fault {
             Fault::BusRecovered { unit, error } => {
                 write!(f, "processor {unit}: recovered on retry after: {error}")
             }
-            Fault::ReleaseRepeated { unit } => write!(
+            Fault::BroadcastRepeated { unit } => write!(
                 f,
-                "processor {unit} missed the broadcast release; released on its own, one transaction late"
+                "processor {unit} missed the broadcast; sent it on its own, one transaction late"
             ),
             Fault::UnitRebooted { unit, boot_count } => write!(
                 f,
@@ -170,6 +172,9 @@ pub struct StepReport {
     pub holding: bool,
     /// The targets were released on the bus in this step.
     pub released: bool,
+    /// When the processors started the release (wall clock; a processor that missed the
+    /// broadcast started later, see [`AxisReport::since_release_s`]).
+    pub released_at: Option<Instant>,
     /// Bus counters since connection.
     pub stats: BusStats,
 }
@@ -186,6 +191,7 @@ impl StepReport {
             faults_dropped: 0,
             holding: false,
             released: false,
+            released_at: None,
             stats: BusStats::default(),
         }
     }

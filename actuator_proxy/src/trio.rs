@@ -7,7 +7,9 @@
 //! stop, the wrong axis count, rates the proxy refuses) makes it hold: every axis
 //! decelerates to a stop ([`ActuatorProxy::hold_step`]); the hold is logged once per
 //! episode ("holding: no approval for step k"). Then every axis is read back and the step's
-//! [`ActuatorState`] is filled (measured lengths, [`AxisStatus`] bits, bus counters).
+//! [`ActuatorState`] is filled (measured lengths, [`AxisStatus`] bits, bus counters, and
+//! the step counters: executed, held, missed deadlines, with the loop's overruns and
+//! skipped boundaries from [`Trio::set_loop_counters`]).
 //!
 //! An emergency stop ([`Trio::emergency_stop`]: the `estop` event or a Control
 //! EmergencyStop) stops every axis at once and latches until [`Trio::reset`] (a Control
@@ -23,7 +25,9 @@
 use crate::proxy::{ActuatorProxy, Fault, StepReport, MAX_AXES};
 use bus_protocol::registers::{self, axis_flags};
 use serialport::SerialPort;
-use shared_types::{ActuatorState, AxisStatus, BusHealth, Header, PayloadId, Verdict, VerdictKind};
+use shared_types::{
+    ActuatorState, AxisStatus, BusHealth, Header, PayloadId, StepCounters, Verdict, VerdictKind,
+};
 use std::os::fd::AsRawFd;
 use std::time::{Duration, Instant};
 
@@ -77,6 +81,10 @@ pub struct TrioCounters {
     pub held: u64,
     /// Hold episodes (a run of held steps).
     pub hold_episodes: u64,
+    /// Steps after the first that held because no verdict for them had arrived by their
+    /// boundary (no verdict, or the newest one for another step): the decision path missed
+    /// its deadline.
+    pub missed_deadlines: u64,
     /// Approved commands the proxy refused.
     pub refused: u64,
     /// Verdicts offered.
@@ -112,8 +120,13 @@ pub struct Trio {
     episode: Option<u64>,
     counters: TrioCounters,
     state: ActuatorState,
-    /// The rates released this step (zero when held).
+    /// The rates released this step (zero when held), and in the step before.
     running: [f64; MAX_AXES],
+    previous: [f64; MAX_AXES],
+    /// The loop's counters published with the states: overruns, skipped boundaries.
+    overruns: u64,
+    skipped: u64,
+    max_bus_cycle_s: f64,
 }
 
 impl Trio {
@@ -138,6 +151,10 @@ impl Trio {
             counters: TrioCounters::default(),
             state,
             running: [0.0; MAX_AXES],
+            previous: [0.0; MAX_AXES],
+            overruns: 0,
+            skipped: 0,
+            max_bus_cycle_s: 0.0,
         }
     }
 
@@ -178,12 +195,13 @@ impl Trio {
         Ok(&v.rates_mps[..self.n])
     }
 
-    /// Runs step `k` on the bus and fills its actuator state ([`Self::state`]), stamped
-    /// with `stamp_ns()` taken once the axes were read back.
+    /// Runs step `k`, whose boundary was at `boundary`, on the bus and fills its actuator
+    /// state ([`Self::state`]), stamped with `stamp_ns()` taken once the axes were read back.
     pub fn step<P: SerialPort + AsRawFd>(
         &mut self,
         proxy: &mut ActuatorProxy<P>,
         k: u64,
+        boundary: Instant,
         stamp_ns: impl FnOnce() -> u64,
     ) -> TrioStep {
         let n = self.n;
@@ -200,6 +218,7 @@ impl Trio {
         };
         let mut hold = decision.err();
         let mut executed = false;
+        self.previous = self.running;
         self.running = [0.0; MAX_AXES];
         if let Ok(rates) = &decision {
             match proxy.step_rates(&rates[..n], self.period_s) {
@@ -225,14 +244,17 @@ impl Trio {
         if hold.is_some() {
             proxy.hold_step();
         } else if !executed {
-            // Loaded but not released (a processor did not take its load): the proxy latched
-            // the fault and decelerated the axes.
+            // The step table could not be written (the port failed): the proxy latched the
+            // fault and decelerated the axes.
             hold = Some(HoldReason::FaultLatched);
         }
         self.counters.steps += 1;
         match hold {
             Some(reason) => {
                 self.counters.held += 1;
+                if k > 0 && matches!(reason, HoldReason::NoVerdict | HoldReason::WrongStep { .. }) {
+                    self.counters.missed_deadlines += 1;
+                }
                 if self.episode.is_none() {
                     self.episode = Some(k);
                     self.counters.hold_episodes += 1;
@@ -252,7 +274,11 @@ impl Trio {
         }
         let report = proxy.report();
         let bus_cycle_s = report.bus_cycle_s;
-        self.fill_state(report, k, stamp_ns(), executed);
+        // Drive time from the boundary to the release (the wake-up and the line).
+        let lead_s = report.released_at.map_or(0.0, |r| {
+            r.saturating_duration_since(boundary).as_secs_f64() * proxy.time_scale()
+        });
+        self.fill_state(report, k, stamp_ns(), executed, lead_s);
         TrioStep {
             step: k,
             executed,
@@ -319,7 +345,23 @@ impl Trio {
         &self.counters
     }
 
-    fn fill_state(&mut self, report: &StepReport, k: u64, stamp_ns: u64, executed: bool) {
+    /// The loop's counters so far (steps that ended after the next boundary, boundaries
+    /// skipped), written into the last step's state for publishing.
+    pub fn set_loop_counters(&mut self, overruns: u64, skipped: u64) {
+        self.overruns = overruns;
+        self.skipped = skipped;
+        self.state.counters.overruns = overruns;
+        self.state.counters.skipped = skipped;
+    }
+
+    fn fill_state(
+        &mut self,
+        report: &StepReport,
+        k: u64,
+        stamp_ns: u64,
+        executed: bool,
+        lead_s: f64,
+    ) {
         self.state.header = Header::new(PayloadId::ActuatorState, k, stamp_ns);
         self.state.axis_count = self.n as u32;
         for (i, a) in report.axes().iter().enumerate() {
@@ -327,10 +369,13 @@ impl Trio {
             let valid = a.length_m.is_finite() && a.length_m > 0.0;
             if a.fresh && valid {
                 // The bus reads an axis some way into the step it just released; the state
-                // is that of the step's start (the simulator plans one step ahead from it),
-                // so the reading is referred back along the command being executed. What
-                // the axis did differently from the command stays in the length.
-                let travelled = self.running[i] * a.since_release_s.min(self.period_s);
+                // is that of the step's start, its boundary (the simulator plans one step
+                // ahead from it), so the reading is referred back along the command being
+                // executed to its release, and from there along the previous step's
+                // command to the boundary: how late the proxy woke does not move the
+                // state. What the axis did differently from the commands stays in it.
+                let travelled = self.running[i] * a.since_release_s.min(self.period_s)
+                    + self.previous[i] * lead_s.min(self.period_s);
                 self.state.lengths_m[i] = a.length_m - travelled;
                 let f = a.status.flags;
                 let has = |bit| f & bit != 0;
@@ -399,6 +444,18 @@ impl Trio {
             timeouts: b.timeouts,
             retries: b.retries,
             max_round_trip_ns: b.max_round_trip_ns,
+        };
+        self.max_bus_cycle_s = self.max_bus_cycle_s.max(report.bus_cycle_s);
+        let c = &self.counters;
+        self.state.counters = StepCounters {
+            steps: c.steps,
+            executed: c.executed,
+            held: c.held,
+            hold_episodes: c.hold_episodes,
+            missed_deadlines: c.missed_deadlines,
+            overruns: self.overruns,
+            skipped: self.skipped,
+            max_bus_cycle_ns: (self.max_bus_cycle_s * 1e9) as u64,
         };
     }
 }

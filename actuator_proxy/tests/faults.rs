@@ -1,11 +1,11 @@
 //! Every injectable fault of the emulator, over a real pseudo-terminal pair: the proxy
 //! detects it, reports it, never acts on a corrupted frame; the drive watchdog stops the
-//! axes when the proxy goes silent.
+//! axes when the proxy goes silent; a broadcast lost to noise is repeated to each processor.
 
 mod common;
 
 use actuator_proxy::master::BusMaster;
-use actuator_proxy::proxy::{Fault, StepReport};
+use actuator_proxy::proxy::{ActuatorProxy, Fault, StepReport};
 use bus_protocol::line;
 use bus_protocol::registers::{
     axis_flags, unit_id, AlarmCode, AxisCommandBlock, Command, StopCause, AXES_PER_UNIT,
@@ -81,7 +81,8 @@ fn corrupted_replies_are_rejected_and_retried() {
     cfg.faults.crc_error_rate = 0.1;
     cfg.faults.seed = 11;
     let emu = spawn(&cfg);
-    let (reads, last, seen) = run_clean_profile(&emu, 1_000_000, 2.0, 0.15);
+    // 4 s: about 100 replies (six a step), some 10 of them corrupted.
+    let (reads, last, seen) = run_clean_profile(&emu, 1_000_000, 4.0, 0.15);
     let log = emu.handle.log();
     assert!(log.replies_corrupted >= 5, "{log:?}");
     assert_eq!(
@@ -123,7 +124,8 @@ fn dropped_and_late_replies_are_survived() {
     let emu = spawn(&cfg);
     // The timeout must be shorter than the late delay for a reply to be "late"; the
     // emulator answers nothing else while it holds a late reply back.
-    let (reads, last, seen) = run_clean_profile(&emu, 1_000_000, 2.5, 0.06);
+    // 5 s: about 130 replies (six a step), some 10 of them dropped or late.
+    let (reads, last, seen) = run_clean_profile(&emu, 1_000_000, 5.0, 0.06);
     let log = emu.handle.log();
     assert!(log.replies_dropped + log.replies_late >= 3, "{log:?}");
     assert!(last.stats.timeouts >= log.replies_dropped);
@@ -483,4 +485,79 @@ fn mechanical_limit_stops_the_member_and_is_reported() {
         "{:?}",
         r.faults
     );
+}
+
+#[test]
+fn a_broadcast_hit_by_noise_is_repeated_to_every_processor() {
+    let emu = spawn(&emu_config(115_200));
+    let pcfg = proxy_config(115_200);
+    let tap = LineTap::new(&emu.slave_path, &pcfg.bus);
+    let port = line::open(&tap.path, &pcfg.bus).unwrap();
+    let mut proxy = ActuatorProxy::connect(port, &rig(), &pcfg).expect("connects through the tap");
+    let target: Vec<f64> = proxy
+        .report()
+        .axes()
+        .iter()
+        .enumerate()
+        .map(|(i, a)| a.length_m + if i % 2 == 0 { 2e-4 } else { -2e-4 })
+        .collect();
+    let repeated = |r: &StepReport| -> Vec<u8> {
+        r.faults
+            .iter()
+            .filter_map(|f| match f {
+                Fault::BroadcastRepeated { unit } => Some(*unit),
+                _ => None,
+            })
+            .collect()
+    };
+    // The step table (unit 0, function 16, address 0x0200) is hit on the line: no processor
+    // executes it, each is sent its MOVEs and the release on its own.
+    tap.corrupt_next(&[0x00, 0x10, 0x02, 0x00], 1);
+    let r = proxy.step_lengths(&target).unwrap().clone();
+    assert_eq!(tap.corrupted(), 1);
+    assert!(r.released && !r.has_fatal(), "{:?}", r.faults);
+    assert_eq!(repeated(&r), [1, 2, 3, 4, 5, 6]);
+    for (i, a) in r.axes().iter().enumerate() {
+        assert!(a.fresh, "actuator {i}");
+        assert_eq!(a.status.applied_seq, r.seq, "actuator {i}");
+    }
+    let log = emu.handle.log();
+    assert!(log.frames_bad >= 1, "{log:?}");
+    let released: Vec<_> = log.releases.iter().filter(|e| e.seq == r.seq).collect();
+    assert_eq!(released.len(), 6, "{released:?}");
+    assert!(released
+        .iter()
+        .all(|e| !e.broadcast && e.started.len() == AXES_PER_UNIT));
+    // The next step is one broadcast again.
+    let r = proxy.step_lengths(&target).unwrap().clone();
+    assert!(r.faults.is_empty(), "{:?}", r.faults);
+    let log = emu.handle.log();
+    let ev = log.releases.iter().rev().find(|e| e.seq == r.seq).unwrap();
+    assert!(ev.broadcast && ev.started.len() == 12, "{ev:?}");
+    // A held step: its DECEL_STOP broadcast (unit 0, function 16 at 0x0100) is hit; each
+    // processor is sent the stop on its own, and every axis applies it.
+    tap.corrupt_next(&[0x00, 0x10, 0x01, 0x00], 1);
+    let h = proxy.hold_step().clone();
+    assert_eq!(tap.corrupted(), 2);
+    assert!(!h.has_fatal(), "{:?}", h.faults);
+    assert_eq!(repeated(&h), [1, 2, 3, 4, 5, 6]);
+    let stop_seq = h.axes()[0].status.applied_seq;
+    assert_ne!(stop_seq, r.seq);
+    assert!(h.axes().iter().all(|a| a.status.applied_seq == stop_seq));
+    let end = Instant::now() + Duration::from_secs(10);
+    loop {
+        let b = proxy.read_back();
+        if b.axes().iter().all(|a| !a.status.flag(axis_flags::MOVING)) {
+            for (i, a) in b.axes().iter().enumerate() {
+                assert_eq!(
+                    a.status.stop_cause,
+                    StopCause::Decelerated.code(),
+                    "actuator {i}"
+                );
+            }
+            break;
+        }
+        assert!(Instant::now() < end, "axes still moving after the hold");
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }

@@ -6,6 +6,7 @@ mod common;
 
 use common::*;
 use rig_emulator::faults::FaultCommand;
+use std::time::Instant;
 
 #[global_allocator]
 static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
@@ -26,14 +27,20 @@ fn proxy_step_does_not_allocate() {
     proxy.step_rates(&rates, 0.1).unwrap();
     proxy.read_back();
 
+    // Steps 0.1 s apart (as the rates' dt says): back to back, a cycle is so short that an
+    // axis starting from rest moves less than a pulse in three steps, which the stall
+    // check would report.
+    let pace = std::time::Duration::from_millis(100);
     let (steps, n) = counted(|| {
         let mut steps = 0;
         for k in 0..10 {
+            std::thread::sleep(pace);
             sine_lengths(0.1 * f64::from(k), &mut lengths);
             let r = proxy.step_lengths(&lengths).unwrap();
-            assert!(!r.has_fatal());
+            assert!(!r.has_fatal(), "{:?}", r.faults);
+            std::thread::sleep(pace);
             let r = proxy.step_rates(&rates, 0.1).unwrap();
-            assert!(!r.has_fatal());
+            assert!(!r.has_fatal(), "{:?}", r.faults);
             steps += 2;
         }
         steps
@@ -103,9 +110,9 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
     // Warm up every path once: executed, held, publish.
     approved.header.step = 0;
     trio.offer_verdict(&approved);
-    trio.step(&mut proxy, 0, || 1);
+    trio.step(&mut proxy, 0, Instant::now(), || 1);
     states.publish(trio.state()).unwrap();
-    trio.step(&mut proxy, 1, || 1);
+    trio.step(&mut proxy, 1, Instant::now(), || 1);
     states.publish(trio.state()).unwrap();
     verdict_pub.publish(&approved).unwrap();
     while verdict_sub.receive().unwrap().is_some() {}
@@ -116,7 +123,7 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
             let mut v = approved;
             v.header.step = k;
             trio.offer_verdict(&v);
-            if trio.step(&mut proxy, k, || k).executed {
+            if trio.step(&mut proxy, k, Instant::now(), || k).executed {
                 executed += 1;
             }
         }
@@ -124,11 +131,11 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
         let mut v = held;
         v.header.step = 12;
         trio.offer_verdict(&v);
-        assert!(!trio.step(&mut proxy, 12, || 12).executed);
+        assert!(!trio.step(&mut proxy, 12, Instant::now(), || 12).executed);
         let mut v = approved;
         v.header.step = 20;
         trio.offer_verdict(&v);
-        assert!(!trio.step(&mut proxy, 13, || 13).executed);
+        assert!(!trio.step(&mut proxy, 13, Instant::now(), || 13).executed);
         executed
     });
     assert_eq!(executed, 10);
@@ -140,7 +147,7 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
             let mut v = approved;
             v.header.step = k;
             trio.offer_verdict(&v);
-            assert!(!trio.step(&mut proxy, k, || k).executed);
+            assert!(!trio.step(&mut proxy, k, Instant::now(), || k).executed);
         }
     });
     assert!(trio.emergency_stopped());

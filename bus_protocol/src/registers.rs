@@ -10,8 +10,9 @@
 pub const PROCESSOR_ID: u16 = 0x2098;
 /// Major version of this register map: a master refuses any other major version.
 pub const MAP_VERSION_MAJOR: u8 = 1;
-/// Minor version: additions that keep every documented register where it is.
-pub const MAP_VERSION_MINOR: u8 = 0;
+/// Minor version: additions that keep every documented register where it is. 1.1 added
+/// the step table ([`holding::STEP_RELEASE`]).
+pub const MAP_VERSION_MINOR: u8 = 1;
 /// The map version as it appears in input register [`input::MAP_VERSION`].
 pub const MAP_VERSION: u16 = ((MAP_VERSION_MAJOR as u16) << 8) | MAP_VERSION_MINOR as u16;
 /// Axes per control processor.
@@ -22,6 +23,8 @@ pub const BROADCAST_UNIT: u8 = 0;
 pub const FIRST_UNIT: u8 = 1;
 /// Speed registers count in hundredths of a pulse per second.
 pub const SPEED_SCALE: f64 = 100.0;
+/// Most registers one function-16 frame writes (Modbus: a byte count of at most 246).
+pub const MAX_WRITE_REGISTERS: usize = 123;
 
 /// Input registers (function 04, read-only).
 pub mod input {
@@ -101,6 +104,37 @@ pub mod holding {
     /// Registers written to load both axes in one frame (axis 0 block, its reserved word,
     /// axis 1 block).
     pub const BOTH_AXES_COMMAND_LEN: u16 = AXIS_COMMAND_STRIDE + AXIS_COMMAND_LEN;
+
+    /// The step table (map 1.1): one function-16 frame written by broadcast carries every
+    /// processor's two command blocks and the release, so one frame loads and starts every
+    /// axis at the same instant. Its first register releases like [`RELEASE`], after the
+    /// frame's command blocks were executed; every processor acts on the release even when
+    /// the frame does not cover its own slice.
+    pub const STEP_RELEASE: u16 = 0x0200;
+    /// First register of unit id 1's slice; unit id `u` starts at
+    /// `STEP_SLICE_BASE + (u - 1) * STEP_SLICE_LEN`. A slice is laid out as
+    /// `AXIS_COMMAND_BASE..+STEP_SLICE_LEN` (both command blocks, each with its reserved
+    /// word), and a write to it acts as a write there.
+    pub const STEP_SLICE_BASE: u16 = 0x0201;
+    /// Registers per slice.
+    pub const STEP_SLICE_LEN: u16 = 2 * AXIS_COMMAND_STRIDE;
+    /// Unit ids with a slice: 1..=24 (48 axes, the largest rig).
+    pub const STEP_TABLE_UNITS: u16 = 24;
+    /// One past the table's last register.
+    pub const STEP_TABLE_END: u16 = STEP_SLICE_BASE + STEP_TABLE_UNITS * STEP_SLICE_LEN;
+    /// Most slices one frame carries besides the release (a function-16 frame holds at
+    /// most [`super::MAX_WRITE_REGISTERS`]).
+    pub const STEP_SLICES_PER_FRAME: usize =
+        (super::MAX_WRITE_REGISTERS - 1) / STEP_SLICE_LEN as usize;
+
+    /// First register of unit id `unit`'s slice of the step table, if it has one.
+    pub const fn step_slice(unit: u8) -> Option<u16> {
+        if unit == 0 || unit as u16 > STEP_TABLE_UNITS {
+            None
+        } else {
+            Some(STEP_SLICE_BASE + (unit as u16 - 1) * STEP_SLICE_LEN)
+        }
+    }
 
     /// Offsets inside one axis command block.
     pub mod axis {
@@ -312,6 +346,47 @@ pub fn both_axes_registers(
     out
 }
 
+/// One frame of the step table: the release word `release` (when `Some`) followed by the
+/// slices of `units.len()` consecutive unit ids from `first_unit`, written into `out`.
+/// Returns (start address, registers used); `None` when they do not fit in one frame or
+/// the table.
+pub fn step_table_frame(
+    release: Option<u16>,
+    first_unit: u8,
+    units: &[[AxisCommandBlock; AXES_PER_UNIT]],
+    out: &mut [u16; MAX_WRITE_REGISTERS],
+) -> Option<(u16, usize)> {
+    let slice = usize::from(holding::STEP_SLICE_LEN);
+    let head = usize::from(release.is_some());
+    let len = head + units.len() * slice;
+    let last = usize::from(first_unit) + units.len();
+    if units.is_empty()
+        || len > MAX_WRITE_REGISTERS
+        || last > usize::from(holding::STEP_TABLE_UNITS) + 1
+    {
+        return None;
+    }
+    let first = holding::step_slice(first_unit)?;
+    if let Some(seq) = release {
+        if first != holding::STEP_SLICE_BASE {
+            return None;
+        }
+        out[0] = seq;
+    }
+    for (k, blocks) in units.iter().enumerate() {
+        let at = head + k * slice;
+        out[at..at + usize::from(holding::BOTH_AXES_COMMAND_LEN)]
+            .copy_from_slice(&both_axes_registers(blocks));
+        out[at + usize::from(holding::BOTH_AXES_COMMAND_LEN)] = 0;
+    }
+    let start = if release.is_some() {
+        holding::STEP_RELEASE
+    } else {
+        first
+    };
+    Some((start, len))
+}
+
 /// One axis's status as read from the input registers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct AxisStatusRegs {
@@ -493,7 +568,45 @@ mod tests {
             assert_eq!(Command::from_code(c.code()), Some(*c));
         }
         assert_eq!(StopCause::from_code(99), None);
-        assert_eq!(MAP_VERSION, 0x0100);
+        assert_eq!(MAP_VERSION, 0x0101);
+    }
+
+    #[test]
+    fn step_table_frames() {
+        let b = AxisCommandBlock {
+            command: Command::Move.code(),
+            seq: 3,
+            target_pulses: 70_000,
+            speed: 100,
+            accel: 1,
+            decel: 2,
+        };
+        let units = [[b, AxisCommandBlock::default()]; 6];
+        let mut out = [0u16; MAX_WRITE_REGISTERS];
+        // The paper's rig: one frame, the release then six slices.
+        let (start, len) = step_table_frame(Some(3), 1, &units, &mut out).unwrap();
+        assert_eq!((start, len), (holding::STEP_RELEASE, 97));
+        assert_eq!(out[0], 3);
+        for u in 0..6 {
+            let at = 1 + 16 * u;
+            assert_eq!(&out[at..at + 7], &b.to_registers());
+            assert_eq!(out[at + 7], 0);
+            assert_eq!(&out[at + 8..at + 16], &[0; 8]);
+        }
+        assert_eq!(holding::step_slice(6), Some(0x0201 + 5 * 16));
+        // Without the release a frame starts at its first unit's slice.
+        let (start, len) = step_table_frame(None, 8, &units, &mut out).unwrap();
+        assert_eq!((start, len), (holding::step_slice(8).unwrap(), 96));
+        // Seven slices fit with the release, eight do not; nothing past unit 24.
+        assert_eq!(holding::STEP_SLICES_PER_FRAME, 7);
+        let eight = [[b; 2]; 8];
+        assert!(step_table_frame(Some(1), 1, &eight[..7], &mut out).is_some());
+        assert!(step_table_frame(Some(1), 1, &eight, &mut out).is_none());
+        assert!(step_table_frame(None, 18, &eight[..7], &mut out).is_some());
+        assert!(step_table_frame(None, 19, &eight[..7], &mut out).is_none());
+        assert!(step_table_frame(Some(1), 2, &eight[..1], &mut out).is_none());
+        assert!(step_table_frame(None, 0, &eight[..1], &mut out).is_none());
+        assert_eq!(holding::step_slice(25), None);
     }
 
     #[test]

@@ -2,7 +2,9 @@
 //! register file of `docs/bus.md` and the communication watchdog.
 //!
 //! Requests are decoded and replies encoded by `rmodbus` (`ModbusFrame` with external
-//! reads and writes); this module maps register addresses to the axes.
+//! reads and writes); this module maps register addresses to the axes: the command blocks
+//! at 0x0100 and the processor's own slice of the step table (map 1.1) are the same
+//! registers, and the table's release is RELEASE's.
 
 use crate::motor::Axis;
 use bus_protocol::registers::{
@@ -38,6 +40,21 @@ pub struct WriteEffects {
     pub started: [bool; AXES_PER_UNIT],
     /// Axes whose COMMAND register was written.
     pub commanded: [bool; AXES_PER_UNIT],
+}
+
+/// A holding register as one processor sees it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum HoldingReg {
+    Watchdog,
+    /// RELEASE, or the step table's release.
+    Release,
+    /// A register of an axis's command block (at 0x0100 or in its own step-table slice).
+    Command {
+        axis: usize,
+        reg: u16,
+    },
+    /// Another processor's slice of the step table: stored by that one, ignored here.
+    OtherSlice,
 }
 
 /// One control processor with two axes.
@@ -217,25 +234,38 @@ impl ControlProcessor {
         }
     }
 
-    fn holding_register(&self, addr: u16) -> Option<u16> {
+    /// What a holding register address is to this processor (`None`: not in the map).
+    fn holding_target(&self, addr: u16) -> Option<HoldingReg> {
+        let command = |off: u16| HoldingReg::Command {
+            axis: usize::from(off / holding::AXIS_COMMAND_STRIDE),
+            reg: off % holding::AXIS_COMMAND_STRIDE,
+        };
+        let blocks = holding::AXIS_COMMAND_BASE
+            ..holding::AXIS_COMMAND_BASE + 2 * holding::AXIS_COMMAND_STRIDE;
         match addr {
-            holding::WATCHDOG_MS => Some(self.watchdog_ms),
-            holding::RELEASE => Some(self.release_seq),
-            a if (holding::AXIS_COMMAND_BASE
-                ..holding::AXIS_COMMAND_BASE + 2 * holding::AXIS_COMMAND_STRIDE)
-                .contains(&a) =>
-            {
-                let off = a - holding::AXIS_COMMAND_BASE;
-                let axis = usize::from(off / holding::AXIS_COMMAND_STRIDE);
-                let reg = off % holding::AXIS_COMMAND_STRIDE;
-                if reg == holding::axis::RESERVED {
-                    Some(0)
-                } else {
-                    Some(self.blocks[axis].to_registers()[usize::from(reg)])
+            holding::WATCHDOG_MS => Some(HoldingReg::Watchdog),
+            holding::RELEASE | holding::STEP_RELEASE => Some(HoldingReg::Release),
+            a if blocks.contains(&a) => Some(command(a - holding::AXIS_COMMAND_BASE)),
+            a if (holding::STEP_SLICE_BASE..holding::STEP_TABLE_END).contains(&a) => {
+                match holding::step_slice(self.unit_id) {
+                    Some(own) if (own..own + holding::STEP_SLICE_LEN).contains(&a) => {
+                        Some(command(a - own))
+                    }
+                    _ => Some(HoldingReg::OtherSlice),
                 }
             }
             _ => None,
         }
+    }
+
+    fn holding_register(&self, addr: u16) -> Option<u16> {
+        Some(match self.holding_target(addr)? {
+            HoldingReg::Watchdog => self.watchdog_ms,
+            HoldingReg::Release => self.release_seq,
+            HoldingReg::Command { reg, .. } if reg == holding::axis::RESERVED => 0,
+            HoldingReg::Command { axis, reg } => self.blocks[axis].to_registers()[usize::from(reg)],
+            HoldingReg::OtherSlice => 0,
+        })
     }
 
     fn read_words(
@@ -290,20 +320,18 @@ impl ControlProcessor {
             let addr = address + i;
             let k = usize::from(i) * 2;
             let v = u16::from_be_bytes([data[k], data[k + 1]]);
-            match addr {
-                holding::WATCHDOG_MS => {
+            // Validated above: every address is in the map.
+            match self.holding_target(addr) {
+                Some(HoldingReg::Watchdog) => {
                     self.watchdog_ms = v;
                     self.configured = true;
                     touched = [true; AXES_PER_UNIT];
                 }
-                holding::RELEASE => {
+                Some(HoldingReg::Release) => {
                     release = Some(v);
                     touched = [true; AXES_PER_UNIT];
                 }
-                _ => {
-                    let off = addr - holding::AXIS_COMMAND_BASE;
-                    let axis = usize::from(off / holding::AXIS_COMMAND_STRIDE);
-                    let reg = off % holding::AXIS_COMMAND_STRIDE;
+                Some(HoldingReg::Command { axis, reg }) => {
                     let mut r = self.blocks[axis].to_registers();
                     if reg != holding::axis::RESERVED {
                         r[usize::from(reg)] = v;
@@ -314,6 +342,7 @@ impl ControlProcessor {
                         commanded[axis] = true;
                     }
                 }
+                Some(HoldingReg::OtherSlice) | None => {}
             }
         }
         for a in 0..AXES_PER_UNIT {
@@ -366,7 +395,7 @@ mod tests {
     }
 
     fn status(p: &mut ControlProcessor) -> UnitStatusRegs {
-        let mut req = ModbusRequest::new(2, ModbusProto::Rtu);
+        let mut req = ModbusRequest::new(p.unit_id(), ModbusProto::Rtu);
         let mut q = FrameVec::new();
         req.generate_get_inputs(input::STATUS_BASE, input::STATUS_LEN, &mut q)
             .unwrap();
@@ -390,7 +419,7 @@ mod tests {
         let mut resp = FrameVec::new();
         assert_eq!(p.handle(&q, 0.0, &mut resp), Handled::Reply);
         let data = req.parse_slice(&resp).unwrap();
-        assert_eq!(&data[..4], &[0x20, 0x98, 0x01, 0x00]);
+        assert_eq!(&data[..4], &[0x20, 0x98, 0x01, 0x01]);
         // Another unit id is ignored.
         let mut other = ModbusRequest::new(3, ModbusProto::Rtu);
         other.generate_get_inputs(0, 5, &mut q).unwrap();
@@ -468,6 +497,86 @@ mod tests {
             bus_protocol::registers::StopCause::Watchdog.code()
         );
         assert_ne!(s.proc_flags & proc_flags::WATCHDOG_TRIPPED, 0);
+    }
+
+    #[test]
+    fn step_table_loads_and_starts_each_processor_from_its_own_slice() {
+        let p = AxisParams::from_rig(&Rig::paper_default(), 0.02, 2.4e-5);
+        let mut procs: Vec<ControlProcessor> = (1..=3)
+            .map(|u| ControlProcessor::new(u, 500, [Axis::new(p, 0.5), Axis::new(p, 0.5)]))
+            .collect();
+        let start = procs[0].axes()[0].encoder();
+        let mv = |seq, d| AxisCommandBlock {
+            command: Command::Move.code(),
+            seq,
+            target_pulses: start + d,
+            speed: 8000,
+            accel: 167,
+            decel: 167,
+        };
+        let mut q = FrameVec::new();
+        let mut resp = FrameVec::new();
+        let mut b = ModbusRequest::new(0, ModbusProto::Rtu);
+        b.generate_set_holding(holding::WATCHDOG_MS, 500, &mut q)
+            .unwrap();
+        for p in &mut procs {
+            assert_eq!(p.handle(&q, 0.0, &mut resp), Handled::Broadcast);
+        }
+        // Units 1 and 2 get a MOVE each (their own target), unit 3 none; one release.
+        let units = [
+            [mv(4, 30), mv(4, -30)],
+            [mv(4, 60), AxisCommandBlock::default()],
+            [AxisCommandBlock::default(); 2],
+        ];
+        let mut regs = [0u16; bus_protocol::registers::MAX_WRITE_REGISTERS];
+        let (addr, n) =
+            bus_protocol::registers::step_table_frame(Some(4), 1, &units, &mut regs).unwrap();
+        b.generate_set_holdings_bulk(addr, &regs[..n], &mut q)
+            .unwrap();
+        for p in &mut procs {
+            assert_eq!(p.handle(&q, 0.1, &mut resp), Handled::Broadcast);
+            assert_eq!(p.last_effects.release, Some(4));
+        }
+        assert_eq!(procs[0].last_effects.started, [true, true]);
+        assert_eq!(procs[1].last_effects.started, [true, false]);
+        assert_eq!(procs[2].last_effects.started, [false, false]);
+        for p in &mut procs {
+            p.advance(5.0, 4.9);
+        }
+        let end: Vec<[i32; 2]> = procs
+            .iter_mut()
+            .map(|p| {
+                let s = status(p);
+                assert_eq!(s.release_seq, 4);
+                [s.axes[0].position_pulses, s.axes[1].position_pulses]
+            })
+            .collect();
+        assert_eq!(
+            end,
+            [
+                [start + 30, start - 30],
+                [start + 60, start],
+                [start, start]
+            ]
+        );
+        // A slice reads back as the blocks at 0x0100; other slices read 0.
+        let mut r = ModbusRequest::new(2, ModbusProto::Rtu);
+        let slice = holding::step_slice(2).unwrap();
+        r.generate_get_holdings(slice - 16, 32, &mut q).unwrap();
+        assert_eq!(procs[1].handle(&q, 5.0, &mut resp), Handled::Reply);
+        let data = r.parse_slice(&resp).unwrap();
+        let words: Vec<u16> = data
+            .chunks(2)
+            .map(|c| u16::from_be_bytes([c[0], c[1]]))
+            .collect();
+        assert_eq!(&words[..16], &[0; 16]);
+        assert_eq!(&words[16..23], &mv(4, 60).to_registers());
+        // Past the table: illegal address, nothing stored.
+        r.generate_set_holdings_bulk(holding::STEP_TABLE_END - 1, &[1, 2], &mut q)
+            .unwrap();
+        assert_eq!(procs[1].handle(&q, 5.0, &mut resp), Handled::Reply);
+        assert_eq!(resp[1], 0x90);
+        assert_eq!(resp[2], 0x02);
     }
 
     #[test]

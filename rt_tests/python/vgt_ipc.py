@@ -17,7 +17,7 @@ import math
 
 import iceoryx2 as iox2
 
-CONTRACT_VERSION = 1
+CONTRACT_VERSION = 2
 CONTRACT_VERSION_ATTRIBUTE = "vgt.contract_version"
 
 MAX_BAYS = 16
@@ -128,8 +128,27 @@ class BusHealth(ctypes.Structure):
         return "vgt::BusHealth"
 
 
+class StepCounters(ctypes.Structure):
+    """The actuator proxy's step counters, part of ActuatorState."""
+
+    _fields_ = [
+        ("steps", u64),
+        ("executed", u64),
+        ("held", u64),
+        ("hold_episodes", u64),
+        ("missed_deadlines", u64),
+        ("overruns", u64),
+        ("skipped", u64),
+        ("max_bus_cycle_ns", u64),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "vgt::StepCounters"
+
+
 class ActuatorState(ctypes.Structure):
-    """`{prefix}/actuator_state`, 664 bytes."""
+    """`{prefix}/actuator_state`, 728 bytes."""
 
     SERVICE = "actuator_state"
     _fields_ = [
@@ -139,6 +158,7 @@ class ActuatorState(ctypes.Structure):
         ("lengths_m", f64 * MAX_AXES),
         ("axis_status", u32 * MAX_AXES),
         ("bus", BusHealth),
+        ("counters", StepCounters),
     ]
 
     @staticmethod
@@ -248,7 +268,7 @@ class Control(ctypes.Structure):
 
 
 PAYLOADS = [ActuatorState, JointRates, Verdict, SupervisorStatus, GroundTruth, Control]
-STRUCTS = [Header, BusHealth] + PAYLOADS
+STRUCTS = [Header, BusHealth, StepCounters] + PAYLOADS
 
 
 def _periodic(history_size, subscriber_max_buffer_size):
@@ -352,6 +372,11 @@ def validate(p):
             _bits("AxisStatus", raw, AXIS_STATUS_BITS)
             if i >= n and raw:
                 raise ContractError(f"axis_status[{i}] is beyond the count but not zero")
+        c = p.counters
+        if c.executed + c.held != c.steps:
+            raise ContractError("executed + held steps is not the step count")
+        if c.hold_episodes > c.held or c.missed_deadlines > c.held:
+            raise ContractError("more hold episodes or missed deadlines than held steps")
     elif isinstance(p, Verdict):
         if p.kind not in VERDICT_KINDS:
             raise ContractError(f"{p.kind} is not a valid VerdictKind")

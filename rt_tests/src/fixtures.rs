@@ -5,7 +5,8 @@
 //! clock) are not part of the fixture; every other field is.
 
 use shared_types::{
-    axes_for_bays, ActuatorState, AxisStatus, BusHealth, Reasons, Verdict, VerdictKind,
+    axes_for_bays, ActuatorState, AxisStatus, BusHealth, Reasons, StepCounters, Verdict,
+    VerdictKind,
 };
 
 /// Axes used by default: the paper's rig, 4 bays.
@@ -35,6 +36,16 @@ pub fn actuator_state(step: u64, axis_count: u32, stamp_ns: u64) -> ActuatorStat
         timeouts: step / 11,
         retries: step / 13,
         max_round_trip_ns: 250_000 + step,
+    };
+    s.counters = StepCounters {
+        steps: step + 1,
+        executed: step,
+        held: 1,
+        hold_episodes: 1,
+        missed_deadlines: 0,
+        overruns: step / 17,
+        skipped: step / 19,
+        max_bus_cycle_ns: 33_000_000 + step,
     };
     s
 }

@@ -13,7 +13,7 @@ use rt_tests::{fixtures, python};
 use serde_json::Value;
 use shared_types::{
     ActuatorState, BusHealth, Control, Deadline, GroundTruth, Header, JointRates, ServiceId,
-    SupervisorStatus, Verdict, MAX_AXES,
+    StepCounters, SupervisorStatus, Verdict, MAX_AXES,
 };
 
 const PROBE: &str = env!("CARGO_BIN_EXE_ipc_probe");
@@ -59,6 +59,7 @@ fn header_from(v: &Value) -> Header {
 
 fn state_from(v: &Value) -> ActuatorState {
     let bus = &v["bus"];
+    let c = &v["counters"];
     ActuatorState {
         header: header_from(&v["header"]),
         axis_count: u(v, "axis_count") as u32,
@@ -72,6 +73,16 @@ fn state_from(v: &Value) -> ActuatorState {
             timeouts: u(bus, "timeouts"),
             retries: u(bus, "retries"),
             max_round_trip_ns: u(bus, "max_round_trip_ns"),
+        },
+        counters: StepCounters {
+            steps: u(c, "steps"),
+            executed: u(c, "executed"),
+            held: u(c, "held"),
+            hold_episodes: u(c, "hold_episodes"),
+            missed_deadlines: u(c, "missed_deadlines"),
+            overruns: u(c, "overruns"),
+            skipped: u(c, "skipped"),
+            max_bus_cycle_ns: u(c, "max_bus_cycle_ns"),
         },
     }
 }
@@ -118,9 +129,31 @@ fn check_layout(layout: &Value) {
             ]
         ),
         rust_layout!(
+            StepCounters,
+            "StepCounters",
+            [
+                steps,
+                executed,
+                held,
+                hold_episodes,
+                missed_deadlines,
+                overruns,
+                skipped,
+                max_bus_cycle_ns
+            ]
+        ),
+        rust_layout!(
             ActuatorState,
             "ActuatorState",
-            [header, axis_count, _reserved, lengths_m, axis_status, bus]
+            [
+                header,
+                axis_count,
+                _reserved,
+                lengths_m,
+                axis_status,
+                bus,
+                counters
+            ]
         ),
         rust_layout!(
             JointRates,

@@ -373,8 +373,43 @@ fn proxy_executes_only_approved_commands() {
     assert!(e[1..].iter().all(executed));
     let f = run.states(6, &mut truths, |_| None);
     assert_holds(&run, &f, "no verdict");
+    // The published step counters say what the states showed: executed and held steps,
+    // hold episodes; a missed deadline is a hold for want of a verdict for the step (wrong
+    // step, none), not a held verdict.
+    let missed = |s: &ActuatorState| s.counters.missed_deadlines;
+    assert_eq!(
+        missed(&d[5]),
+        missed(&c[7]),
+        "held verdicts are not missed deadlines"
+    );
+    assert_eq!(
+        missed(&f[5]) - missed(&e[4]),
+        5,
+        "no verdict: missed deadlines"
+    );
+    assert!(
+        missed(&b[5]) - missed(&a[9]) >= 4,
+        "wrong step: missed deadlines"
+    );
     let all: Vec<ActuatorState> = [start, a, b, c, d, e, f].concat();
     assert_consecutive(&all);
+    let (mut executed_n, mut held_n, mut episodes) = (0, 0, 0);
+    for (k, s) in all.iter().enumerate() {
+        if executed(s) {
+            executed_n += 1;
+        } else {
+            held_n += 1;
+            episodes += u64::from(k == 0 || executed(&all[k - 1]));
+        }
+        let c = s.counters;
+        assert_eq!(
+            (c.steps + c.skipped, c.executed, c.held, c.hold_episodes),
+            (s.header.step + 1, executed_n, held_n, episodes),
+            "step {}",
+            s.header.step
+        );
+        assert!(c.max_bus_cycle_ns > 0 && c.missed_deadlines <= c.held);
+    }
     assert_eq!(run.states.stats().rejected, 0);
 }
 

@@ -46,8 +46,8 @@ pub use error::ContractError;
 pub use header::Header;
 pub use names::{Prefix, PrefixError, ServiceId, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV};
 pub use payloads::{
-    ActuatorState, BusHealth, Control, GroundTruth, JointRates, Payload, SupervisorStatus, Verdict,
-    TASK_DIM,
+    ActuatorState, BusHealth, Control, GroundTruth, JointRates, Payload, StepCounters,
+    SupervisorStatus, Verdict, TASK_DIM,
 };
 pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 
@@ -56,7 +56,7 @@ pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 /// version refuses the payloads (and fails to open the services).
 ///
 /// Bump it on any change of a payload's layout or meaning, of a service name or of a QoS value.
-pub const CONTRACT_VERSION: u32 = 1;
+pub const CONTRACT_VERSION: u32 = 2;
 
 /// The service attribute key that carries [`CONTRACT_VERSION`] (as decimal text).
 pub const CONTRACT_VERSION_ATTRIBUTE: &str = "vgt.contract_version";

@@ -184,6 +184,50 @@ pub struct BusHealth {
     pub max_round_trip_ns: u64,
 }
 
+/// The actuator proxy's step counters (since it joined the run, this step included), part of
+/// [`ActuatorState`]: the process that executes the commands says how many it executed, held
+/// and missed.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Zeroable, PlainOldDataWithoutPadding,
+)]
+#[type_name("vgt::StepCounters")]
+#[repr(C)]
+pub struct StepCounters {
+    /// Steps run (executed + held).
+    pub steps: u64,
+    /// Steps whose approved command was executed on the bus.
+    pub executed: u64,
+    /// Steps held (no approval for the step, a latch, a refused command).
+    pub held: u64,
+    /// Hold episodes (runs of held steps), at most `held`.
+    pub hold_episodes: u64,
+    /// Missed deadlines: steps after the first that held because no verdict for them had
+    /// arrived by their boundary (at most `held`).
+    pub missed_deadlines: u64,
+    /// Steps that ended after the next step's boundary (the proxy's own deadline).
+    pub overruns: u64,
+    /// Boundaries passed entirely without a step (the host stalled).
+    pub skipped: u64,
+    /// The longest bus cycle so far, ns.
+    pub max_bus_cycle_ns: u64,
+}
+
+impl StepCounters {
+    fn validate(&self) -> Result<(), ContractError> {
+        if self.executed.checked_add(self.held) != Some(self.steps) {
+            return Err(ContractError::Inconsistent {
+                what: "executed + held steps is not the step count",
+            });
+        }
+        if self.hold_episodes > self.held || self.missed_deadlines > self.held {
+            return Err(ContractError::Inconsistent {
+                what: "more hold episodes or missed deadlines than held steps",
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The measured actuator state, published by the actuator proxy once per step.
 ///
 /// `header.step` is the step being executed when the lengths were read.
@@ -204,6 +248,8 @@ pub struct ActuatorState {
     pub axis_status: [u32; MAX_AXES],
     /// Bus health counters.
     pub bus: BusHealth,
+    /// The proxy's step counters.
+    pub counters: StepCounters,
 }
 
 impl_payload!(ActuatorState, ActuatorState, "vgt::ActuatorState");
@@ -224,6 +270,16 @@ impl ActuatorState {
                 timeouts: 0,
                 retries: 0,
                 max_round_trip_ns: 0,
+            },
+            counters: StepCounters {
+                steps: 0,
+                executed: 0,
+                held: 0,
+                hold_episodes: 0,
+                missed_deadlines: 0,
+                overruns: 0,
+                skipped: 0,
+                max_bus_cycle_ns: 0,
             },
         }
     }
@@ -259,7 +315,7 @@ impl ActuatorState {
                 });
             }
         }
-        Ok(())
+        self.counters.validate()
     }
 }
 
@@ -725,8 +781,13 @@ assert_layout!(BusHealth, size = 48, align = 8, {
     frames_sent @ 0, frames_received @ 8, crc_errors @ 16, timeouts @ 24, retries @ 32,
     max_round_trip_ns @ 40,
 });
-assert_layout!(ActuatorState, size = 664, align = 8, {
+assert_layout!(StepCounters, size = 64, align = 8, {
+    steps @ 0, executed @ 8, held @ 16, hold_episodes @ 24, missed_deadlines @ 32,
+    overruns @ 40, skipped @ 48, max_bus_cycle_ns @ 56,
+});
+assert_layout!(ActuatorState, size = 728, align = 8, {
     header @ 0, axis_count @ 32, _reserved @ 36, lengths_m @ 40, axis_status @ 424, bus @ 616,
+    counters @ 664,
 });
 assert_layout!(JointRates, size = 888, align = 8, {
     header @ 0, axis_count @ 32, stage @ 36, source_step @ 40, period_s @ 48, rates_mps @ 56,

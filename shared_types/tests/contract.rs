@@ -18,6 +18,16 @@ fn state() -> ActuatorState {
         s.lengths_m[i] = 0.45 + 0.001 * i as f64;
         s.axis_status[i] = (AxisStatus::ENABLED | AxisStatus::IN_POSITION).bits();
     }
+    s.counters = StepCounters {
+        steps: 8,
+        executed: 5,
+        held: 3,
+        hold_episodes: 2,
+        missed_deadlines: 2,
+        overruns: 1,
+        skipped: 0,
+        max_bus_cycle_ns: 33_000_000,
+    };
     s
 }
 
@@ -71,6 +81,11 @@ fn layout_matches_docs() {
         ("Header", size_of::<Header>(), align_of::<Header>()),
         ("BusHealth", size_of::<BusHealth>(), align_of::<BusHealth>()),
         (
+            "StepCounters",
+            size_of::<StepCounters>(),
+            align_of::<StepCounters>(),
+        ),
+        (
             "ActuatorState",
             size_of::<ActuatorState>(),
             align_of::<ActuatorState>(),
@@ -96,7 +111,8 @@ fn layout_matches_docs() {
     let expected: &[(&str, usize, usize)] = &[
         ("Header", 32, 8),
         ("BusHealth", 48, 8),
-        ("ActuatorState", 664, 8),
+        ("StepCounters", 64, 8),
+        ("ActuatorState", 728, 8),
         ("JointRates", 888, 8),
         ("Verdict", 448, 8),
         ("SupervisorStatus", 120, 8),
@@ -108,6 +124,7 @@ fn layout_matches_docs() {
     assert_eq!(offset_of!(ActuatorState, lengths_m), 40);
     assert_eq!(offset_of!(ActuatorState, axis_status), 424);
     assert_eq!(offset_of!(ActuatorState, bus), 616);
+    assert_eq!(offset_of!(ActuatorState, counters), 664);
     assert_eq!(offset_of!(JointRates, rates_mps), 56);
     assert_eq!(offset_of!(JointRates, predicted_lengths_m), 440);
     assert_eq!(offset_of!(JointRates, task_error), 824);
@@ -392,6 +409,32 @@ fn rejects_counts_out_of_range() {
     v.axis_count = 60;
     assert!(v.validate().is_err());
     assert!(v.rates().len() <= MAX_AXES);
+}
+
+#[test]
+fn rejects_inconsistent_step_counters() {
+    let mut s = state();
+    s.counters.executed += 1;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::Inconsistent { .. })
+    ));
+    let mut s = state();
+    s.counters.hold_episodes = 4;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::Inconsistent { .. })
+    ));
+    let mut s = state();
+    s.counters.missed_deadlines = 4;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::Inconsistent { .. })
+    ));
+    let mut s = state();
+    s.counters.steps = u64::MAX;
+    s.counters.executed = u64::MAX;
+    assert!(s.validate().is_err(), "an overflowing sum is not the count");
 }
 
 #[test]

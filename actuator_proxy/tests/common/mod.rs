@@ -13,7 +13,7 @@ use rig_emulator::emulator::PtyEmulator;
 use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use test_support::ChildGuard;
 
@@ -136,31 +136,129 @@ pub fn spawn_python(script: &str, args: &[&str]) -> ChildGuard {
 pub struct PtyBridge {
     pub a_path: String,
     pub b_path: String,
-    stop: Arc<AtomicBool>,
-    threads: Vec<std::thread::JoinHandle<()>>,
+    _copiers: Copiers,
 }
 
 impl PtyBridge {
     pub fn new(line: &LineSettings) -> PtyBridge {
         let a = line::pty_pair(line).expect("pty a");
         let b = line::pty_pair(line).expect("pty b");
-        let stop = Arc::new(AtomicBool::new(false));
-        let mut threads = Vec::new();
         let a_path = a.slave_path.clone();
         let b_path = b.slave_path.clone();
         let a_read = a.master.try_clone_native().expect("clone");
         let b_read = b.master.try_clone_native().expect("clone");
-        let pairs = vec![(a_read, b.master), (b_read, a.master)];
         let keep = Arc::new((a.slave, b.slave));
-        for (mut from, mut to) in pairs {
+        let copiers = Copiers::start(vec![(a_read, b.master), (b_read, a.master)], keep, None);
+        PtyBridge {
+            a_path,
+            b_path,
+            _copiers: copiers,
+        }
+    }
+}
+
+/// A tap on the line between the proxy and the emulator: the proxy opens `path`, the tap
+/// copies both ways and can corrupt one byte of chosen request frames (line noise that
+/// every processor hears).
+pub struct LineTap {
+    pub path: String,
+    corrupter: Arc<Mutex<Corrupter>>,
+    _copiers: Copiers,
+}
+
+/// Corrupts the next request frames that start with `header`.
+#[derive(Default)]
+struct Corrupter {
+    header: Vec<u8>,
+    remaining: usize,
+    matched: usize,
+    corrupted: usize,
+}
+
+impl Corrupter {
+    fn filter(&mut self, bytes: &mut [u8]) {
+        for b in bytes.iter_mut() {
+            if self.remaining == 0 {
+                return;
+            }
+            if *b == self.header[self.matched] {
+                self.matched += 1;
+            } else {
+                self.matched = usize::from(*b == self.header[0]);
+            }
+            if self.matched == self.header.len() {
+                // The last header byte flipped: the frame's CRC fails everywhere.
+                *b ^= 0x01;
+                self.matched = 0;
+                self.remaining -= 1;
+                self.corrupted += 1;
+            }
+        }
+    }
+}
+
+impl LineTap {
+    pub fn new(device: &str, line: &LineSettings) -> LineTap {
+        let to_emulator = line::open(device, line).expect("open the emulator's pty");
+        let from_emulator = to_emulator.try_clone_native().expect("clone");
+        let pair = line::pty_pair(line).expect("tap pty");
+        let path = pair.slave_path.clone();
+        let from_proxy = pair.master.try_clone_native().expect("clone");
+        let corrupter = Arc::new(Mutex::new(Corrupter::default()));
+        let copiers = Copiers::start(
+            vec![(from_proxy, to_emulator), (from_emulator, pair.master)],
+            Arc::new(pair.slave),
+            Some(corrupter.clone()),
+        );
+        LineTap {
+            path,
+            corrupter,
+            _copiers: copiers,
+        }
+    }
+
+    /// Corrupts the next `count` requests whose first bytes are `header`.
+    pub fn corrupt_next(&self, header: &[u8], count: usize) {
+        let mut c = self.corrupter.lock().unwrap();
+        c.header = header.to_vec();
+        c.remaining = count;
+        c.matched = 0;
+    }
+
+    /// Requests corrupted so far.
+    pub fn corrupted(&self) -> usize {
+        self.corrupter.lock().unwrap().corrupted
+    }
+}
+
+/// Threads copying bytes from each `from` to its `to` until dropped; the first direction
+/// goes through `filter`, if any.
+struct Copiers {
+    stop: Arc<AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Copiers {
+    fn start<K: Send + Sync + 'static>(
+        pairs: Vec<(serialport::TTYPort, serialport::TTYPort)>,
+        keep: Arc<K>,
+        filter: Option<Arc<Mutex<Corrupter>>>,
+    ) -> Copiers {
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut threads = Vec::new();
+        for (k, (mut from, mut to)) in pairs.into_iter().enumerate() {
             let stop = stop.clone();
             let keep = keep.clone();
+            let filter = if k == 0 { filter.clone() } else { None };
             threads.push(std::thread::spawn(move || {
                 let _keep = keep;
                 let mut buf = [0u8; 512];
                 let _ = serialport::SerialPort::set_timeout(&mut from, Duration::from_millis(20));
                 while !stop.load(Ordering::SeqCst) {
                     if let Ok(n) = from.read(&mut buf) {
+                        if let Some(f) = &filter {
+                            f.lock().unwrap().filter(&mut buf[..n]);
+                        }
                         if n > 0 && to.write_all(&buf[..n]).is_err() {
                             break;
                         }
@@ -168,16 +266,11 @@ impl PtyBridge {
                 }
             }));
         }
-        PtyBridge {
-            a_path,
-            b_path,
-            stop,
-            threads,
-        }
+        Copiers { stop, threads }
     }
 }
 
-impl Drop for PtyBridge {
+impl Drop for Copiers {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::SeqCst);
         for t in self.threads.drain(..) {

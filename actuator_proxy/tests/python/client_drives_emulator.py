@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """A pymodbus RTU client that reads and drives the rig emulator through the register map of
-docs/bus.md only: identity of every processor, watchdog, a MOVE loaded on two axes of two
-processors, one broadcast release, status polled until both axes are done.
+docs/bus.md only: identity of every processor (map 1.1), watchdog, a MOVE loaded on two axes
+of two processors, one broadcast release, status polled until both axes are done; then one
+broadcast of the step table (map 1.1) that loads and starts a MOVE on two axes of two other
+processors in a single frame, polled until done.
 
 Prints one JSON line with what it saw; exits 0 when every check passed, 1 otherwise.
 """
@@ -15,13 +17,15 @@ from pymodbus import FramerType
 from pymodbus.client import ModbusSerialClient
 
 PROCESSOR_ID = 0x2098
-MAP_VERSION = 0x0100
+MAP_VERSION = 0x0101
 IR_STATUS_BASE = 0x0010
 IR_STATUS_LEN = 24
 HR_WATCHDOG = 0x0000
 HR_RELEASE = 0x0001
 HR_AXIS_BASE = 0x0100
 HR_AXIS_STRIDE = 8
+HR_STEP_RELEASE = 0x0200
+SLICE_LEN = 16
 CMD_MOVE = 1
 CAUSE_DONE = 1
 RES_COMPLETED = 3
@@ -66,6 +70,33 @@ def status(c, unit):
             }
         )
     return {"boot": regs[0], "release": regs[1], "proc_flags": regs[2], "axes": axes}
+
+
+def wait_done(c, moves, start, seq):
+    """Polls until every (unit, axis, delta) of `moves` completed its MOVE `seq`."""
+    deadline = time.monotonic() + 15
+    final = {}
+    while time.monotonic() < deadline:
+        done = True
+        for unit, axis, delta in moves:
+            a = status(c, unit)["axes"][axis]
+            final[f"{unit}.{axis}"] = a
+            if not (
+                a["cause"] == CAUSE_DONE
+                and a["result"] == RES_COMPLETED
+                and a["flags"] & F_IN_POSITION
+                and a["position"] == start[(unit, axis)] + delta
+            ):
+                done = False
+        if done:
+            break
+        time.sleep(0.1)
+    else:
+        fail(f"moves did not complete: {final}")
+    for unit, axis, _ in moves:
+        if final[f"{unit}.{axis}"]["applied"] != seq:
+            fail(f"unit {unit} axis {axis}: applied seq {final[f'{unit}.{axis}']['applied']}")
+    return final
 
 
 def main():
@@ -135,28 +166,21 @@ def main():
     c.write_register(HR_RELEASE, seq, device_id=0, no_response_expected=True)
     time.sleep(0.05)
 
-    deadline = time.monotonic() + 15
-    final = {}
-    while time.monotonic() < deadline:
-        done = True
-        for unit, axis, delta in moves:
-            a = status(c, unit)["axes"][axis]
-            final[f"{unit}.{axis}"] = a
-            if not (
-                a["cause"] == CAUSE_DONE
-                and a["result"] == RES_COMPLETED
-                and a["flags"] & F_IN_POSITION
-                and a["position"] == start[(unit, axis)] + delta
-            ):
-                done = False
-        if done:
-            break
-        time.sleep(0.1)
-    else:
-        fail(f"moves did not complete: {final}")
-    for unit, axis, _ in moves:
-        if final[f"{unit}.{axis}"]["applied"] != seq:
-            fail(f"unit {unit} axis {axis}: applied seq {final[f'{unit}.{axis}']['applied']}")
+    final = wait_done(c, moves, start, seq)
+
+    # The step table: one broadcast frame, the release first, then one slice per unit
+    # (both command blocks with their reserved words); units without a move get COMMAND 0.
+    table_moves = [(2, 0, +40), (6, 1, -30)]
+    table_seq = 8
+    table = [table_seq] + [0] * (6 * SLICE_LEN)
+    for unit, axis, delta in table_moves:
+        pos = status(c, unit)["axes"][axis]["position"]
+        start[(unit, axis)] = pos
+        at = 1 + (unit - 1) * SLICE_LEN + HR_AXIS_STRIDE * axis
+        table[at : at + 7] = [CMD_MOVE, table_seq] + split_i32(pos + delta) + [8000, 167, 167]
+    c.write_registers(HR_STEP_RELEASE, table, device_id=0, no_response_expected=True)
+    time.sleep(0.05)
+    final.update(wait_done(c, table_moves, start, table_seq))
     seen["start"] = {f"{u}.{a}": p for (u, a), p in start.items()}
     seen["final"] = final
     c.close()

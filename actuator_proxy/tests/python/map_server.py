@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """A pymodbus RTU server implementing the motor processor register map of docs/bus.md.
 
-An independent implementation of the map (simpler motion: constant speed, no ramps, no
-servo lag) used to check that the actuator proxy speaks the documented protocol and nothing
-private to the Rust emulator. Units 1..N, two axes each, broadcast (unit 0) enabled.
+An independent implementation of the map, version 1.1 (simpler motion: constant speed, no
+ramps, no servo lag) used to check that the actuator proxy speaks the documented protocol
+and nothing private to the Rust emulator. Units 1..N, two axes each, broadcast (unit 0)
+enabled. The step table (0x0200: a release, then one 16-register slice per unit id) is the
+command blocks at 0x0100 and RELEASE seen from a frame that every processor hears.
 
 Prints READY on stdout once the serial port is open. Runs until killed.
 """
@@ -31,6 +33,11 @@ HR_WATCHDOG = 0x0000
 HR_RELEASE = 0x0001
 HR_AXIS_BASE = 0x0100
 HR_AXIS_STRIDE = 8
+HR_STEP_RELEASE = 0x0200
+HR_STEP_SLICE_BASE = 0x0201
+HR_STEP_SLICE_LEN = 2 * HR_AXIS_STRIDE
+HR_STEP_UNITS = 24
+HR_STEP_END = HR_STEP_SLICE_BASE + HR_STEP_UNITS * HR_STEP_SLICE_LEN
 
 CMD_NONE, CMD_MOVE, CMD_CHANGE_SPEED, CMD_DECEL_STOP, CMD_STOP_NOW, CMD_RESET_ALARM, CMD_PRESET = range(7)
 ST_STOPPED, ST_LOADED, ST_ACCEL, ST_CONST, ST_DECEL = range(5)
@@ -181,11 +188,41 @@ class Processor:
             a.cause = CAUSE_NONE
             a.result = RES_RUNNING
 
+    def own_slice(self):
+        return HR_STEP_SLICE_BASE + (self.unit - 1) * HR_STEP_SLICE_LEN
+
+    def translate(self, addr):
+        """The register a holding address stands for on this processor: the step table's
+        release is RELEASE, its own slice is its command blocks; None for another unit's
+        slice (ignored)."""
+        if addr == HR_STEP_RELEASE:
+            return HR_RELEASE
+        if HR_STEP_SLICE_BASE <= addr < HR_STEP_END:
+            off = addr - self.own_slice()
+            return HR_AXIS_BASE + off if 0 <= off < HR_STEP_SLICE_LEN else None
+        return addr
+
+    def table_value(self, addr, holding):
+        """What a read of the step table at `addr` returns."""
+        t = self.translate(addr)
+        if t is None:
+            return 0
+        if t == HR_RELEASE:
+            return self.release_seq
+        return holding_value(holding, t)
+
     def write(self, address, values, holding):
         """Applies a write of `values` at `address`; `holding` is the register list (already
         holding the old values, pymodbus stores the new ones after this returns)."""
         now = time.monotonic()
-        new = {address + i: v for i, v in enumerate(values)}
+        new = {}
+        for i, v in enumerate(values):
+            t = self.translate(address + i)
+            if t is not None:
+                new[t] = v
+                if t >= HR_AXIS_BASE:
+                    # A slice of the step table writes the command blocks themselves.
+                    holding[t - HR_START] = v
         commanded = set()
         release = None
         for addr in new:
@@ -213,7 +250,11 @@ class Processor:
 
 
 HR_START = 0
-HR_SIZE = HR_AXIS_BASE + 2 * HR_AXIS_STRIDE
+HR_SIZE = HR_STEP_END
+
+
+def holding_valid(a):
+    return a in (HR_WATCHDOG, HR_RELEASE) or HR_AXIS_BASE <= a < HR_AXIS_BASE + 2 * HR_AXIS_STRIDE or HR_STEP_RELEASE <= a < HR_STEP_END
 
 
 def holding_value(holding, addr):
@@ -229,14 +270,15 @@ def make_device(proc):
             return None
         if func_code in (6, 16) and set_values is not None:
             end = address + len(set_values)
-            valid = lambda a: a in (HR_WATCHDOG, HR_RELEASE) or HR_AXIS_BASE <= a < HR_SIZE
-            if not all(valid(a) for a in range(address, end)):
+            if not all(holding_valid(a) for a in range(address, end)):
                 return ExcCodes.ILLEGAL_ADDRESS
             proc.write(address, list(set_values), registers)
         elif func_code == 3:
             for a in range(address, address + count):
-                if not (a in (HR_WATCHDOG, HR_RELEASE) or HR_AXIS_BASE <= a < HR_SIZE):
+                if not holding_valid(a):
                     return ExcCodes.ILLEGAL_ADDRESS
+            for a in range(max(address, HR_STEP_RELEASE), min(address + count, HR_STEP_END)):
+                registers[a - HR_START] = proc.table_value(a, registers)
         return None
 
     coils = [SimData(0, count=16, values=False, datatype=DataType.BITS)]
@@ -257,7 +299,7 @@ def main():
     ap.add_argument("--parity", default="N", choices=["N", "E", "O"])
     ap.add_argument("--stopbits", type=int, default=2, choices=[1, 2])
     ap.add_argument("--units", type=int, default=6)
-    ap.add_argument("--map-version", type=lambda s: int(s, 0), default=0x0100)
+    ap.add_argument("--map-version", type=lambda s: int(s, 0), default=0x0101)
     ap.add_argument("--start-pulses", type=int, default=9167)
     args = ap.parse_args()
     logging.basicConfig(level=logging.ERROR)
