@@ -43,10 +43,11 @@ fn random_request(rng: &mut StdRng) -> FrameVec {
     let unit = rng.random_range(0..8u8);
     let mut req = ModbusRequest::new(unit, ModbusProto::Rtu);
     let mut v = FrameVec::new();
-    let reg = if rng.random_bool(0.5) {
-        rng.random_range(0..0x30)
-    } else {
-        rng.random_range(0x100..0x112)
+    // Identity and status, the command blocks, the step table (map 1.1) and past its end.
+    let reg = match rng.random_range(0..3) {
+        0 => rng.random_range(0..0x30),
+        1 => rng.random_range(0x100..0x112),
+        _ => rng.random_range(0x1f0..0x390),
     };
     let r = match rng.random_range(0..6) {
         0 => req.generate_get_inputs(reg, rng.random_range(0..130), &mut v),
