@@ -47,7 +47,8 @@ pub use header::Header;
 pub use names::{Prefix, PrefixError, ServiceId, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV};
 pub use payloads::{
     text_of, write_text, ActuatorState, BusHealth, Control, EmulatorFaults, FaultRequest,
-    GroundTruth, JointRates, Payload, RunInfo, SupervisorStatus, Verdict, MAX_UNITS, TASK_DIM,
+    GroundTruth, JointRates, Payload, RunInfo, StepCounters, SupervisorStatus, Verdict, MAX_UNITS,
+    TASK_DIM,
 };
 pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 

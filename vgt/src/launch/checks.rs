@@ -62,10 +62,17 @@ mod tests {
     #[test]
     fn a_period_shorter_than_the_bus_cycle_is_refused_with_both_figures() {
         let l = line(1_000_000).unwrap();
-        // 0.25 s / 20 = 12.5 ms against a 51.0 ms cycle (656 bytes, 25 frames).
+        // 0.25 s / 20 = 12.5 ms against the step's shortest cycle at 1 Mbaud.
+        let cycle_s = l.timing().shortest_cycle_s(step_traffic(units_for(12)));
+        assert!(cycle_s > 0.0125, "{cycle_s}");
         let e = wall_period(0.25, 20.0, &l, 12).unwrap_err();
-        assert!(e.contains("12.5 ms") && e.contains("51.0 ms"), "{e}");
-        assert!(e.contains("--time-scale 4.90 or less"), "{e}");
+        let cycle = format!("{:.1} ms", cycle_s * 1e3);
+        assert!(e.contains("12.5 ms") && e.contains(&cycle), "{e}");
+        let advice = format!(
+            "--time-scale {:.2} or less",
+            (0.25 / cycle_s * 100.0).floor() / 100.0
+        );
+        assert!(e.contains(&advice), "{e}");
         assert_eq!(
             wall_period(0.25, 3.5, &l, 12).unwrap(),
             Duration::from_nanos(71_428_571)
