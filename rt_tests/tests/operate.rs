@@ -206,7 +206,12 @@ fn bad_inputs_are_refused_before_anything_starts() {
         ),
         (
             &["--time-scale", "20"],
-            &["--time-scale 20", "12.5 ms", "51.0 ms", "1000000 baud"],
+            &[
+                "--time-scale 20",
+                "12.5 ms",
+                "shortest bus cycle",
+                "ms at 1000000 baud",
+            ],
         ),
         (&["--time-scale", "NaN"], &["--time-scale NaN", "finite"]),
         (
