@@ -17,6 +17,14 @@ pub fn short_scenario() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/short-docking.toml")
 }
 
+/// One launching test at a time in a test binary: every launched run is four processes on a
+/// 2-core host, and a run starved by its neighbours stalls (its bus times out, the proxy
+/// latches) for reasons that are not the test's. Hold the guard for the test's length.
+pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 /// A launched run: the launcher, its prefix and domain.
 pub struct Launched {
     /// `vgt launch`.

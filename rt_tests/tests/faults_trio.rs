@@ -140,16 +140,20 @@ fn a_stuck_axis_latches_an_emergency_stop_until_reset() {
     // Clear the jam and reset from another process, as an operator would.
     trio.emulator.send_line("stuck 2 off").unwrap();
     trio.emulator.send_line("clear").unwrap();
-    let out = Command::new(binary("vgt"))
-        .args(["reset", "--prefix", &trio.config.prefix().to_string()])
-        .args(["--domain", trio.config.domain().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
+    // `vgt reset` exits 0 only once the latch stays clear: the drive's overflow may still be
+    // read once after the first reset (the fault is still there, so it latches again), and
+    // the operator resets again, as the tool says.
+    let mut said = Vec::new();
+    let cleared = (0..5).any(|_| {
+        let out = Command::new(binary("vgt"))
+            .args(["reset", "--prefix", &trio.config.prefix().to_string()])
+            .args(["--domain", trio.config.domain().unwrap()])
+            .output()
+            .unwrap();
+        said.push(String::from_utf8_lossy(&out.stdout).into_owned());
+        out.status.success()
+    });
+    assert!(cleared, "{said:?}");
     let left = Trio::watch(&trio.status, WAIT, |s| {
         s.mode().unwrap() != SupervisorMode::EmergencyStop
     });

@@ -6,7 +6,8 @@
 use controller::record::Log;
 use controller::rig::PAPER_RIG_TOML;
 use rt_tests::operate::{
-    alive, count_before, field, remove_shm, shm_files, short_scenario, warnings, Launched,
+    alive, count_before, field, one_at_a_time, remove_shm, shm_files, short_scenario, warnings,
+    Launched,
 };
 use rt_tests::process::ChildGuard;
 use rt_tests::python;
@@ -22,11 +23,16 @@ fn scenario() -> String {
 
 #[test]
 fn a_second_launch_of_a_live_run_is_refused_and_runs_side_by_side_both_dock() {
+    let _serial = one_at_a_time();
     let sc = scenario();
-    let mut first = Launched::start("same", &["--scenario", &sc], &[]);
+    // Time scale 1: two runs share the 2-core host, and the drives' watchdog (0.5 s of rig
+    // time) must not see a stall of one of them as a lost bus.
+    let args = ["--scenario", &sc, "--time-scale", "1"];
+    let mut first = Launched::start("same", &args, &[]);
     let first_pid = first.launcher.pid().unwrap();
     let second = Command::new(binary("vgt"))
-        .args(["launch", "--scenario", &sc])
+        .arg("launch")
+        .args(args)
         .args(["--prefix", &first.prefix, "--domain", &first.domain])
         .output()
         .unwrap();
@@ -47,7 +53,7 @@ fn a_second_launch_of_a_live_run_is_refused_and_runs_side_by_side_both_dock() {
         "the second launch started something"
     );
     // Another prefix, same host: both dock.
-    let mut other = Launched::start("other", &["--scenario", &sc], &[]);
+    let mut other = Launched::start("other", &args, &[]);
     for run in [&mut first, &mut other] {
         let (code, out) = run.finish(DOCKS);
         assert_eq!(code, Some(0), "{out}\n{}", run.launcher.stderr());
@@ -68,6 +74,7 @@ fn rig_with_period(period_s: f64) -> std::path::PathBuf {
 
 #[test]
 fn status_reads_the_runs_own_settings_at_time_scales_1_3_5_and_7() {
+    let _serial = one_at_a_time();
     let sc = scenario();
     // Time scale 7 needs a slower rig: 0.25 s / 7 = 35.7 ms is shorter than the 51 ms bus
     // cycle at 1 Mbaud, and is refused (see bad_inputs_...); 0.5 s / 7 = 71.4 ms fits.
@@ -240,6 +247,7 @@ fn bad_inputs_are_refused_before_anything_starts() {
 
 #[test]
 fn sigint_stops_the_run_in_order_and_leaves_a_complete_self_describing_log() {
+    let _serial = one_at_a_time();
     let record = std::env::temp_dir().join(format!("vgt-sigint-{}.csv", std::process::id()));
     let record_text = record.display().to_string();
     let mut run = Launched::start("sigint", &["--record", &record_text], &[]);
@@ -339,6 +347,7 @@ fn sigint_stops_the_run_in_order_and_leaves_a_complete_self_describing_log() {
 
 #[test]
 fn a_clean_launch_is_quiet_and_its_summary_agrees_with_the_processes() {
+    let _serial = one_at_a_time();
     let sc = scenario();
     let record = std::env::temp_dir().join(format!("vgt-clean-{}.csv", std::process::id()));
     let record_text = record.display().to_string();
@@ -411,6 +420,7 @@ fn a_clean_launch_is_quiet_and_its_summary_agrees_with_the_processes() {
 
 #[test]
 fn on_a_terminal_the_progress_line_updates_in_place() {
+    let _serial = one_at_a_time();
     use std::io::Read;
     use std::os::fd::FromRawFd;
     let (mut master, mut slave) = (0, 0);

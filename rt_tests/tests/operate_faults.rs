@@ -4,7 +4,7 @@
 //! the axes stopped before the emulator, no panic) and a dead simulator restarted.
 
 use controller::record::Log;
-use rt_tests::operate::{alive, short_scenario, Launched};
+use rt_tests::operate::{alive, one_at_a_time, short_scenario, Launched};
 use rt_tests::process::ChildGuard;
 use rt_tests::workspace::binary;
 use shared_types::{ActuatorState, AxisStatus};
@@ -45,6 +45,7 @@ fn mode(run: &Launched) -> String {
 
 #[test]
 fn estop_stops_the_axes_reset_resumes_and_reset_after_an_alarm_tells_the_truth() {
+    let _serial = one_at_a_time();
     // At time scale 1 the drives' 0.5 s watchdog is 0.5 s of wall time: a loaded host's
     // stall does not stop an axis (and latch the proxy) in the middle of the test.
     let sc = short_scenario().display().to_string();
@@ -158,6 +159,7 @@ fn estop_stops_the_axes_reset_resumes_and_reset_after_an_alarm_tells_the_truth()
 
 #[test]
 fn inject_reaches_the_emulator_for_every_fault_kind_and_is_refused_on_real_drives() {
+    let _serial = one_at_a_time();
     let run = Launched::start("inject", &["--timeout-s", "400"], &[]);
     run.status_until(Duration::from_secs(30), |s| {
         s["supervisor"]["mode"] == "running"
@@ -293,6 +295,7 @@ fn inject_reaches_the_emulator_for_every_fault_kind_and_is_refused_on_real_drive
 
 #[test]
 fn a_killed_launcher_loses_no_row_and_its_children_stop_in_order_without_panicking() {
+    let _serial = one_at_a_time();
     let record = std::env::temp_dir().join(format!("vgt-kill-{}.csv", std::process::id()));
     let record_text = record.display().to_string();
     let mut run = Launched::start("kill", &["--record", &record_text], &[("RUST_LOG", "info")]);
@@ -341,6 +344,7 @@ fn a_killed_launcher_loses_no_row_and_its_children_stop_in_order_without_panicki
 
 #[test]
 fn a_dead_simulator_is_restarted_and_counted() {
+    let _serial = one_at_a_time();
     let sc = short_scenario().display().to_string();
     let mut run = Launched::start("restart", &["--scenario", &sc, "--time-scale", "1"], &[]);
     let s = run.status_until(Duration::from_secs(30), |s| {

@@ -1,7 +1,7 @@
 //! The launcher's child processes: started from the binaries next to `vgt`, each in its own
 //! process group (a Ctrl-C on the terminal reaches the launcher alone, which then stops them
-//! in order), pinned to a core, at a raised priority where the host permits it, watched, and
-//! stopped (SIGTERM, then SIGKILL) when dropped, whatever happens.
+//! in order), pinned to a core, at the nice value asked for (`vgt launch --nice`), watched,
+//! and stopped (SIGTERM, then SIGKILL) when dropped, whatever happens.
 //!
 //! A child's standard output is read line by line into a channel (the launcher picks what it
 //! needs: the emulator's device, the simulator's outcome, the proxy's stop summary); its
@@ -15,10 +15,6 @@ use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 use std::sync::mpsc::{channel, Receiver, TryRecvError};
 use std::thread;
 use std::time::{Duration, Instant};
-
-/// Nice value asked for the run's processes: they must keep their period on a busy host.
-/// Best effort: without the privilege (CAP_SYS_NICE, RLIMIT_NICE) they keep the default.
-const NICE: i32 = -10;
 
 /// How a child is tied to the launcher's life.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,6 +60,7 @@ impl Process {
         args: &[String],
         core: Option<usize>,
         tie: Tie,
+        nice: Option<i32>,
     ) -> std::io::Result<Self> {
         use std::os::unix::process::CommandExt;
         let mut cmd = Command::new(sibling(name)?);
@@ -91,7 +88,9 @@ impl Process {
         if let Some(core) = core {
             pin(child.id(), core);
         }
-        raise_priority(child.id());
+        if let Some(n) = nice {
+            set_nice(name, child.id(), n);
+        }
         let (tx, lines) = channel();
         if let Some(out) = child.stdout.take() {
             thread::spawn(move || {
@@ -260,14 +259,15 @@ fn pin(pid: u32, core: usize) {
     }
 }
 
-/// Raises the scheduling priority of `pid` to [`NICE`] where permitted.
-fn raise_priority(pid: u32) {
+/// Sets the nice value of `pid` (a negative one needs CAP_SYS_NICE or RLIMIT_NICE); a
+/// refusal is a warning: the run goes on at the default priority.
+fn set_nice(name: &str, pid: u32, nice: i32) {
     // SAFETY: setpriority(2) on our own child.
-    let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, pid as libc::id_t, NICE) };
+    let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, pid as libc::id_t, nice) };
     if r != 0 {
-        tracing::debug!(
+        tracing::warn!(
             pid,
-            "could not raise the priority (no CAP_SYS_NICE): {}",
+            "cannot give {name} the nice value {nice} (it needs CAP_SYS_NICE): {}",
             std::io::Error::last_os_error()
         );
     }

@@ -105,6 +105,12 @@ enum Command {
         /// time-scaled, plus a minute).
         #[arg(long, value_name = "SECONDS")]
         timeout_s: Option<f64>,
+        /// Run the processes at this nice value, e.g. -10 on a rig host so that they keep
+        /// their period on a busy machine (a negative value needs CAP_SYS_NICE); default:
+        /// the launcher's.
+        #[arg(long, value_name = "N", allow_negative_numbers = true,
+              value_parser = clap::value_parser!(i32).range(-20..=19))]
+        nice: Option<i32>,
     },
     /// Classify a configuration as regular, kinematically or dynamically singular (§IV), and
     /// with --search find where the rig is dynamically singular.
@@ -203,6 +209,7 @@ fn main() -> ExitCode {
             baud,
             run,
             timeout_s,
+            nice,
         } => launch::run(&launch::LaunchArgs {
             scenario,
             rig,
@@ -213,6 +220,7 @@ fn main() -> ExitCode {
             domain: run.domain,
             baud,
             timeout_s,
+            nice,
         })
         .map_err(Into::into),
         Command::Singularity {

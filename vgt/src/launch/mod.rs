@@ -96,6 +96,8 @@ pub struct LaunchArgs {
     pub domain: Option<String>,
     pub baud: Option<u32>,
     pub timeout_s: Option<f64>,
+    /// The nice value of the run's processes (`None`: the default).
+    pub nice: Option<i32>,
 }
 
 /// How to start one of the run's processes (again).
@@ -104,11 +106,12 @@ struct Spec {
     args: Vec<String>,
     core: Option<usize>,
     tie: Tie,
+    nice: Option<i32>,
 }
 
 impl Spec {
     fn start(&self) -> std::io::Result<Process> {
-        Process::start(self.name, &self.args, self.core, self.tie)
+        Process::start(self.name, &self.args, self.core, self.tie, self.nice)
     }
 }
 
@@ -354,6 +357,7 @@ impl Run<'_> {
                     ]),
                     core: Some(0),
                     tie: Tie::Stdin,
+                    nice: self.args.nice,
                 };
                 self.spawn(spec)?;
                 let emulator = self.children.last_mut().ok_or(Ending::Interrupted)?;
@@ -373,6 +377,7 @@ impl Run<'_> {
             args: common.clone(),
             core: Some(0),
             tie: Tie::ParentDeath,
+            nice: self.args.nice,
         })?;
         // Core 1 for the simulator's computation; the bus and the checks share core 0.
         self.spawn(Spec {
@@ -380,6 +385,7 @@ impl Run<'_> {
             args: with(&["--scenario", &self.args.scenario]),
             core: Some(1),
             tie: Tie::ParentDeath,
+            nice: self.args.nice,
         })?;
         self.await_listeners(Duration::from_secs(30))?;
         self.spawn(Spec {
@@ -387,6 +393,7 @@ impl Run<'_> {
             args: with(&["--bus", &bus, "--baud", &baud_text]),
             core: Some(0),
             tie: Tie::ParentDeath,
+            nice: self.args.nice,
         })?;
         self.info.set_state(RunState::Running);
         self.info.publish(0);
