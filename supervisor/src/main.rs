@@ -102,6 +102,8 @@ struct Outputs {
     estop: EmergencyStopNotifier,
     last_status: Option<SupervisorStatus>,
     last_verdict: Option<(VerdictKind, Reasons)>,
+    /// A command was approved (or scaled) since the start.
+    approved_once: bool,
     verdict_since_tick: bool,
 }
 
@@ -129,10 +131,16 @@ impl Outputs {
         let reasons = v.reasons().unwrap_or(Reasons::CONTRACT_VIOLATION);
         let step = v.header.step;
         if self.last_verdict != Some((kind, reasons)) {
+            self.approved_once |= matches!(kind, VerdictKind::Approved | VerdictKind::Scaled);
             match kind {
                 VerdictKind::Approved => info!(step, "approving commands"),
                 VerdictKind::Scaled => {
                     info!(step, scale = v.scale, %reasons, "scaling commands")
+                }
+                // Before the first command is approved the simulator's first plan may take
+                // longer than a period: an expected start-up hold, not a warning.
+                VerdictKind::Held if !self.approved_once => {
+                    info!(step, %reasons, "holding until the first command is approved")
                 }
                 VerdictKind::Held => warn!(step, %reasons, "holding"),
                 VerdictKind::EmergencyStop => error!(step, %reasons, "emergency stop"),
@@ -325,6 +333,7 @@ fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
         estop: node.estop_notifier()?,
         last_status: None,
         last_verdict: None,
+        approved_once: false,
         verdict_since_tick: false,
     };
     let waitset = node.waitset()?;
