@@ -11,7 +11,6 @@
 //!
 //! Run with `cargo run -p controller --example offline_docking`.
 
-use controller::control::Stage;
 use controller::offline::simulate;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
@@ -26,13 +25,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut approach_rows, mut ik_rows) = (0u64, 0u64);
     let every = 1;
     let summary = simulate(&rig, &scenario, every, |row| {
-        if row.stage == Stage::Approach as u8 {
+        // The log's stage codes are the IPC contract's (`record::STAGE_*`).
+        if row.stage == controller::record::STAGE_APPROACH {
             approach_rows += 1;
         } else {
             ik_rows += 1;
         }
     })?;
 
+    // The paper's docking runs both stages: CI runs this example, so a miscount fails it.
+    assert!(
+        approach_rows > 0 && ik_rows > 0,
+        "both stages run: {approach_rows} approach, {ik_rows} inverse-kinematics steps"
+    );
     let period_s = rig.control.period_s;
     println!(
         "outcome: {} after {} steps of {period_s} s ({:.2} s simulated)",
