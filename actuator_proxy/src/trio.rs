@@ -456,6 +456,7 @@ impl Trio {
             overruns: self.overruns,
             skipped: self.skipped,
             max_bus_cycle_ns: (self.max_bus_cycle_s * 1e9) as u64,
+            bus_cycle_ns: (report.bus_cycle_s * 1e9) as u64,
         };
     }
 }
@@ -466,6 +467,15 @@ pub struct Schedule {
     t0: Instant,
     period: Duration,
     next: u64,
+}
+
+/// How to spend the time until the next boundary ([`Schedule::wait_plan`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wait {
+    /// Handle events on the WaitSet for at most this long (whole milliseconds).
+    Events(Duration),
+    /// Sleep this long (to the boundary), then handle what came without blocking.
+    Sleep(Duration),
 }
 
 /// A step that is due.
@@ -505,6 +515,22 @@ impl Schedule {
         self.boundary(self.next).saturating_duration_since(now)
     }
 
+    /// How to wait from `now` to the next boundary. iceoryx2's WaitSet waits on epoll,
+    /// whose timeout counts whole milliseconds rounded up: waited on right up to a
+    /// boundary, it wakes up to a millisecond late (measured: 0.5 ms late on average at
+    /// every boundary, `rt_tests/benches/latency_suite.rs`). So the WaitSet is waited on
+    /// for whole milliseconds while at least two are left, and the rest is slept
+    /// (nanosleep: microseconds late).
+    pub fn wait_plan(&self, now: Instant) -> Wait {
+        let left = self.until_next(now);
+        let whole_ms = u64::try_from(left.as_millis()).unwrap_or(u64::MAX);
+        if whole_ms >= 2 {
+            Wait::Events(Duration::from_millis(whole_ms - 1))
+        } else {
+            Wait::Sleep(left)
+        }
+    }
+
     /// The step due at `now`, if a boundary passed: the latest one (earlier ones never run).
     pub fn take(&mut self, now: Instant) -> Option<Due> {
         if now < self.boundary(self.next) {
@@ -542,6 +568,15 @@ mod tests {
         assert_eq!((due.step, due.skipped), (1, 0));
         assert_eq!(due.late, Duration::from_millis(30));
         assert_eq!(s.boundary(s.next_step()), t0 + Duration::from_millis(200));
+        // Events in whole milliseconds up to the last one, then a precise sleep.
+        let at = t0 + Duration::from_micros(135_300);
+        assert_eq!(s.wait_plan(at), Wait::Events(Duration::from_millis(63)));
+        let at = t0 + Duration::from_micros(198_300);
+        assert_eq!(s.wait_plan(at), Wait::Sleep(Duration::from_micros(1_700)));
+        assert_eq!(
+            s.wait_plan(t0 + Duration::from_millis(250)),
+            Wait::Sleep(Duration::ZERO)
+        );
         // Boundaries 2 and 3 missed: step 4 runs, two skipped.
         let due = s.take(t0 + Duration::from_millis(410)).unwrap();
         assert_eq!((due.step, due.skipped), (4, 2));

@@ -140,6 +140,7 @@ class StepCounters(ctypes.Structure):
         ("overruns", u64),
         ("skipped", u64),
         ("max_bus_cycle_ns", u64),
+        ("bus_cycle_ns", u64),
     ]
 
     @staticmethod
@@ -148,7 +149,7 @@ class StepCounters(ctypes.Structure):
 
 
 class ActuatorState(ctypes.Structure):
-    """`{prefix}/actuator_state`, 728 bytes."""
+    """`{prefix}/actuator_state`, 736 bytes."""
 
     SERVICE = "actuator_state"
     _fields_ = [
@@ -375,8 +376,10 @@ def validate(p):
         c = p.counters
         if c.executed + c.held != c.steps:
             raise ContractError("executed + held steps is not the step count")
-        if c.hold_episodes > c.held or c.missed_deadlines > c.held:
-            raise ContractError("more hold episodes or missed deadlines than held steps")
+        if c.hold_episodes > c.held or c.missed_deadlines > c.held or c.bus_cycle_ns > c.max_bus_cycle_ns:
+            raise ContractError(
+                "more hold episodes or missed deadlines than held steps, or a bus cycle above the longest"
+            )
     elif isinstance(p, Verdict):
         if p.kind not in VERDICT_KINDS:
             raise ContractError(f"{p.kind} is not a valid VerdictKind")

@@ -46,6 +46,7 @@ pub fn actuator_state(step: u64, axis_count: u32, stamp_ns: u64) -> ActuatorStat
         overruns: step / 17,
         skipped: step / 19,
         max_bus_cycle_ns: 33_000_000 + step,
+        bus_cycle_ns: 31_000_000 + step % 1_000,
     };
     s
 }

@@ -83,6 +83,7 @@ fn state_from(v: &Value) -> ActuatorState {
             overruns: u(c, "overruns"),
             skipped: u(c, "skipped"),
             max_bus_cycle_ns: u(c, "max_bus_cycle_ns"),
+            bus_cycle_ns: u(c, "bus_cycle_ns"),
         },
     }
 }
@@ -139,7 +140,8 @@ fn check_layout(layout: &Value) {
                 missed_deadlines,
                 overruns,
                 skipped,
-                max_bus_cycle_ns
+                max_bus_cycle_ns,
+                bus_cycle_ns
             ]
         ),
         rust_layout!(

@@ -210,6 +210,8 @@ pub struct StepCounters {
     pub skipped: u64,
     /// The longest bus cycle so far, ns.
     pub max_bus_cycle_ns: u64,
+    /// This step's bus cycle, ns (at most `max_bus_cycle_ns`).
+    pub bus_cycle_ns: u64,
 }
 
 impl StepCounters {
@@ -219,9 +221,12 @@ impl StepCounters {
                 what: "executed + held steps is not the step count",
             });
         }
-        if self.hold_episodes > self.held || self.missed_deadlines > self.held {
+        if self.hold_episodes > self.held
+            || self.missed_deadlines > self.held
+            || self.bus_cycle_ns > self.max_bus_cycle_ns
+        {
             return Err(ContractError::Inconsistent {
-                what: "more hold episodes or missed deadlines than held steps",
+                what: "more hold episodes or missed deadlines than held steps, or a bus cycle above the longest",
             });
         }
         Ok(())
@@ -280,6 +285,7 @@ impl ActuatorState {
                 overruns: 0,
                 skipped: 0,
                 max_bus_cycle_ns: 0,
+                bus_cycle_ns: 0,
             },
         }
     }
@@ -781,11 +787,11 @@ assert_layout!(BusHealth, size = 48, align = 8, {
     frames_sent @ 0, frames_received @ 8, crc_errors @ 16, timeouts @ 24, retries @ 32,
     max_round_trip_ns @ 40,
 });
-assert_layout!(StepCounters, size = 64, align = 8, {
+assert_layout!(StepCounters, size = 72, align = 8, {
     steps @ 0, executed @ 8, held @ 16, hold_episodes @ 24, missed_deadlines @ 32,
-    overruns @ 40, skipped @ 48, max_bus_cycle_ns @ 56,
+    overruns @ 40, skipped @ 48, max_bus_cycle_ns @ 56, bus_cycle_ns @ 64,
 });
-assert_layout!(ActuatorState, size = 728, align = 8, {
+assert_layout!(ActuatorState, size = 736, align = 8, {
     header @ 0, axis_count @ 32, _reserved @ 36, lengths_m @ 40, axis_status @ 424, bus @ 616,
     counters @ 664,
 });

@@ -27,6 +27,7 @@ fn state() -> ActuatorState {
         overruns: 1,
         skipped: 0,
         max_bus_cycle_ns: 33_000_000,
+        bus_cycle_ns: 31_000_000,
     };
     s
 }
@@ -111,8 +112,8 @@ fn layout_matches_docs() {
     let expected: &[(&str, usize, usize)] = &[
         ("Header", 32, 8),
         ("BusHealth", 48, 8),
-        ("StepCounters", 64, 8),
-        ("ActuatorState", 728, 8),
+        ("StepCounters", 72, 8),
+        ("ActuatorState", 736, 8),
         ("JointRates", 888, 8),
         ("Verdict", 448, 8),
         ("SupervisorStatus", 120, 8),
@@ -427,6 +428,12 @@ fn rejects_inconsistent_step_counters() {
     ));
     let mut s = state();
     s.counters.missed_deadlines = 4;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::Inconsistent { .. })
+    ));
+    let mut s = state();
+    s.counters.bus_cycle_ns = s.counters.max_bus_cycle_ns + 1;
     assert!(matches!(
         s.validate(),
         Err(ContractError::Inconsistent { .. })
