@@ -5,7 +5,10 @@
 //! every actuator (K = bay 1..N, J = 0..2), `node_P_J_{x,y,z}_m` for every node (P = plane
 //! 0..2N in chain order), the docking plane's port (`port_{x,y,z}_m`,
 //! `port_axis_{x,y,z}`), `pos_err_m`, `angle_err_rad`, `sigma_min`. Then: `sigma_min_fixed`,
-//! `manipulability`, `speed_scale`, `locked_joints`, `clearance_m`.
+//! `manipulability`, `speed_scale`, `locked_joints`, `clearance_m`, and the truth's columns
+//! (NaN where a run has no truth, [`crate::judge`]): `truth_t_s`, `true_pos_err_m`,
+//! `true_angle_err_rad`, `model_gap_m`. `pos_err_m` and `angle_err_rad` are the controller's estimate; the node
+//! columns are the truth where there is one (the plant offline, the emulator on the trio).
 //! Numbers are written in Rust's shortest exact form, so a reader gets back the same f64.
 
 use nalgebra::Vector3;
@@ -29,9 +32,11 @@ pub struct Row<'a> {
     /// The docking plane's port (centre in m, unit approach axis), inertial; NaN columns
     /// when there is none.
     pub port: Option<(Vector3<f64>, Vector3<f64>)>,
-    /// `pos_err_m`: largest centroid-to-port distance over the scenario's ports, m.
+    /// `pos_err_m`: largest centroid-to-port distance over the scenario's ports, m, by the
+    /// controller's estimate.
     pub pos_err_m: f64,
-    /// `angle_err_rad`: largest angle between an outward normal and its port's axis, rad.
+    /// `angle_err_rad`: largest angle between an outward normal and its port's axis, rad, by
+    /// the controller's estimate.
     pub angle_err_rad: f64,
     /// `sigma_min`: smallest singular value of the main task's generalized Jacobian, in
     /// actuator rates (infinite in stage 1).
@@ -47,6 +52,16 @@ pub struct Row<'a> {
     /// `clearance_m`: smallest centroid-to-obstacle-surface distance, m (infinite without
     /// obstacles).
     pub clearance_m: f64,
+    /// `truth_t_s`: when the truth of the node columns was sampled, s on the truth's own
+    /// clock (the step's start; NaN without a truth): true speeds are travel over its
+    /// differences.
+    pub truth_t_s: Option<f64>,
+    /// `true_pos_err_m`, `true_angle_err_rad`: the same errors by the truth, m and rad (NaN
+    /// without a truth).
+    pub truth: Option<crate::judge::Errors>,
+    /// `model_gap_m`: distance between the model's docking-plane centroid and the truth's,
+    /// m (NaN without a truth or a docking port).
+    pub model_gap_m: Option<f64>,
 }
 
 /// The header line (without newline) for N bays.
@@ -72,6 +87,7 @@ pub fn header(bays: usize) -> String {
     h.push_str(",port_x_m,port_y_m,port_z_m,port_axis_x,port_axis_y,port_axis_z");
     h.push_str(",pos_err_m,angle_err_rad,sigma_min");
     h.push_str(",sigma_min_fixed,manipulability,speed_scale,locked_joints,clearance_m");
+    h.push_str(",truth_t_s,true_pos_err_m,true_angle_err_rad,model_gap_m");
     h
 }
 
@@ -118,6 +134,10 @@ impl<W: Write> Recorder<W> {
             row.locked_joints,
             row.clearance_m
         );
+        let t = row.truth.unwrap_or(crate::judge::Errors::UNKNOWN);
+        let gap = row.model_gap_m.unwrap_or(f64::NAN);
+        let truth_t = row.truth_t_s.unwrap_or(f64::NAN);
+        let _ = write!(l, ",{truth_t},{},{},{gap}", t.position_m, t.angle_rad);
         l.push('\n');
         self.out.write_all(l.as_bytes())
     }

@@ -4,9 +4,12 @@
 //!
 //! - [`fixtures`]: deterministic payloads by step, shared by the `ipc_probe` publisher and the
 //!   tests that check what arrived;
-//! - [`python`]: running the Python programs of `rt_tests/python/`.
+//! - [`python`]: running the Python programs of `rt_tests/python/`;
+//! - [`launched`]: a scenario run through `vgt launch` and judged from its log (the
+//!   emulator's true nodes).
 
 pub mod fixtures;
+pub mod launched;
 pub mod python;
 
 pub use test_support::{ipc, process, trio, workspace};

@@ -7,6 +7,7 @@ use crate::children::Process;
 use crate::simulate::print_summary;
 use controller::audit::Auditor;
 use controller::control::Outcome;
+use controller::judge::{Errors, Estimate, Judge, PlanePose, Truth};
 use controller::offline::Summary;
 use controller::record::{Recorder, Row};
 use controller::rig::Rig;
@@ -18,6 +19,7 @@ use shared_types::{
     ActuatorState, Control, ControlCommand, GroundTruth, JointRates, ScenarioStage,
     SupervisorStatus, Verdict, VerdictKind,
 };
+use std::collections::VecDeque;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
@@ -28,6 +30,8 @@ use std::time::{Duration, Instant};
 pub struct LaunchArgs {
     pub scenario: String,
     pub rig: Option<PathBuf>,
+    /// The rig emulator's own rig file (its structure is the truth): a model-error run.
+    pub emulator_rig: Option<PathBuf>,
     pub bus: Option<String>,
     pub record: Option<PathBuf>,
     pub time_scale: Option<f64>,
@@ -81,6 +85,14 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
         None => {
             let baud = args.baud.unwrap_or(EMULATOR_BAUD);
             let mut em_args = common.clone();
+            if let Some(r) = &args.emulator_rig {
+                // Its own rig instead of the common one.
+                Rig::load(r)?;
+                if let Some(i) = em_args.iter().position(|a| a == "--rig") {
+                    em_args.drain(i..i + 2);
+                }
+                em_args.extend(["--rig".to_string(), r.display().to_string()]);
+            }
             em_args.extend([
                 "--baud".to_string(),
                 baud.to_string(),
@@ -119,7 +131,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
         Some(p) => Some(Recorder::new(BufWriter::new(File::create(p)?), rig.bays)?),
         None => None,
     };
-    let mut watch = Watch::new(&rig, &scenario);
+    let mut watch = Watch::new(&rig, &scenario, wall_period);
     let started = Instant::now();
     let limit = Duration::from_secs_f64(
         args.timeout_s
@@ -135,17 +147,24 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
         if id.has_event_from(&state_guard) {
             let _ = states.take_events();
         }
-        drain(&rates, |r| watch.rates(r));
+        let mut log = |row: &StepRow, w: &Watch| {
+            if let Some(r) = recorder.as_mut() {
+                if let Err(e) = r.write(&row.as_row(w)) {
+                    write_error.get_or_insert(e);
+                }
+            }
+        };
+        drain(&rates, |r| {
+            for row in watch.rates(r) {
+                log(&row, &watch);
+            }
+        });
         drain(&verdicts, |v| watch.verdict(v));
         drain(&truth, |t| watch.truth(t));
         drain(&status, |s| watch.status = Some(*s));
         drain(&states, |s| {
             if let Some(row) = watch.state(s) {
-                if let Some(r) = recorder.as_mut() {
-                    if let Err(e) = r.write(&row.as_row(&watch)) {
-                        write_error.get_or_insert(e);
-                    }
-                }
+                log(&row, &watch);
             }
         });
         for c in &mut children {
@@ -154,11 +173,18 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 return CallbackProgression::Stop;
             }
         }
-        if watch.finished.is_some() || started.elapsed() > limit {
+        if watch.done() || started.elapsed() > limit {
             return CallbackProgression::Stop;
         }
         CallbackProgression::Continue
     })?;
+    for row in watch.flush() {
+        if let Some(r) = recorder.as_mut() {
+            if let Err(e) = r.write(&row.as_row(&watch)) {
+                write_error.get_or_insert(e);
+            }
+        }
+    }
     let shutdown = Control::new(
         0,
         monotonic_ns().unwrap_or(0),
@@ -185,10 +211,6 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
     }
     let summary = watch.summary();
     print_summary(&scenario.name, &summary, started.elapsed().as_secs_f64());
-    println!(
-        "  simulator model vs emulator truth: docking plane {:.3} mm apart at most",
-        watch.model_truth_gap_m * 1e3
-    );
     if let Some(s) = watch.status {
         println!(
             "  supervisor: {} approved, {} scaled, {} held, {} emergency stops, {} missed deadlines",
@@ -199,7 +221,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
         println!("  {name} exited unexpectedly ({status}); the others were stopped");
         return Ok(ExitCode::from(3));
     }
-    Ok(match watch.finished {
+    Ok(match watch.finished.map(|_| summary.outcome) {
         Some(o) if o.is_success() => ExitCode::SUCCESS,
         Some(_) => ExitCode::from(1),
         None => {
@@ -232,85 +254,144 @@ struct Watch {
     scenario: Scenario,
     auditor: Auditor,
     truth: Option<GroundTruth>,
-    last_rates: Option<JointRates>,
     verdicts: [Option<Verdict>; 4],
     status: Option<SupervisorStatus>,
     summary: Summary,
+    /// The estimate judged against the emulator's truth.
+    judge: Judge,
+    /// Steps seen in their actuator state whose estimate has not come yet: the simulator
+    /// reports its model of a step's start with the command it plans from that state.
+    pending: VecDeque<StepRow>,
     finished: Option<Outcome>,
-    model_truth_gap_m: f64,
+    /// The step the simulator finished from, and when the launcher saw it: the run is over
+    /// once the estimate of the step after it (the drives at rest) came, or a few periods
+    /// later.
+    finishing: Option<(u64, Instant)>,
+    last_judged: Option<u64>,
+    wall_period: Duration,
     nodes: Vec<Vector3<f64>>,
-    lengths: Vec<f64>,
-    rates_now: Vec<f64>,
     t_s: f64,
 }
 
-/// One log row's owned values.
+/// One log row's owned values: a step's actuator state and truth, then its estimate.
 struct StepRow {
+    step: u64,
     t_s: f64,
+    lengths: Vec<f64>,
+    rates: Vec<f64>,
+    nodes: Vec<Vector3<f64>>,
+    truth_t_s: Option<f64>,
     stage: u8,
-    pos_err_m: f64,
-    angle_err_rad: f64,
+    estimate: Errors,
     sigma_min: f64,
     sigma_min_fixed: f64,
     manipulability: f64,
 }
 
 impl StepRow {
-    fn as_row<'a>(&self, w: &'a Watch) -> Row<'a> {
+    fn as_row<'a>(&'a self, w: &'a Watch) -> Row<'a> {
         Row {
             t_s: self.t_s,
             stage: self.stage,
-            lengths_m: &w.lengths,
-            rates_m_per_s: &w.rates_now,
-            nodes_m: &w.nodes,
+            lengths_m: &self.lengths,
+            rates_m_per_s: &self.rates,
+            nodes_m: &self.nodes,
             port: w.scenario.docking_port.map(|p| {
                 let port = p.port();
                 (port.centre, port.axis())
             }),
-            pos_err_m: self.pos_err_m,
-            angle_err_rad: self.angle_err_rad,
+            pos_err_m: self.estimate.position_m,
+            angle_err_rad: self.estimate.angle_rad,
             sigma_min: self.sigma_min,
             sigma_min_fixed: self.sigma_min_fixed,
             manipulability: self.manipulability,
             speed_scale: 1.0,
             locked_joints: 0,
             clearance_m: f64::INFINITY,
+            truth_t_s: self.truth_t_s,
+            truth: self.truth_t_s.and(w.judge.truth),
+            model_gap_m: w.judge.step_gap.map(|g| g.position_m),
         }
     }
 }
 
 impl Watch {
-    fn new(rig: &Rig, scenario: &Scenario) -> Self {
+    fn new(rig: &Rig, scenario: &Scenario, wall_period: Duration) -> Self {
         Self {
             rig: rig.clone(),
             scenario: scenario.clone(),
             auditor: Auditor::new(&rig.model().mass),
             truth: None,
-            last_rates: None,
             verdicts: [None; 4],
             status: None,
-            summary: Summary::start(),
+            summary: Summary::start(scenario),
+            judge: Judge::new(rig, scenario),
+            pending: VecDeque::new(),
             finished: None,
-            model_truth_gap_m: 0.0,
+            finishing: None,
+            last_judged: None,
+            wall_period,
             nodes: vec![Vector3::zeros(); 3 * (2 * rig.bays + 1)],
-            lengths: vec![0.0; rig.actuator_count()],
-            rates_now: vec![0.0; rig.actuator_count()],
             t_s: 0.0,
         }
     }
 
-    fn rates(&mut self, r: &JointRates) {
+    /// The scenario ended and the truth of its drives at rest is in (or will not come).
+    fn done(&self) -> bool {
+        self.finishing.is_some_and(|(step, seen)| {
+            self.last_judged > Some(step) || seen.elapsed() > 4 * self.wall_period
+        })
+    }
+
+    /// A command: the simulator's estimate of the start of the step it was planned from
+    /// judges that step, whose row is then complete (with those of earlier steps whose
+    /// estimate never came).
+    fn rates(&mut self, r: &JointRates) -> Vec<StepRow> {
         if r.sigma_min_task < self.summary.smallest_sigma {
             self.summary.smallest_sigma = r.sigma_min_task;
         }
-        match r.stage() {
-            Ok(ScenarioStage::Docked) => self.finished = self.finished.or(Some(Outcome::Docked)),
-            Ok(ScenarioStage::Aborted) => {
-                self.finished = self.finished.or(Some(Outcome::Unreachable))
-            }
-            _ => {}
+        let ended = match r.stage() {
+            Ok(ScenarioStage::Docked) => Some(Outcome::Docked),
+            Ok(ScenarioStage::Aborted) => Some(Outcome::Unreachable),
+            _ => None,
+        };
+        if let Some(o) = ended {
+            self.finished = self.finished.or(Some(o));
+            self.finishing = self.finishing.or(Some((r.source_step, Instant::now())));
         }
-        self.last_rates = Some(*r);
+        let mut done = Vec::new();
+        while let Some(mut row) = self.pending.pop_front() {
+            if row.step > r.source_step {
+                self.pending.push_front(row);
+                break;
+            }
+            let own = row.step == r.source_step;
+            let estimate = own.then(|| self.estimate(r)).flatten();
+            if let Some(e) = &estimate {
+                row.estimate = e.errors;
+                row.stage = match r.stage() {
+                    Ok(ScenarioStage::Approach) => 1,
+                    Ok(ScenarioStage::Idle) => 0,
+                    _ => 2,
+                };
+                let finite = |x: f64| if x == f64::MAX { f64::INFINITY } else { x };
+                row.sigma_min = finite(r.sigma_min_task);
+                row.sigma_min_fixed = finite(r.sigma_min_jd);
+                row.manipulability = r.manipulability;
+            }
+            self.judge_row(&row, estimate.as_ref());
+            done.push(row);
+        }
+        done
+    }
+
+    fn judge_row(&mut self, row: &StepRow, estimate: Option<&Estimate>) {
+        let truth = row.truth_t_s.map(|t_s| Truth {
+            t_s,
+            nodes: &row.nodes,
+        });
+        self.judge.push(row.step, estimate, truth);
+        self.last_judged = Some(row.step);
     }
 
     fn verdict(&mut self, v: &Verdict) {
@@ -326,17 +407,30 @@ impl Watch {
         self.truth = Some(*t);
     }
 
-    /// A new actuator state: the step's row, with the newest truth.
+    /// The simulator's estimate in a command: its docking plane at the start of the step
+    /// the command was planned from.
+    fn estimate(&self, r: &JointRates) -> Option<Estimate> {
+        let port = self.scenario.docking_port?.port();
+        let plane = PlanePose::from_task_error(&port, &r.task_error);
+        Some(Estimate {
+            errors: plane.errors(&port),
+            docking_plane: Some(plane),
+        })
+    }
+
+    /// A new actuator state, with the newest truth (the emulator samples it when the
+    /// step's motion is released, before the state is read back): kept until its estimate
+    /// comes. A step that already waits too long is given up (its row returned).
     fn state(&mut self, s: &ActuatorState) -> Option<StepRow> {
         let k = s.header.step;
         self.t_s = k as f64 * self.rig.control.period_s;
-        let n = self.lengths.len();
-        self.lengths.copy_from_slice(&s.lengths()[..n]);
+        let n = self.rig.actuator_count();
+        let lengths = s.lengths()[..n].to_vec();
         let (lo, hi) = (
             self.rig.actuator.soft_min_length_m,
             self.rig.actuator.soft_max_length_m,
         );
-        for l in &self.lengths {
+        for l in &lengths {
             self.summary.tightest_stroke_margin_m = self
                 .summary
                 .tightest_stroke_margin_m
@@ -346,67 +440,49 @@ impl Watch {
             v.header.step == k
                 && matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled))
         });
-        for (i, r) in self.rates_now.iter_mut().enumerate() {
-            *r = executing.map_or(0.0, |v| v.rates()[i]);
+        let rates: Vec<f64> = (0..n)
+            .map(|i| executing.map_or(0.0, |v| v.rates()[i]))
+            .collect();
+        for r in &rates {
             self.summary.fastest_rate_m_per_s = self.summary.fastest_rate_m_per_s.max(r.abs());
         }
         self.summary.steps = k;
         self.summary.simulated_s = self.t_s;
-        let (pos, ang) = self.truth_errors();
-        self.summary.position_error_m = pos;
-        self.summary.angle_error_rad = ang;
-        let r = self.last_rates?;
-        let e = r.task_error;
-        let model_pos = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
-        if self.truth.is_some() {
-            self.model_truth_gap_m = self.model_truth_gap_m.max((model_pos - pos).abs());
-        }
-        let stage = match r.stage() {
-            Ok(ScenarioStage::Approach) => 1,
-            Ok(ScenarioStage::Idle) => 0,
-            _ => 2,
-        };
-        Some(StepRow {
+        self.pending.push_back(StepRow {
+            step: k,
             t_s: self.t_s,
-            stage,
-            pos_err_m: pos,
-            angle_err_rad: ang,
-            sigma_min: if r.sigma_min_task == f64::MAX {
-                f64::INFINITY
-            } else {
-                r.sigma_min_task
-            },
-            sigma_min_fixed: if r.sigma_min_jd == f64::MAX {
-                f64::INFINITY
-            } else {
-                r.sigma_min_jd
-            },
-            manipulability: r.manipulability,
-        })
+            lengths,
+            rates,
+            nodes: self.nodes.clone(),
+            truth_t_s: self.truth.map(|t| t.time_s),
+            stage: 0,
+            estimate: Errors::UNKNOWN,
+            sigma_min: f64::NAN,
+            sigma_min_fixed: f64::NAN,
+            manipulability: f64::NAN,
+        });
+        if self.pending.len() > 4 {
+            let row = self.pending.pop_front()?;
+            self.judge_row(&row, None);
+            return Some(row);
+        }
+        None
     }
 
-    /// The docking plane's true errors against its port, from the emulator's nodes.
-    fn truth_errors(&self) -> (f64, f64) {
-        let (Some(spec), Some(_)) = (self.scenario.docking_port, self.truth) else {
-            return (f64::NAN, f64::NAN);
-        };
-        let p = 2 * self.rig.bays;
-        let (a, b, c) = (
-            self.nodes[3 * p],
-            self.nodes[3 * p + 1],
-            self.nodes[3 * p + 2],
-        );
-        let centroid = (a + b + c) / 3.0;
-        let normal = (b - a).cross(&(c - a)).normalize();
-        let port = spec.port();
-        let s = port.state(&centroid, &normal);
-        (s.position_error_m, s.angle_error_rad)
+    /// The rows still waiting for their estimate, at the end of the run.
+    fn flush(&mut self) -> Vec<StepRow> {
+        let rows: Vec<StepRow> = self.pending.drain(..).collect();
+        for row in &rows {
+            self.judge_row(row, None);
+        }
+        rows
     }
 
     fn summary(&mut self) -> Summary {
         let a = self.auditor.result();
         self.summary.momentum_residual = a.p_residual.max(a.l_residual);
-        self.summary.outcome = self.finished.unwrap_or(Outcome::Timeout);
+        self.summary
+            .judged(&self.judge, self.finished.unwrap_or(Outcome::Timeout));
         self.summary
     }
 }
