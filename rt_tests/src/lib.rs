@@ -4,9 +4,11 @@
 //!
 //! - [`fixtures`]: deterministic payloads by step, shared by the `ipc_probe` publisher and the
 //!   tests that check what arrived;
-//! - [`python`]: running the Python programs of `rt_tests/python/`.
+//! - [`python`]: running the Python programs of `rt_tests/python/`;
+//! - [`watch`]: a running trio's record, judged from the emulator's ground truth.
 
 pub mod fixtures;
 pub mod python;
+pub mod watch;
 
 pub use test_support::{ipc, process, trio, workspace};

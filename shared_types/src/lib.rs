@@ -4,7 +4,8 @@
 //! Everything a process must agree on with its peers lives here:
 //!
 //! - the payloads ([`ActuatorState`], [`JointRates`], [`Verdict`], [`SupervisorStatus`],
-//!   [`GroundTruth`], [`Control`]): fixed-size `#[repr(C)]` structs without pointers and without
+//!   [`GroundTruth`], [`Control`], and the simulator's [`SimulatorCheckpoint`] on a blackboard):
+//!   fixed-size `#[repr(C)]` structs without pointers and without
 //!   implicit padding (checked at compile time by `PlainOldDataWithoutPadding`), deriving
 //!   iceoryx2's `ZeroCopySend` with an explicit, versioned-by-contract type name;
 //! - the [`Header`] every payload starts with, carrying [`CONTRACT_VERSION`];
@@ -39,15 +40,15 @@ extern crate std;
 pub mod transport;
 
 pub use enums::{
-    AxisStatus, ControlCommand, Notification, PayloadId, Reasons, ScenarioStage, SupervisorMode,
-    VerdictKind,
+    AxisStatus, ControlCommand, Notification, PayloadId, Reasons, RunOutcome, ScenarioStage,
+    SupervisorMode, VerdictKind,
 };
 pub use error::ContractError;
 pub use header::Header;
 pub use names::{Prefix, PrefixError, ServiceId, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV};
 pub use payloads::{
-    ActuatorState, BusHealth, Control, GroundTruth, JointRates, Payload, SupervisorStatus, Verdict,
-    TASK_DIM,
+    ActuatorState, BusHealth, Control, GroundTruth, JointRates, Payload, SimulatorCheckpoint,
+    SupervisorStatus, Verdict, TASK_DIM,
 };
 pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 
@@ -56,7 +57,7 @@ pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 /// version refuses the payloads (and fails to open the services).
 ///
 /// Bump it on any change of a payload's layout or meaning, of a service name or of a QoS value.
-pub const CONTRACT_VERSION: u32 = 1;
+pub const CONTRACT_VERSION: u32 = 2;
 
 /// The service attribute key that carries [`CONTRACT_VERSION`] (as decimal text).
 pub const CONTRACT_VERSION_ATTRIBUTE: &str = "vgt.contract_version";

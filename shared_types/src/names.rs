@@ -149,10 +149,15 @@ pub enum ServiceId {
     Control,
     /// `{prefix}/estop`: event only, [`crate::Notification::EmergencyStop`], anyone → all.
     EmergencyStop,
+    /// `{prefix}/simulator_checkpoint`: an iceoryx2 *blackboard* (not publish-subscribe, not
+    /// in [`ServiceId::ALL`]) holding the simulator's [`crate::SimulatorCheckpoint`]; the
+    /// supervisor and the proxy keep it open, so it outlives a simulator that dies.
+    SimulatorCheckpoint,
 }
 
 impl ServiceId {
-    /// Every service.
+    /// Every publish-subscribe and event service (the blackboard
+    /// [`ServiceId::SimulatorCheckpoint`] is not one).
     pub const ALL: [ServiceId; 7] = [
         Self::ActuatorState,
         Self::JointRates,
@@ -173,6 +178,7 @@ impl ServiceId {
             Self::GroundTruth => "ground_truth",
             Self::Control => "control",
             Self::EmergencyStop => "estop",
+            Self::SimulatorCheckpoint => "simulator_checkpoint",
         }
     }
 

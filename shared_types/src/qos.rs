@@ -82,9 +82,13 @@ pub struct EventQos {
 
 const MAX_NODES: usize = 16;
 
+/// Every periodic service has exactly one publisher, the process of its role: a second
+/// process cannot even create a publisher on it (iceoryx2 refuses it at open), and a
+/// subscriber checks every sample's origin besides (`transport`, docs/ipc.md "Who may
+/// publish").
 const fn periodic(history_size: usize, subscriber_max_buffer_size: usize) -> PubSubQos {
     PubSubQos {
-        max_publishers: 2,
+        max_publishers: 1,
         max_subscribers: 8,
         max_nodes: MAX_NODES,
         history_size,
@@ -115,7 +119,7 @@ pub(crate) const fn pubsub(service: ServiceId) -> Option<PubSubQos> {
             enable_safe_overflow: true,
             publisher_max_loaned_samples: 2,
         }),
-        ServiceId::EmergencyStop => None,
+        ServiceId::EmergencyStop | ServiceId::SimulatorCheckpoint => None,
     }
 }
 
@@ -124,8 +128,8 @@ pub(crate) const fn event(service: ServiceId) -> EventQos {
         ServiceId::ActuatorState
         | ServiceId::JointRates
         | ServiceId::Verdict
-        | ServiceId::SupervisorStatus => (2, 8, Deadline::Periods(DEADLINE_PERIODS)),
-        ServiceId::GroundTruth => (2, 8, Deadline::None),
+        | ServiceId::SupervisorStatus => (1, 8, Deadline::Periods(DEADLINE_PERIODS)),
+        ServiceId::GroundTruth | ServiceId::SimulatorCheckpoint => (1, 8, Deadline::None),
         ServiceId::Control => (8, 4, Deadline::None),
         ServiceId::EmergencyStop => (8, 8, Deadline::None),
     };

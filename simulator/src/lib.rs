@@ -4,4 +4,4 @@
 
 mod core;
 
-pub use crate::core::{SimulatorCore, SimulatorError};
+pub use crate::core::{Planned, SimulatorCore, SimulatorError};

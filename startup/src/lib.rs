@@ -24,14 +24,83 @@
 //! - [`init_logging`]: `tracing` to stderr, filtered by `RUST_LOG` (default `info`), in
 //!   colour only on a terminal; iceoryx2's own log goes through the same subscriber;
 //! - [`open_node`]: the process's iceoryx2 node, after the stale resources of dead processes
-//!   of the same run were removed.
+//!   of the same run were removed;
+//! - [`say!`] and [`esay!`]: `println!`/`eprintln!` that ignore a closed pipe (a launcher
+//!   that died is no reason for a process to panic);
+//! - [`Repeats`]: a flood of identical events (rejected samples) logged once, then as a
+//!   count once a second.
 #![deny(missing_docs)]
 
 use shared_types::transport::iceoryx2::prelude::{set_log_level, LogLevel};
 use shared_types::transport::{CleanupScope, IpcConfig, IpcNode, TransportError};
 use std::io::IsTerminal;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tracing::level_filters::LevelFilter;
+
+/// `println!` that ignores a closed or broken stdout (the reader went away): a process must
+/// not panic, nor stop what it is doing, because nobody reads its output any more.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, $($arg)*);
+        let _ = out.flush();
+    }};
+}
+
+/// [`say!`] on stderr (`eprintln!` that ignores a closed pipe).
+#[macro_export]
+macro_rules! esay {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
+
+/// Identical events logged once, then counted: [`Repeats::note`] says when to log (the
+/// first of a kind at once, the same again at most once a second, with how many there were).
+/// Nothing allocates.
+#[derive(Debug, Clone, Copy)]
+pub struct Repeats<K> {
+    last: Option<K>,
+    count: u64,
+    logged_at: Option<Instant>,
+}
+
+impl<K> Default for Repeats<K> {
+    fn default() -> Self {
+        Self {
+            last: None,
+            count: 0,
+            logged_at: None,
+        }
+    }
+}
+
+impl<K: PartialEq + Copy> Repeats<K> {
+    /// How often the same event is logged at most.
+    pub const EVERY: Duration = Duration::from_secs(1);
+
+    /// One event of kind `key` at `now`: `Some(n)` when it is to be logged now, `n` the
+    /// events of this kind since the last log line (this one included: 1 for a new kind),
+    /// `None` when it is only counted.
+    pub fn note(&mut self, key: K, now: Instant) -> Option<u64> {
+        let same = self.last == Some(key);
+        self.count = if same { self.count + 1 } else { 1 };
+        let due = self
+            .logged_at
+            .is_none_or(|t| now.saturating_duration_since(t) >= Self::EVERY);
+        if same && !due {
+            return None;
+        }
+        self.last = Some(key);
+        self.logged_at = Some(now);
+        let n = self.count;
+        self.count = 0;
+        Some(n)
+    }
+}
 
 /// The shortest wall-clock control period a run may have, s: below it the event deadlines
 /// (two periods) are shorter than the scheduling noise of a loaded host.
@@ -170,6 +239,23 @@ mod tests {
     fn wall_period_divides_the_rig_period() {
         assert_eq!(wall_period(0.25, 2.0).unwrap(), Duration::from_millis(125));
         assert_eq!(wall_period(0.25, 1.0).unwrap(), Duration::from_millis(250));
+    }
+
+    #[test]
+    fn repeats_log_the_first_then_a_count_a_second() {
+        let t0 = Instant::now();
+        let ms = |n| t0 + Duration::from_millis(n);
+        let mut r = Repeats::default();
+        assert_eq!(r.note("a", ms(0)), Some(1));
+        for i in 1..100 {
+            assert_eq!(r.note("a", ms(i)), None);
+        }
+        // A second later: the 99 counted and this one.
+        assert_eq!(r.note("a", ms(1000)), Some(100));
+        // Another kind is logged at once; back to the first, too.
+        assert_eq!(r.note("b", ms(1001)), Some(1));
+        assert_eq!(r.note("a", ms(1002)), Some(1));
+        assert_eq!(r.note("a", ms(1003)), None);
     }
 
     #[test]
