@@ -32,9 +32,15 @@ use std::time::{Duration, Instant};
 /// the time scale, on a fixed grid) it executes only the supervisor's verdict approved (or
 /// scaled) for exactly that step, else holds (decelerates every axis to a stop, logged once
 /// per episode as "holding: no approval for step k"); then it reads every axis back and
-/// publishes the step's actuator state. An emergency stop (the estop event or a Control
-/// emergency_stop) stops every axis at once and holds until a Control reset; a Control
-/// shutdown, SIGINT or SIGTERM stops the axes and exits.
+/// publishes the step's actuator state, with the verdict it executed and what it has
+/// latched. Only the supervisor's verdicts are executed: a verdict from any other process is
+/// refused (logged once with its node id, counted in the state). An emergency stop (the
+/// estop event or a Control emergency_stop) stops every axis at once and holds until a
+/// Control reset; so does a bus or drive fault, except silence (processors that gave no
+/// reply: a line outage, a stalled host) and the drives' watchdog stop, which clear by
+/// themselves once every processor answers unchanged (at most 10 times a minute). A Control
+/// shutdown, SIGINT or SIGTERM stops the axes and exits; other signals (a SIGSTOP/SIGCONT
+/// pause) do not.
 ///
 /// With --identify it prints what it found and every actuator's length and state, then
 /// exits. With --profile it drives the length profile on all axes, one step per control

@@ -429,6 +429,10 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
     fn read_all(&mut self, applied: Option<u16>) {
         for u in 0..self.n_units {
             let unit = registers::unit_id(u);
+            // The encoders were read at some moment between asking and getting the reply:
+            // the next plausibility check counts the motion from the asking on (a reply held
+            // up on a stalled host must not look like a jump).
+            let asked = self.clock_s();
             let mut st = match self.master.read_status(unit) {
                 Ok(s) => s,
                 Err(e) => {
@@ -469,6 +473,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                     continue;
                 }
                 self.check_axis(i, &st.axes[k], applied, now);
+                self.last_read_s[i] = asked;
                 self.report.axes[i].since_release_s = since;
             }
         }

@@ -15,9 +15,11 @@
 //! latched, and why, is in every actuator state ([`Trio::latched`]).
 //!
 //! Two latches clear by themselves ([`Latch::recovers_by_itself`]), because they say that
-//! the line, not a drive, went quiet: a *line outage* (no processor answered at all) and a
-//! *drive watchdog stop* (the drives stopped their axes because no command came, e.g. after
-//! the proxy itself stalled). While latched the proxy reads every processor back each step;
+//! the line went quiet, not that a drive or the line is faulty: *silence* (processors that
+//! gave no reply at all through every retry: a line outage, a stalled host or emulator) and
+//! a *drive watchdog stop* (the drives stopped their axes because no command came, e.g.
+//! after the proxy itself stalled). Corrupted or malformed replies (a noisy line) and every
+//! drive fault stay latched. While latched the proxy reads every processor back each step;
 //! once every one answers with nothing wrong but the watchdog's stop (same boot count, no
 //! alarm, no limit, no encoder jump), it resets the drives' watchdog flags and goes on
 //! ([`ActuatorProxy::reset`]). At most [`RECOVERIES_PER_MINUTE`] times a minute: beyond,
@@ -32,6 +34,7 @@
 
 use crate::proxy::{ActuatorProxy, Fault, StepReport, MAX_AXES};
 use bus_protocol::registers::{self, axis_flags};
+use bus_protocol::BusError;
 use serialport::SerialPort;
 use shared_types::{
     ActuatorState, AxisStatus, BusHealth, Header, PayloadId, Reasons, Verdict, VerdictKind,
@@ -41,8 +44,9 @@ use std::time::{Duration, Instant};
 
 const _: () = assert!(MAX_AXES <= shared_types::MAX_AXES);
 
-/// Self-recoveries ([`Latch::recovers_by_itself`]) allowed in a minute.
-pub const RECOVERIES_PER_MINUTE: usize = 3;
+/// Self-recoveries ([`Latch::recovers_by_itself`]) allowed in a minute: a line or a host
+/// that goes quiet more often than that is not fit to drive the rig.
+pub const RECOVERIES_PER_MINUTE: usize = 10;
 
 /// A latched bus or drive fault: what latched it, as contract [`Reasons`], and whether it
 /// may clear by itself.
@@ -52,7 +56,7 @@ pub struct Latch {
     /// `axis_fault` (an alarm, a limit, a watchdog stop, an encoder jump, a stall, a
     /// rejected command; plus `following_error` for an overflow or a stall).
     pub reasons: Reasons,
-    /// A line outage or a drive watchdog stop, nothing else.
+    /// Silence (no reply at all) or a drive watchdog stop, nothing else.
     pub recovers_by_itself: bool,
 }
 
@@ -60,30 +64,30 @@ impl Latch {
     /// The latch the fatal faults of `report` set.
     pub fn of(report: &StepReport) -> Latch {
         let mut reasons = Reasons::EMPTY;
-        // Which processors did not answer (a bit per unit id; the broadcast address 0 is not
-        // a processor).
-        let mut unreachable = 0u64;
-        let mut other = false;
-        for f in report.faults.iter().filter(|f| f.is_fatal()) {
+        let mut quiet = true;
+        let fatal = || report.faults.iter().filter(|f| f.is_fatal());
+        // A watchdog stop drops the MOVE loaded on its axis: that command is not applied.
+        let watchdog_stopped =
+            |axis: usize| fatal().any(|f| *f == Fault::DriveWatchdog { actuator: axis });
+        for f in fatal() {
             reasons |= fault_reasons(f);
-            match *f {
-                Fault::UnitUnreachable { unit, .. } if unit > 0 && unit < 64 => {
-                    unreachable |= 1 << unit
+            quiet &= match *f {
+                Fault::UnitUnreachable {
+                    error: BusError::Timeout { .. },
+                    ..
                 }
-                Fault::UnitUnreachable { .. } | Fault::DriveWatchdog { .. } => {}
-                _ => other = true,
-            }
+                | Fault::DriveWatchdog { .. } => true,
+                Fault::CommandNotApplied { actuator, .. } => watchdog_stopped(actuator),
+                _ => false,
+            };
         }
-        let units = registers::units_for(report.axis_count);
-        let silent = unreachable.count_ones() as usize;
-        let line_out = silent == 0 || silent >= units;
         Latch {
             reasons: if reasons.is_empty() {
                 Reasons::BUS_FAULT
             } else {
                 reasons
             },
-            recovers_by_itself: !other && line_out,
+            recovers_by_itself: quiet,
         }
     }
 }
@@ -114,6 +118,65 @@ fn only_watchdog(report: &StepReport) -> bool {
         .iter()
         .filter(|f| f.is_fatal())
         .all(|f| matches!(f, Fault::DriveWatchdog { .. }))
+}
+
+#[cfg(test)]
+mod latch_tests {
+    use super::*;
+
+    fn report(faults: &[Fault]) -> StepReport {
+        let mut r = StepReport::new(12);
+        for f in faults {
+            r.faults.push(*f).unwrap();
+        }
+        r
+    }
+
+    #[test]
+    fn silence_and_watchdog_stops_recover_noise_and_drive_faults_do_not() {
+        let timeout = |unit| Fault::UnitUnreachable {
+            unit,
+            error: BusError::Timeout { unit },
+        };
+        let crc = Fault::UnitUnreachable {
+            unit: 2,
+            error: BusError::Crc { unit: 2 },
+        };
+        let watchdog = Fault::DriveWatchdog { actuator: 3 };
+        let dropped = |actuator| Fault::CommandNotApplied {
+            actuator,
+            expected_seq: 5,
+            applied_seq: 4,
+        };
+        let quiet = |f: &[Fault]| Latch::of(&report(f)).recovers_by_itself;
+        assert!(quiet(&[timeout(1), timeout(4)]));
+        assert!(quiet(&[watchdog, dropped(3)]));
+        assert!(
+            !quiet(&[watchdog, dropped(4)]),
+            "a command lost without a watchdog stop"
+        );
+        assert!(!quiet(&[timeout(1), crc]), "a noisy line");
+        assert!(!quiet(&[Fault::AxisAlarm {
+            actuator: 0,
+            code: 1
+        }]));
+        assert!(!quiet(&[Fault::UnitRebooted {
+            unit: 1,
+            boot_count: 2
+        }]));
+        let l = Latch::of(&report(&[crc, Fault::Stalled { actuator: 1 }]));
+        assert_eq!(
+            l.reasons,
+            Reasons::BUS_FAULT | Reasons::AXIS_FAULT | Reasons::FOLLOWING_ERROR
+        );
+        // Non-fatal reports alone latch nothing of their own.
+        let info = Fault::BusRecovered {
+            unit: 1,
+            error: BusError::Crc { unit: 1 },
+        };
+        assert!(only_watchdog(&report(&[info, watchdog])));
+        assert!(!only_watchdog(&report(&[crc])));
+    }
 }
 
 /// Why a step was not executed.

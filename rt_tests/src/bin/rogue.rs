@@ -2,7 +2,7 @@
 //! for the fault-injection tests (docs/ipc.md, "Who may publish").
 //!
 //! ```text
-//! rogue --prefix P --domain D --period-ms N --service verdict|joint_rates|checkpoint
+//! rogue --prefix P --domain D --period-ns N --service verdict|joint_rates|checkpoint
 //!       [--mode bias|flood|forged] [--name NODE] [--duration-s 10] [--step K]
 //! ```
 //!
@@ -36,7 +36,7 @@ use startup::say;
 struct Args {
     prefix: String,
     domain: Option<String>,
-    period_ms: u64,
+    period_ns: u64,
     service: String,
     mode: String,
     name: String,
@@ -48,7 +48,7 @@ fn parse_args() -> Result<Args, String> {
     let mut args = Args {
         prefix: String::new(),
         domain: None,
-        period_ms: 125,
+        period_ns: 125_000_000,
         service: String::new(),
         mode: "bias".into(),
         name: "rogue".into(),
@@ -62,7 +62,7 @@ fn parse_args() -> Result<Args, String> {
         match flag.as_str() {
             "--prefix" => args.prefix = value()?,
             "--domain" => args.domain = Some(value()?),
-            "--period-ms" => args.period_ms = num(value()?)?,
+            "--period-ns" => args.period_ns = num(value()?)?,
             "--service" => args.service = value()?,
             "--mode" => args.mode = value()?,
             "--name" => args.name = value()?,
@@ -113,7 +113,7 @@ type Outcome = Result<Result<u64, Refused>, Box<dyn Error>>;
 fn run(args: &Args) -> Outcome {
     let mut config = IpcConfig::new(
         Prefix::new(&args.prefix)?,
-        Duration::from_millis(args.period_ms),
+        Duration::from_nanos(args.period_ns),
     )?;
     if let Some(domain) = &args.domain {
         config = config.with_domain(domain)?;
