@@ -143,17 +143,18 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let state_guard = states.attach_to(&waitset)?;
     let mut died: Option<(&'static str, String)> = None;
     let mut write_error = None;
+    // A step's row is complete once its estimate came (with the next step's command).
+    let mut log = |row: &StepRow, w: &Watch| {
+        if let Some(r) = recorder.as_mut() {
+            if let Err(e) = r.write(&row.as_row(w)) {
+                write_error.get_or_insert(e);
+            }
+        }
+    };
     waitset.wait_and_process(|id| {
         if id.has_event_from(&state_guard) {
             let _ = states.take_events();
         }
-        let mut log = |row: &StepRow, w: &Watch| {
-            if let Some(r) = recorder.as_mut() {
-                if let Err(e) = r.write(&row.as_row(w)) {
-                    write_error.get_or_insert(e);
-                }
-            }
-        };
         drain(&rates, |r| {
             for row in watch.rates(r) {
                 log(&row, &watch);
@@ -179,11 +180,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
         CallbackProgression::Continue
     })?;
     for row in watch.flush() {
-        if let Some(r) = recorder.as_mut() {
-            if let Err(e) = r.write(&row.as_row(&watch)) {
-                write_error.get_or_insert(e);
-            }
-        }
+        log(&row, &watch);
     }
     let shutdown = Control::new(
         0,
