@@ -78,7 +78,7 @@ for run in $(seq 1 "$runs"); do
     sed 's/^/  /' "$out/launch_$run.txt"
     echo "  proxy: $counters"
     echo "  proxy log: $(grep -c 'step overran' "$out/launch_$run.log" || true) overrun lines, $(grep -c 'holding: no approval' "$out/launch_$run.log" || true) hold episodes logged"
-    missed=$(echo "$counters" | sed -n 's/.*missed_deadlines=\([0-9]*\) overruns=\([0-9]*\) skipped=\([0-9]*\).*/\1 \2 \3/p')
+    missed=$(echo "$counters" | sed -n 's/.*missed deadlines \([0-9]*\), overruns \([0-9]*\), skipped \([0-9]*\).*/\1 \2 \3/p')
     if [[ $code -ne 0 || "$missed" != "0 0 0" ]]; then
         status=1
     fi

@@ -4,7 +4,7 @@
 use actuator_proxy::config::ProxyConfig;
 use actuator_proxy::profile::Profile;
 use actuator_proxy::proxy::{ActuatorProxy, StepReport};
-use actuator_proxy::trio::{Schedule, Trio, Wait};
+use actuator_proxy::trio::{Schedule, Trio};
 use bus_protocol::line;
 use bus_protocol::registers::{MotionState, StopCause};
 use clap::Parser;
@@ -487,14 +487,8 @@ fn run_trio(
             continue;
         }
         // Events until the last millisecond before the boundary, then a precise sleep and
-        // a look (without blocking) at what came meanwhile (`Schedule::wait_plan`).
-        let timeout = match schedule.wait_plan(Instant::now()) {
-            Wait::Events(t) => t,
-            Wait::Sleep(t) => {
-                std::thread::sleep(t);
-                Duration::ZERO
-            }
-        };
+        // a look (without blocking) at what came meanwhile.
+        let timeout = schedule.waitset_timeout(Instant::now());
         let result = waitset.wait_and_process_once_with_timeout(
             |id| {
                 if id.has_event_from(&estop_guard) {

@@ -531,6 +531,19 @@ impl Schedule {
         }
     }
 
+    /// The timeout of the next WaitSet wait from `now` per [`Self::wait_plan`]: whole
+    /// milliseconds, or zero after sleeping the last stretch to the boundary here (the wait
+    /// then only handles what came meanwhile).
+    pub fn waitset_timeout(&self, now: Instant) -> Duration {
+        match self.wait_plan(now) {
+            Wait::Events(t) => t,
+            Wait::Sleep(t) => {
+                std::thread::sleep(t);
+                Duration::ZERO
+            }
+        }
+    }
+
     /// The step due at `now`, if a boundary passed: the latest one (earlier ones never run).
     pub fn take(&mut self, now: Instant) -> Option<Due> {
         if now < self.boundary(self.next) {

@@ -34,7 +34,7 @@
 //! and under stress-ng and installs what it needs. Writes `DIR/LABEL/summary.txt` and one
 //! SVG per figure.
 
-use actuator_proxy::trio::{Schedule, Wait};
+use actuator_proxy::trio::Schedule;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use controller::supervision::{Limits, Supervisor};
@@ -986,13 +986,7 @@ fn wakeup(o: &Opts) -> Result<()> {
             cycles += 1 + due.skipped;
             continue;
         }
-        let timeout = match schedule.wait_plan(Instant::now()) {
-            Wait::Events(t) => t,
-            Wait::Sleep(t) => {
-                std::thread::sleep(t);
-                Duration::ZERO
-            }
-        };
+        let timeout = schedule.waitset_timeout(Instant::now());
         waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)?;
     }
     let mut text = String::new();
@@ -1182,17 +1176,9 @@ fn launched(r: &mut Report) -> Result<()> {
         summary.join("; ").trim()
     ));
     if let Some(s) = last {
-        let c = s.counters;
         r.say(format!(
-            "  proxy counters: steps {} executed {} held {} ({} episodes), missed deadlines {}, overruns {}, skipped {}, longest bus cycle {:.1} ms of a {:.1} ms period",
-            c.steps,
-            c.executed,
-            c.held,
-            c.hold_episodes,
-            c.missed_deadlines,
-            c.overruns,
-            c.skipped,
-            c.max_bus_cycle_ns as f64 / 1e6,
+            "  proxy counters: {}, of a {:.1} ms period",
+            s.counters,
             period.as_secs_f64() * 1e3
         ));
     }

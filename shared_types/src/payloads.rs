@@ -214,6 +214,25 @@ pub struct StepCounters {
     pub bus_cycle_ns: u64,
 }
 
+/// The summary line's words: `steps 700: executed 698, held 2 (1 episodes), missed deadlines
+/// 1, overruns 0, skipped 0, longest bus cycle 43.7 ms`.
+impl core::fmt::Display for StepCounters {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "steps {}: executed {}, held {} ({} episodes), missed deadlines {}, overruns {}, skipped {}, longest bus cycle {:.1} ms",
+            self.steps,
+            self.executed,
+            self.held,
+            self.hold_episodes,
+            self.missed_deadlines,
+            self.overruns,
+            self.skipped,
+            self.max_bus_cycle_ns as f64 / 1e6
+        )
+    }
+}
+
 impl StepCounters {
     fn validate(&self) -> Result<(), ContractError> {
         if self.executed.checked_add(self.held) != Some(self.steps) {

@@ -413,6 +413,14 @@ fn rejects_counts_out_of_range() {
 }
 
 #[test]
+fn step_counters_read_as_the_summary_line() {
+    assert_eq!(
+        state().counters.to_string(),
+        "steps 8: executed 5, held 3 (2 episodes), missed deadlines 2, overruns 1, skipped 0, longest bus cycle 33.0 ms"
+    );
+}
+
+#[test]
 fn rejects_inconsistent_step_counters() {
     let mut s = state();
     s.counters.executed += 1;

@@ -13,10 +13,10 @@
 //! them.
 //!
 //! It ends once states have arrived and none came for `--quiet-s` (the proxy stopped), or
-//! after `--max-runtime-s`. Stdout: `WATCHING` once subscribed, then one line
-//! `counters step=K steps=.. executed=.. held=.. hold_episodes=.. missed_deadlines=..
-//! overruns=.. skipped=.. max_bus_cycle_ms=.. bus_retries=.. bus_timeouts=.. states=..
-//! lost=..`. Exit 1 when no state came.
+//! after `--max-runtime-s`. Stdout: `WATCHING` once subscribed, then one line `counters at
+//! step K: steps N: executed .., held .. (.. episodes), missed deadlines .., overruns ..,
+//! skipped .., longest bus cycle .. ms; bus retries .., timeouts ..; states .., lost ..`.
+//! Exit 1 when no state came.
 
 use shared_types::transport::iceoryx2::prelude::CallbackProgression;
 use shared_types::transport::{IpcConfig, IpcNode};
@@ -139,20 +139,9 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         println!("counters none: no actuator state arrived");
         return Ok(false);
     };
-    let c = s.counters;
     println!(
-        "counters step={} steps={} executed={} held={} hold_episodes={} missed_deadlines={} overruns={} skipped={} max_bus_cycle_ms={:.2} bus_retries={} bus_timeouts={} states={count} lost={lost}",
-        s.header.step,
-        c.steps,
-        c.executed,
-        c.held,
-        c.hold_episodes,
-        c.missed_deadlines,
-        c.overruns,
-        c.skipped,
-        c.max_bus_cycle_ns as f64 / 1e6,
-        s.bus.retries,
-        s.bus.timeouts
+        "counters at step {}: {}; bus retries {}, timeouts {}; states {count}, lost {lost}",
+        s.header.step, s.counters, s.bus.retries, s.bus.timeouts
     );
     if let Some(path) = &args.cycles {
         let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
