@@ -12,7 +12,8 @@ use controller::rig::Rig;
 use shared_types::transport::iceoryx2::prelude::CallbackProgression;
 use shared_types::transport::iceoryx2::waitset::WaitSetRunResult;
 use shared_types::transport::monotonic_ns;
-use shared_types::{ActuatorState, Control, ControlCommand, Verdict};
+use shared_types::{ActuatorState, Control, ControlCommand, Reasons, Verdict};
+use startup::{esay, say, RefusalLog, Refused};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -29,9 +30,15 @@ use std::time::{Duration, Instant};
 /// the time scale, on a fixed grid) it executes only the supervisor's verdict approved (or
 /// scaled) for exactly that step, else holds (decelerates every axis to a stop, logged once
 /// per episode as "holding: no approval for step k"); then it reads every axis back and
-/// publishes the step's actuator state. An emergency stop (the estop event or a Control
-/// emergency_stop) stops every axis at once and holds until a Control reset; a Control
-/// shutdown, SIGINT or SIGTERM stops the axes and exits.
+/// publishes the step's actuator state, with the verdict it executed and what it has
+/// latched. Only the supervisor's verdicts are executed: a verdict from any other process is
+/// refused (logged once with its node id, counted in the state). An emergency stop (the
+/// estop event or a Control emergency_stop) stops every axis at once and holds until a
+/// Control reset; so does a bus or drive fault, except silence (processors that gave no
+/// reply: a line outage, a stalled host) and the drives' watchdog stop, which clear by
+/// themselves once every processor answers unchanged (at most 10 times a minute). A Control
+/// shutdown, SIGINT or SIGTERM stops the axes and exits; other signals (a SIGSTOP/SIGCONT
+/// pause) do not.
 ///
 /// With --identify it prints what it found and every actuator's length and state, then
 /// exits. With --profile it drives the length profile on all axes, one step per control
@@ -77,7 +84,7 @@ struct Cli {
 }
 
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
-    eprintln!("actuator_proxy: {msg}");
+    esay!("actuator_proxy: {msg}");
     ExitCode::from(1)
 }
 
@@ -106,9 +113,9 @@ fn cause_name(code: u16) -> &'static str {
 }
 
 fn print_axes(r: &StepReport) {
-    println!("actuator  length_m   pulses  target   state         stop         flags");
+    say!("actuator  length_m   pulses  target   state         stop         flags");
     for (i, a) in r.axes().iter().enumerate() {
-        println!(
+        say!(
             "{i:>8}  {:.6}  {:>6}  {:>6}   {:<12}  {:<11}  {:#06x}{}",
             a.length_m,
             a.position_pulses,
@@ -124,7 +131,7 @@ fn print_axes(r: &StepReport) {
 fn print_faults(r: &StepReport) {
     for f in &r.faults {
         let kind = if f.is_fatal() { "FAULT" } else { "warning" };
-        println!("{kind} (step {}): {f}", r.seq);
+        say!("{kind} (step {}): {f}", r.seq);
     }
 }
 
@@ -184,13 +191,13 @@ fn main() -> ExitCode {
             Ok(code) => code,
             Err(e) => {
                 proxy.hold();
-                eprintln!("actuator_proxy: {e}; the axes were decelerated to a stop");
+                esay!("actuator_proxy: {e}; the axes were decelerated to a stop");
                 ExitCode::from(e.exit_code)
             }
         };
     }
     for p in proxy.processors() {
-        println!(
+        say!(
             "processor {}: PMC-2(98)H id {:#06x}, register map {}.{}, firmware {}, boot {}",
             p.unit,
             p.identity.processor_id,
@@ -239,7 +246,7 @@ fn main() -> ExitCode {
         let report = match proxy.step_lengths(&targets) {
             Ok(r) => r,
             Err(e) => {
-                eprintln!("actuator_proxy: step refused: {e}");
+                esay!("actuator_proxy: step refused: {e}");
                 fatal = true;
                 break;
             }
@@ -262,7 +269,7 @@ fn main() -> ExitCode {
                 .map(|a| (a.target_pulses - a.position_pulses).abs())
                 .max()
                 .unwrap_or(0);
-            println!(
+            say!(
                 "step {:>5} t={:.3}s bus {:.1} ms, largest lag {} pulses{}",
                 report.seq,
                 t,
@@ -305,7 +312,7 @@ fn main() -> ExitCode {
             }
             let s = *settle_started.get_or_insert_with(Instant::now);
             if s.elapsed().as_secs_f64() > cli.settle_timeout_s {
-                eprintln!(
+                esay!(
                     "actuator_proxy: axes did not settle within {} s after the profile",
                     cli.settle_timeout_s
                 );
@@ -329,7 +336,7 @@ fn main() -> ExitCode {
     } else {
         proxy.read_back()
     };
-    println!(
+    say!(
         "steps {steps}, overruns {overruns}, bus: {} transactions, {} retries, {} timeouts, {} CRC errors, {} malformed, {} resyncs, {} stray bytes",
         r.stats.transactions,
         r.stats.retries,
@@ -341,10 +348,10 @@ fn main() -> ExitCode {
     );
     print_axes(r);
     if fatal {
-        println!("actuator_proxy: stopped on a fault; the axes were decelerated to a stop");
+        say!("actuator_proxy: stopped on a fault; the axes were decelerated to a stop");
         ExitCode::from(2)
     } else {
-        println!("actuator_proxy: profile done, every axis settled on its target");
+        say!("actuator_proxy: profile done, every axis settled on its target");
         ExitCode::SUCCESS
     }
 }
@@ -390,6 +397,8 @@ struct LoopStats {
     verdict_deadlines_missed: u64,
     state_deadlines_missed: u64,
     rejected: u64,
+    /// Refused and rejected samples, logged once and then as a count a second.
+    refusals: RefusalLog,
 }
 
 /// The trio: one step per boundary of the fixed schedule, events handled in between.
@@ -407,7 +416,12 @@ fn run_trio(
         .map_err(at_start("configuration"))?;
     let wall_period = config.period();
     let node = startup::open_node(&config, "actuator_proxy").map_err(at_start("node"))?;
-    let verdicts = node.subscriber::<Verdict>().map_err(at_start("verdicts"))?;
+    // Only the supervisor's verdicts are ever executed.
+    let verdicts = node
+        .subscriber_from::<Verdict>("supervisor")
+        .map_err(at_start("verdicts"))?;
+    // Held open so that the simulator's checkpoint outlives a simulator that dies.
+    let _checkpoints = node.checkpoint_board().map_err(at_start("checkpoint"))?;
     let control = node.subscriber::<Control>().map_err(at_start("control"))?;
     let estop = node.estop_listener().map_err(at_start("estop"))?;
     let mut states = node
@@ -486,7 +500,7 @@ fn run_trio(
                 if id.has_event_from(&estop_guard) {
                     if let Ok(ev) = estop.take_events() {
                         if ev.emergency_stops > 0 {
-                            trio.emergency_stop(proxy, "estop event");
+                            trio.emergency_stop(proxy, "estop event", Reasons::LATCHED);
                         }
                     }
                 }
@@ -496,7 +510,11 @@ fn run_trio(
                         match control.receive() {
                             Ok(Some(c)) => match c.payload().command() {
                                 Ok(ControlCommand::EmergencyStop) => {
-                                    trio.emergency_stop(proxy, "control request");
+                                    trio.emergency_stop(
+                                        proxy,
+                                        "control request",
+                                        Reasons::OPERATOR_ESTOP,
+                                    );
                                 }
                                 Ok(ControlCommand::Reset) => {
                                     trio.reset(proxy);
@@ -504,6 +522,7 @@ fn run_trio(
                                 Ok(ControlCommand::Shutdown) => {
                                     tracing::info!(
                                         origin_pid = c.payload().origin_pid,
+                                        reasons = %c.payload().reasons().unwrap_or_default(),
                                         "shutdown requested"
                                     );
                                     shutdown = true;
@@ -541,10 +560,12 @@ fn run_trio(
             timeout,
         );
         match result {
-            Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
+            Ok(WaitSetRunResult::TerminationRequest) => {
                 tracing::info!("termination signal");
                 break;
             }
+            // A signal broke the wait (e.g. SIGCONT after a SIGSTOP): not a stop request.
+            Ok(WaitSetRunResult::Interrupt) => {}
             Ok(WaitSetRunResult::StopRequest) if shutdown => break,
             Ok(_) => {}
             Err(e) => {
@@ -559,8 +580,8 @@ fn run_trio(
     let faults = r.faults.len();
     let c = *trio.counters();
     let steps = c.steps.max(1) as f64;
-    startup::stdout_line(format_args!(
-        "actuator_proxy: stopped after {} steps: executed {}, held {} ({} episodes), missed deadlines {}, emergency stops {}, resets {}, refused {}, overruns {}, skipped {}; bus cycle mean {:.1} ms, max {:.1} ms; step work max {:.1} ms of {:.1} ms; verdict deadlines missed {}, state deadlines missed {}; the axes were decelerated to a stop",
+    say!(
+        "actuator_proxy: stopped after {} steps: executed {}, held {} ({} episodes), missed deadlines {}, emergency stops {}, resets {}, latches cleared by themselves {}, refused {}, foreign verdicts refused {}, overruns {}, skipped {}; bus cycle mean {:.1} ms, max {:.1} ms; step work max {:.1} ms of {:.1} ms; verdict deadlines missed {}, state deadlines missed {}; bus retries {}, CRC errors {}, timeouts {}; the axes were decelerated to a stop",
         c.steps,
         c.executed,
         c.held,
@@ -568,7 +589,9 @@ fn run_trio(
         c.missed_deadlines,
         c.emergency_stops,
         c.resets,
+        c.recoveries,
         c.refused,
+        c.foreign_verdicts,
         stats.overruns,
         stats.skipped,
         stats.cycle_sum_s / steps * 1e3,
@@ -577,7 +600,10 @@ fn run_trio(
         wall_period.as_secs_f64() * 1e3,
         stats.verdict_deadlines_missed,
         stats.state_deadlines_missed,
-    ));
+        r.stats.retries,
+        r.stats.crc_errors,
+        r.stats.timeouts,
+    );
     if faults > 0 {
         tracing::warn!(faults, "faults seen while stopping");
     }
@@ -591,8 +617,15 @@ fn drain_verdicts(
     supervisor_silent: &mut bool,
 ) {
     loop {
+        let bindings = verdicts.stats().bindings;
         match verdicts.receive() {
             Ok(Some(v)) => {
+                if verdicts.stats().bindings != bindings {
+                    tracing::info!(
+                        bound_to = ?verdicts.bound_to(),
+                        "executing the verdicts of this supervisor"
+                    );
+                }
                 trio.offer_verdict(v.payload());
                 if *supervisor_silent {
                     *supervisor_silent = false;
@@ -600,14 +633,11 @@ fn drain_verdicts(
                 }
             }
             Ok(None) => break,
-            Err(e) if e.contract_violation().is_some() => {
-                stats.rejected += 1;
-                tracing::warn!("verdict rejected: {e}");
-            }
-            Err(e) => {
-                tracing::error!("verdicts: {e}");
-                break;
-            }
+            Err(e) => match stats.refusals.log("verdict", &e) {
+                Refused::Foreign => trio.refuse_verdict(),
+                Refused::Broken(_) => stats.rejected += 1,
+                Refused::Other => break,
+            },
         }
     }
 }

@@ -466,6 +466,10 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         };
         for u in 0..self.n_units {
             let unit = registers::unit_id(u);
+            // The encoders were read at some moment between asking and getting the reply:
+            // the next plausibility check counts the motion from the asking on (a reply held
+            // up on a stalled host must not look like a jump).
+            let asked = self.clock_s();
             let mut st = match self.master.read_status(unit) {
                 Ok(s) => s,
                 Err(e) => {
@@ -509,6 +513,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                     continue;
                 }
                 self.check_axis(i, &st.axes[k], applied, now);
+                self.last_read_s[i] = asked;
                 self.report.axes[i].since_release_s = since;
             }
         }

@@ -13,7 +13,19 @@
 //!
 //! An emergency stop ([`Trio::emergency_stop`]: the `estop` event or a Control
 //! EmergencyStop) stops every axis at once and latches until [`Trio::reset`] (a Control
-//! Reset), as does a fatal bus or drive fault ([`crate::proxy::Fault::is_fatal`]).
+//! Reset), as does a fatal bus or drive fault ([`crate::proxy::Fault::is_fatal`]). What is
+//! latched, and why, is in every actuator state ([`Trio::latched`]).
+//!
+//! Two latches clear by themselves ([`Latch::recovers_by_itself`]), because they say that
+//! the line went quiet, not that a drive or the line is faulty: *silence* (processors that
+//! gave no reply at all through every retry: a line outage, a stalled host or emulator) and
+//! a *drive watchdog stop* (the drives stopped their axes because no command came, e.g.
+//! after the proxy itself stalled). Corrupted or malformed replies (a noisy line) and every
+//! drive fault stay latched. While latched the proxy reads every processor back each step;
+//! once every one answers with nothing wrong but the watchdog's stop (same boot count, no
+//! alarm, no limit, no encoder jump), it resets the drives' watchdog flags and goes on
+//! ([`ActuatorProxy::reset`]). At most [`RECOVERIES_PER_MINUTE`] times a minute: beyond,
+//! the latch stays for an operator's reset.
 //!
 //! [`Schedule`] puts the boundaries on a fixed grid (`t0 + k x period`): a late step never
 //! shifts the following ones; a boundary missed entirely is skipped (counted), so the step
@@ -24,14 +36,151 @@
 
 use crate::proxy::{ActuatorProxy, Fault, StepReport, MAX_AXES};
 use bus_protocol::registers::{self, axis_flags};
+use bus_protocol::BusError;
 use serialport::SerialPort;
 use shared_types::{
-    ActuatorState, AxisStatus, BusHealth, Header, PayloadId, StepCounters, Verdict, VerdictKind,
+    ActuatorState, AxisStatus, BusHealth, Header, PayloadId, Reasons, StepCounters, Verdict,
+    VerdictKind,
 };
 use std::os::fd::AsRawFd;
 use std::time::{Duration, Instant};
 
 const _: () = assert!(MAX_AXES <= shared_types::MAX_AXES);
+
+/// Self-recoveries ([`Latch::recovers_by_itself`]) allowed in a minute: a line or a host
+/// that goes quiet more often than that is not fit to drive the rig.
+pub const RECOVERIES_PER_MINUTE: usize = 10;
+
+/// A latched bus or drive fault: what latched it, as contract [`Reasons`], and whether it
+/// may clear by itself.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Latch {
+    /// `bus_fault` (a processor unreachable, rebooted, a command not applied) and/or
+    /// `axis_fault` (an alarm, a limit, a watchdog stop, an encoder jump, a stall, a
+    /// rejected command; plus `following_error` for an overflow or a stall).
+    pub reasons: Reasons,
+    /// Silence (no reply at all) or a drive watchdog stop, nothing else.
+    pub recovers_by_itself: bool,
+}
+
+impl Latch {
+    /// The latch the fatal faults of `report` set.
+    pub fn of(report: &StepReport) -> Latch {
+        let mut reasons = Reasons::EMPTY;
+        let mut quiet = true;
+        let fatal = || report.faults.iter().filter(|f| f.is_fatal());
+        // A watchdog stop drops the MOVE loaded on its axis: that command is not applied.
+        let watchdog_stopped =
+            |axis: usize| fatal().any(|f| *f == Fault::DriveWatchdog { actuator: axis });
+        for f in fatal() {
+            reasons |= fault_reasons(f);
+            quiet &= match *f {
+                Fault::UnitUnreachable {
+                    error: BusError::Timeout { .. },
+                    ..
+                }
+                | Fault::DriveWatchdog { .. } => true,
+                Fault::CommandNotApplied { actuator, .. } => watchdog_stopped(actuator),
+                _ => false,
+            };
+        }
+        Latch {
+            reasons: if reasons.is_empty() {
+                Reasons::BUS_FAULT
+            } else {
+                reasons
+            },
+            recovers_by_itself: quiet,
+        }
+    }
+}
+
+/// The contract's reasons for a proxy fault.
+pub fn fault_reasons(f: &Fault) -> Reasons {
+    match f {
+        Fault::UnitUnreachable { .. }
+        | Fault::UnitRebooted { .. }
+        | Fault::CommandNotApplied { .. }
+        | Fault::BusRecovered { .. }
+        | Fault::BroadcastRepeated { .. } => Reasons::BUS_FAULT,
+        Fault::FollowingError { .. } | Fault::Stalled { .. } => {
+            Reasons::AXIS_FAULT | Reasons::FOLLOWING_ERROR
+        }
+        Fault::AxisAlarm { .. }
+        | Fault::Limit { .. }
+        | Fault::DriveWatchdog { .. }
+        | Fault::CommandRejected { .. }
+        | Fault::EncoderJump { .. } => Reasons::AXIS_FAULT,
+    }
+}
+
+/// Only the drives' watchdog stop is wrong in `report` (or nothing).
+fn only_watchdog(report: &StepReport) -> bool {
+    report
+        .faults
+        .iter()
+        .filter(|f| f.is_fatal())
+        .all(|f| matches!(f, Fault::DriveWatchdog { .. }))
+}
+
+#[cfg(test)]
+mod latch_tests {
+    use super::*;
+
+    fn report(faults: &[Fault]) -> StepReport {
+        let mut r = StepReport::new(12);
+        for f in faults {
+            r.faults.push(*f).unwrap();
+        }
+        r
+    }
+
+    #[test]
+    fn silence_and_watchdog_stops_recover_noise_and_drive_faults_do_not() {
+        let timeout = |unit| Fault::UnitUnreachable {
+            unit,
+            error: BusError::Timeout { unit },
+        };
+        let crc = Fault::UnitUnreachable {
+            unit: 2,
+            error: BusError::Crc { unit: 2 },
+        };
+        let watchdog = Fault::DriveWatchdog { actuator: 3 };
+        let dropped = |actuator| Fault::CommandNotApplied {
+            actuator,
+            expected_seq: 5,
+            applied_seq: 4,
+        };
+        let quiet = |f: &[Fault]| Latch::of(&report(f)).recovers_by_itself;
+        assert!(quiet(&[timeout(1), timeout(4)]));
+        assert!(quiet(&[watchdog, dropped(3)]));
+        assert!(
+            !quiet(&[watchdog, dropped(4)]),
+            "a command lost without a watchdog stop"
+        );
+        assert!(!quiet(&[timeout(1), crc]), "a noisy line");
+        assert!(!quiet(&[Fault::AxisAlarm {
+            actuator: 0,
+            code: 1
+        }]));
+        assert!(!quiet(&[Fault::UnitRebooted {
+            unit: 1,
+            boot_count: 2
+        }]));
+        let l = Latch::of(&report(&[crc, Fault::Stalled { actuator: 1 }]));
+        assert_eq!(
+            l.reasons,
+            Reasons::BUS_FAULT | Reasons::AXIS_FAULT | Reasons::FOLLOWING_ERROR
+        );
+        // Non-fatal reports alone latch nothing of their own.
+        let info = Fault::BusRecovered {
+            unit: 1,
+            error: BusError::Crc { unit: 1 },
+        };
+        assert!(only_watchdog(&report(&[info, watchdog])));
+        assert!(!only_watchdog(&report(&[crc])));
+    }
+}
 
 /// Why a step was not executed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -93,6 +242,10 @@ pub struct TrioCounters {
     pub emergency_stops: u64,
     /// Resets that cleared a latch.
     pub resets: u64,
+    /// Latches that cleared by themselves (a line outage, a watchdog stop).
+    pub recoveries: u64,
+    /// Verdicts refused because they did not come from the supervisor the proxy is bound to.
+    pub foreign_verdicts: u64,
 }
 
 /// What one step did.
@@ -117,11 +270,19 @@ pub struct Trio {
     half_pulse_m: f64,
     latest: Option<Verdict>,
     estop: bool,
+    /// Why the emergency stop: `operator_estop` (a Control request) or `latched` (the
+    /// `estop` event, whoever triggered it).
+    estop_reasons: Reasons,
+    latch: Option<Latch>,
+    /// When the last self-recoveries happened (oldest first).
+    recovered_at: [Option<Instant>; RECOVERIES_PER_MINUTE],
     episode: Option<u64>,
     counters: TrioCounters,
     state: ActuatorState,
-    /// The rates released this step (zero when held), and in the step before.
+    /// The rates released this step (zero when held), the sequence number of their verdict
+    /// (0 when held), and the rates released in the step before.
     running: [f64; MAX_AXES],
+    running_verdict: u64,
     previous: [f64; MAX_AXES],
     /// The loop's counters published with the states: overruns, skipped boundaries.
     overruns: u64,
@@ -147,6 +308,9 @@ impl Trio {
             half_pulse_m: proxy.metres_per_pulse() / 2.0,
             latest: None,
             estop: false,
+            estop_reasons: Reasons::EMPTY,
+            latch: None,
+            recovered_at: [None; RECOVERIES_PER_MINUTE],
             episode: None,
             counters: TrioCounters::default(),
             state,
@@ -155,6 +319,7 @@ impl Trio {
             overruns: 0,
             skipped: 0,
             max_bus_cycle_s: 0.0,
+            running_verdict: 0,
         }
     }
 
@@ -162,6 +327,11 @@ impl Trio {
     pub fn offer_verdict(&mut self, v: &Verdict) {
         self.latest = Some(*v);
         self.counters.verdicts += 1;
+    }
+
+    /// A verdict sample was refused (not from the bound supervisor): counted in every state.
+    pub fn refuse_verdict(&mut self) {
+        self.counters.foreign_verdicts += 1;
     }
 
     /// The newest verdict.
@@ -205,6 +375,7 @@ impl Trio {
         stamp_ns: impl FnOnce() -> u64,
     ) -> TrioStep {
         let n = self.n;
+        let was_latched = proxy.holding();
         let decision = if self.estop {
             Err(HoldReason::EmergencyStopLatched)
         } else if proxy.holding() {
@@ -220,12 +391,15 @@ impl Trio {
         let mut executed = false;
         self.previous = self.running;
         self.running = [0.0; MAX_AXES];
+        self.running_verdict = 0;
         if let Ok(rates) = &decision {
             match proxy.step_rates(&rates[..n], self.period_s) {
                 Ok(r) => {
                     executed = r.released;
                     if executed {
                         self.running = *rates;
+                        // decide() approved the newest verdict, so there is one.
+                        self.running_verdict = self.latest.map_or(0, |v| v.header.sequence).max(1);
                     }
                 }
                 Err(e) => {
@@ -247,6 +421,20 @@ impl Trio {
             // The step table could not be written (the port failed): the proxy latched the
             // fault and decelerated the axes.
             hold = Some(HoldReason::FaultLatched);
+        }
+        if proxy.holding() && !self.estop {
+            if !was_latched || self.latch.is_none() {
+                let latch = Latch::of(proxy.report());
+                tracing::error!(
+                    step = k,
+                    reasons = %latch.reasons,
+                    recovers_by_itself = latch.recovers_by_itself,
+                    "bus or drive fault latched: every axis decelerated; held until a reset"
+                );
+                self.latch = Some(latch);
+            } else {
+                self.try_recover(proxy, k);
+            }
         }
         self.counters.steps += 1;
         match hold {
@@ -293,12 +481,65 @@ impl Trio {
         }
     }
 
+    /// While a latch that may clear by itself holds: once this step's read-back shows
+    /// nothing wrong but the watchdog's stop, the drives are reset and the latch cleared
+    /// (at most [`RECOVERIES_PER_MINUTE`] a minute).
+    fn try_recover<P: SerialPort + AsRawFd>(&mut self, proxy: &mut ActuatorProxy<P>, k: u64) {
+        let Some(latch) = self.latch.filter(|l| l.recovers_by_itself) else {
+            return;
+        };
+        if !only_watchdog(proxy.report()) {
+            return;
+        }
+        let now = Instant::now();
+        let minute = Duration::from_secs(60);
+        if self.recovered_at[0].is_some_and(|t| now.duration_since(t) < minute) {
+            tracing::error!(
+                step = k,
+                "{RECOVERIES_PER_MINUTE} self-recoveries within a minute: the latch stays until a reset"
+            );
+            self.latch = Some(Latch {
+                recovers_by_itself: false,
+                ..latch
+            });
+            return;
+        }
+        match proxy.reset() {
+            Ok(_) => {
+                self.recovered_at.rotate_left(1);
+                self.recovered_at[RECOVERIES_PER_MINUTE - 1] = Some(now);
+                self.latch = None;
+                self.counters.recoveries += 1;
+                tracing::warn!(
+                    step = k,
+                    reasons = %latch.reasons,
+                    "every processor answers again, nothing wrong but a watchdog stop: latch cleared by itself"
+                );
+            }
+            Err(e) => tracing::debug!(step = k, "not recovered yet: {e}"),
+        }
+    }
+
+    /// What is latched: the bus or drive fault's reasons ([`Latch`]), plus the emergency
+    /// stop's; empty when nothing is.
+    pub fn latched(&self) -> Reasons {
+        let mut r = self.latch.map_or(Reasons::EMPTY, |l| l.reasons);
+        if self.estop {
+            r |= self.estop_reasons;
+        }
+        r
+    }
+
     /// Emergency stop: every axis stops at once (STOP_NOW), latched until [`Self::reset`].
+    /// `reasons` say why (`operator_estop` for an operator's request, `latched` for the
+    /// `estop` event, whose origin the proxy does not know).
     pub fn emergency_stop<P: SerialPort + AsRawFd>(
         &mut self,
         proxy: &mut ActuatorProxy<P>,
         origin: &str,
+        reasons: Reasons,
     ) {
+        self.estop_reasons |= reasons;
         if !self.estop {
             self.counters.emergency_stops += 1;
             tracing::error!(
@@ -320,6 +561,8 @@ impl Trio {
         match proxy.reset() {
             Ok(_) => {
                 self.estop = false;
+                self.estop_reasons = Reasons::EMPTY;
+                self.latch = None;
                 self.counters.resets += 1;
                 tracing::warn!("reset: latch cleared; approved commands run again");
                 true
@@ -370,6 +613,10 @@ impl Trio {
     ) {
         self.state.header = Header::new(PayloadId::ActuatorState, k, stamp_ns);
         self.state.axis_count = self.n as u32;
+        self.state.latched = self.latched().bits();
+        self.state.foreign_verdicts = self.counters.foreign_verdicts;
+        self.state.executed_verdict = self.running_verdict;
+        self.state.executed_rates_mps = self.running;
         for (i, a) in report.axes().iter().enumerate() {
             let mut s = AxisStatus::EMPTY;
             let valid = a.length_m.is_finite() && a.length_m > 0.0;

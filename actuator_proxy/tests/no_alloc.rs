@@ -99,8 +99,10 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
     .unwrap();
     let node = IpcNode::create(&config, "actuator_proxy").unwrap();
     let mut states = node.publisher::<ActuatorState>().unwrap();
-    let verdict_sub = node.subscriber::<Verdict>().unwrap();
-    let mut verdict_pub = node.publisher::<Verdict>().unwrap();
+    // Verdicts from the supervisor's node, checked on every sample as the proxy does.
+    let supervisor = IpcNode::create(&config, "supervisor").unwrap();
+    let verdict_sub = node.subscriber_from::<Verdict>("supervisor").unwrap();
+    let mut verdict_pub = supervisor.publisher::<Verdict>().unwrap();
     let mut trio = Trio::new(&proxy, period);
     let mut approved = Verdict::new(0, 1, 12, VerdictKind::Approved, Reasons::EMPTY);
     for (i, r) in approved.rates_mps[..12].iter_mut().enumerate() {
@@ -142,7 +144,7 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
     assert_eq!(n, 0, "{n} allocations in the trio's steps");
 
     let (_, n) = counted(|| {
-        trio.emergency_stop(&mut proxy, "test");
+        trio.emergency_stop(&mut proxy, "test", Reasons::OPERATOR_ESTOP);
         for k in 14..17u64 {
             let mut v = approved;
             v.header.step = k;
@@ -156,7 +158,9 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
         "{n} allocations in the emergency stop and the latched steps"
     );
 
-    // iceoryx2: one allocation per sample published, none per sample received.
+    assert_eq!(verdict_sub.stats().bindings, 1);
+    // iceoryx2: one allocation per sample published, none per sample received (the origin
+    // check included).
     let (_, n) = counted(|| {
         for _ in 0..10 {
             states.publish(trio.state()).unwrap();
@@ -184,6 +188,7 @@ fn trio_step_does_not_allocate_and_iceoryx2_allocates_once_per_sample_sent() {
     drop(verdict_sub);
     drop(verdict_pub);
     drop(states);
+    drop(supervisor);
     drop(node);
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
         for e in entries.flatten() {

@@ -129,6 +129,7 @@ fn rig_supervisor_section_is_read_and_every_bad_key_is_named() {
     assert_eq!(s.stroke_margin_m, 0.0002);
     assert_eq!(s.rate_tolerance_m_per_s, 1e-9);
     assert_eq!(s.comm_timeout_steps, 3);
+    assert_eq!(s.latch_timeout_s, 60.0);
     let l = controller::supervision::Limits::from_rig(&rig);
     assert_eq!(
         (
@@ -203,6 +204,16 @@ fn rig_supervisor_section_is_read_and_every_bad_key_is_named() {
             "comm_timeout_steps = 3",
             "comm_timeout_steps = 0",
             "supervisor.comm_timeout_steps",
+        ),
+        (
+            "latch_timeout_s = 60.0",
+            "latch_timeout_s = 0.5",
+            "supervisor.latch_timeout_s",
+        ),
+        (
+            "latch_timeout_s = 60.0",
+            "latch_timeout_s = nan",
+            "supervisor.latch_timeout_s",
         ),
     ];
     for (from, to, key) in cases {

@@ -1256,3 +1256,127 @@ fn the_shipped_scenarios_pass_the_supervisor_step_by_step() {
         );
     }
 }
+
+#[test]
+fn supervisor_shows_the_proxys_latch_holds_meanwhile_and_adds_no_latch_of_its_own() {
+    let mut run = Run::new();
+    run.step([0.0; N]);
+    // The proxy latched a bus fault: shown (in latched_faults and proxy_latched), mode
+    // holding, commands held with `latched` and its reasons; its unmeasured axes do not
+    // latch here too however long it lasts.
+    for _ in 0..5 {
+        run.step += 1;
+        let mut s = run.state();
+        s.latched = Reasons::BUS_FAULT.bits();
+        s.axis_status[..N].fill((AxisStatus::STALE | AxisStatus::HOLDING).bits());
+        let e = run.sup.on_state(&s);
+        assert!(!e.estop);
+        let (v, _) = run.judge(&run.command([0.0; N]));
+        assert_eq!(
+            (v.kind(), reasons(&v)),
+            (Ok(VerdictKind::Held), Reasons::LATCHED | Reasons::BUS_FAULT)
+        );
+    }
+    let s = run.status();
+    assert_eq!(s.mode(), Ok(SupervisorMode::Holding));
+    assert_eq!(s.proxy_latched, Reasons::BUS_FAULT.bits());
+    assert_eq!(s.latched_faults, Reasons::BUS_FAULT.bits());
+    assert_eq!(run.sup.latched(), Reasons::EMPTY);
+    // Its latch clears (a reset, or by itself): running again at the next command.
+    run.step += 1;
+    run.sup.on_state(&run.state());
+    let (v, _) = run.judge(&run.command([0.0; N]));
+    assert_eq!(v.kind(), Ok(VerdictKind::Approved));
+    assert_eq!(run.status().latched_faults, 0);
+}
+
+#[test]
+fn supervisor_ends_a_run_held_by_a_latch_for_its_timeout() {
+    let mut run = Run::new();
+    let timeout = 1_000;
+    assert_eq!(run.sup.latch_expired(0, timeout), None);
+    run.step += 1;
+    let mut s = run.state();
+    s.latched = Reasons::BUS_FAULT.bits();
+    run.sup.on_state(&s);
+    // The clock starts at the first look with a latch.
+    assert_eq!(run.sup.latch_expired(5_000, timeout), None);
+    assert_eq!(run.sup.latch_expired(5_999, timeout), None);
+    assert_eq!(
+        run.sup.latch_expired(6_000, timeout),
+        Some(Reasons::BUS_FAULT | Reasons::LATCH_TIMEOUT)
+    );
+    // Cleared meanwhile: the clock stops and starts afresh with the next latch.
+    run.step += 1;
+    run.sup.on_state(&run.state());
+    assert_eq!(run.sup.latch_expired(7_000, timeout), None);
+    run.sup
+        .on_control(&Control::new(0, 0, ControlCommand::EmergencyStop, 1));
+    assert_eq!(run.sup.latch_expired(8_000, timeout), None);
+    assert_eq!(
+        run.sup.latch_expired(9_000, timeout),
+        Some(Reasons::OPERATOR_ESTOP | Reasons::LATCH_TIMEOUT)
+    );
+    run.sup
+        .end(Reasons::OPERATOR_ESTOP | Reasons::LATCH_TIMEOUT);
+    let s = run.status();
+    assert_eq!(s.mode(), Ok(SupervisorMode::Stopping));
+    assert!(s.last_reasons().unwrap().contains(Reasons::LATCH_TIMEOUT));
+}
+
+#[test]
+fn supervisor_stops_when_the_proxy_ran_a_verdict_it_did_not_give() {
+    // The proxy reports running the verdict it was given (sequence 41), edited by `edit`:
+    // whether that latched an emergency stop.
+    let stops = |edit: fn(&mut ActuatorState)| {
+        let mut run = Run::new();
+        let (v, _) = run.judge(&run.command([0.5 * rated(); N]));
+        run.sup.on_published(&v, 41);
+        run.step += 1;
+        let mut s = run.state();
+        s.executed_verdict = 41;
+        s.executed_rates_mps[..N].copy_from_slice(&v.rates_mps[..N]);
+        edit(&mut s);
+        let estop = run.sup.on_state(&s).estop;
+        assert_eq!(estop, run.sup.latched() == Reasons::FOREIGN_PUBLISHER);
+        estop
+    };
+    // Its own verdict, reported back exactly: fine.
+    assert!(!stops(|_| {}));
+    // Another sequence, or the same with other rates: an emergency stop that says so.
+    assert!(stops(|s| s.executed_verdict = 7));
+    assert!(stops(|s| s.executed_rates_mps[0] += 1.6e-3));
+}
+
+#[test]
+fn supervisor_counts_and_shows_foreign_samples_and_comes_up_latched_after_a_restart() {
+    let mut run = Run::new();
+    run.sup.on_foreign();
+    run.step += 1;
+    let mut s = run.state();
+    s.foreign_verdicts = 3;
+    run.sup.on_state(&s);
+    let st = run.status();
+    assert_eq!((st.foreign_samples, st.proxy_foreign_verdicts), (1, 3));
+    assert!(st
+        .last_reasons()
+        .unwrap()
+        .contains(Reasons::FOREIGN_PUBLISHER));
+    // Shown for a while, then no longer.
+    run.step += 30;
+    let mut s = run.state();
+    s.foreign_verdicts = 3;
+    run.sup.on_state(&s);
+    assert!(!run
+        .status()
+        .last_reasons()
+        .unwrap()
+        .contains(Reasons::FOREIGN_PUBLISHER));
+
+    let mut sup = Supervisor::new(limits());
+    sup.restarted();
+    assert_eq!(sup.mode(), SupervisorMode::EmergencyStop);
+    assert_eq!(sup.latched(), Reasons::RESTARTED);
+    sup.on_control(&Control::new(0, 0, ControlCommand::Reset, 1));
+    assert_eq!(sup.latched(), Reasons::EMPTY);
+}

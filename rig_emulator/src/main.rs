@@ -8,13 +8,21 @@ use controller::rig::Rig;
 use rig_emulator::config::EmulatorConfig;
 use rig_emulator::emulator::{Emulator, EmulatorHandle, EmulatorHooks, NoHooks, TruthSample};
 use rig_emulator::faults::FaultCommand;
+use shared_types::transport::iceoryx2::node::NodeWaitFailure;
 use shared_types::transport::{monotonic_ns, ContractPublisher, IpcNode};
 use shared_types::GroundTruth;
-use startup::StartupError;
+use startup::{esay, say, StartupError};
 use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+/// After a termination request the emulator keeps serving the bus so that the proxy's last
+/// commands (its decelerate-to-stop) reach the axes: until every axis stands and the line
+/// has been quiet this long...
+const LINE_QUIET: Duration = Duration::from_millis(300);
+/// ...but no longer than this.
+const STOP_GRACE: Duration = Duration::from_secs(3);
 
 /// Emulates the rig's motor control processors (PMC-2(98)H, two axes each) as Modbus RTU
 /// slaves with unit ids 1..=6, the drives and motors behind them, and the free-floating
@@ -69,12 +77,16 @@ struct Cli {
     run: startup::RunArgs,
 }
 
-/// Publishes every truth sample as a GroundTruth; stops the line loop on SIGINT/SIGTERM.
+/// Publishes every truth sample as a GroundTruth; stops the line loop after SIGINT/SIGTERM
+/// once the axes stand still and the line is quiet ([`LINE_QUIET`], [`STOP_GRACE`]).
 struct TruthPublisher {
     node: IpcNode,
     publisher: ContractPublisher<GroundTruth>,
     payload: GroundTruth,
     failures: u64,
+    handle: Option<EmulatorHandle>,
+    /// When the termination request came, the frames served so far and when the last came.
+    stopping: Option<(Instant, u64, Instant)>,
 }
 
 impl TruthPublisher {
@@ -88,7 +100,27 @@ impl TruthPublisher {
             publisher,
             payload: GroundTruth::new(0, 0, nodes),
             failures: 0,
+            handle: None,
+            stopping: None,
         })
+    }
+
+    /// True while the proxy may still be stopping the axes after a termination request.
+    fn serving_the_stop(&mut self) -> bool {
+        let Some(h) = &self.handle else {
+            return false;
+        };
+        let frames = h.log().frames_ok;
+        let now = Instant::now();
+        let (since, seen, last) = self.stopping.get_or_insert((now, frames, now));
+        if frames != *seen {
+            *seen = frames;
+            *last = now;
+        }
+        if now.duration_since(*since) > STOP_GRACE {
+            return false;
+        }
+        moving_axes(h) > 0 || now.duration_since(*last) < LINE_QUIET
     }
 }
 
@@ -109,13 +141,22 @@ impl EmulatorHooks for TruthPublisher {
     }
 
     fn keep_running(&mut self) -> bool {
-        // Returns an error once SIGINT or SIGTERM arrived (the node catches them).
-        self.node.node().wait(Duration::ZERO).is_ok()
+        if self.stopping.is_none() {
+            // An error once SIGINT or SIGTERM arrived (the node catches them); an interrupted
+            // sleep (e.g. SIGCONT after a SIGSTOP) is no stop.
+            match self.node.node().wait(Duration::ZERO) {
+                Err(NodeWaitFailure::TerminationRequest) => tracing::info!(
+                    "termination requested: serving the bus until the axes stand still"
+                ),
+                _ => return true,
+            }
+        }
+        self.serving_the_stop()
     }
 }
 
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
-    eprintln!("rig_emulator: {msg}");
+    esay!("rig_emulator: {msg}");
     ExitCode::from(1)
 }
 
@@ -163,6 +204,9 @@ fn main() -> ExitCode {
         None => None,
     };
     let handle = emu.handle();
+    if let Some(t) = truth.as_mut() {
+        t.handle = Some(handle.clone());
+    }
     let units = bus_protocol::registers::units_for(rig.actuator_count());
 
     let (mut port, _slave_keepalive, path) = match &cli.device {
@@ -171,20 +215,31 @@ fn main() -> ExitCode {
             Err(e) => return fail(e),
         },
         None => match line::pty_pair(&cfg.bus) {
-            Ok(pair) => (pair.master, Some(pair.slave), pair.slave_path),
+            Ok(pair) => {
+                // The run's user only: another user's process must not reach the drives.
+                use std::os::unix::fs::PermissionsExt;
+                let owner_only = std::fs::Permissions::from_mode(0o600);
+                if let Err(e) = std::fs::set_permissions(&pair.slave_path, owner_only) {
+                    return fail(format!(
+                        "cannot restrict {} to its owner: {e}",
+                        pair.slave_path
+                    ));
+                }
+                (pair.master, Some(pair.slave), pair.slave_path)
+            }
             Err(e) => return fail(e),
         },
     };
     if cli.print_path {
-        startup::stdout_line(format_args!("{path}"));
+        say!("{path}");
     }
-    startup::stdout_line(format_args!(
+    say!(
         "rig_emulator: listening on {path} ({units} processors, unit ids 1..={units}, {} axes, {} baud, {:?} parity, {} stop bit(s)); connect with: actuator_proxy --bus {path}",
         rig.actuator_count(),
         cfg.bus.baud,
         cfg.bus.parity,
         cfg.bus.stop_bits
-    ));
+    );
 
     spawn_stdin(
         handle.clone(),
@@ -211,7 +266,7 @@ fn main() -> ExitCode {
             } else {
                 tracing::info!("rig emulator stopped, every axis standing still");
             }
-            startup::stdout_line(format_args!(
+            say!(
                 "rig_emulator: stopped; frames ok {}, bad {}, replies {} (corrupted {}, dropped {}, late {}), unanswered {}, broadcasts {}, watchdog stops {}, axes moving {moving}",
                 log.frames_ok,
                 log.frames_bad,
@@ -222,7 +277,9 @@ fn main() -> ExitCode {
                 log.unanswered,
                 log.broadcasts,
                 log.watchdog_stops
-            ));
+            );
+            // How the axes were left (the proxy's last DECEL_STOP should have reached them).
+            print_status(&handle);
             ExitCode::SUCCESS
         }
         Err(e) => fail(e),
@@ -249,22 +306,26 @@ fn print_status(h: &EmulatorHandle) {
     if let Some(e) = &t.structure_error {
         s.push_str(&format!(" structure_error=\"{e}\""));
     }
-    startup::stdout_line(format_args!("{s}"));
+    say!("{s}");
 }
 
-/// Axes whose motion state is not `stopped`.
+/// Axes that do not stand still (motion state neither `stopped` nor `loaded`).
 fn moving_axes(h: &EmulatorHandle) -> usize {
     h.truth()
         .motion_states
         .iter()
-        .filter(|&&c| MotionState::from_code(c) != Some(MotionState::Stopped))
+        .filter(|&&c| {
+            !matches!(
+                MotionState::from_code(c),
+                Some(MotionState::Stopped | MotionState::Loaded)
+            )
+        })
         .count()
 }
 
 /// After the input closed: stops the emulator once every axis stands still and no frame came
-/// for [`QUIET`], or after [`LAST_CALL`] whatever the axes do.
+/// for [`LINE_QUIET`], or after [`LAST_CALL`] whatever the axes do.
 fn stop_when_still(h: &EmulatorHandle) {
-    const QUIET: Duration = Duration::from_millis(300);
     const LAST_CALL: Duration = Duration::from_secs(10);
     let start = std::time::Instant::now();
     let mut frames = h.with_log(|l| l.frames_ok + l.frames_bad);
@@ -275,7 +336,7 @@ fn stop_when_still(h: &EmulatorHandle) {
         if now != frames {
             frames = now;
             quiet_since = std::time::Instant::now();
-        } else if quiet_since.elapsed() >= QUIET && moving_axes(h) == 0 {
+        } else if quiet_since.elapsed() >= LINE_QUIET && moving_axes(h) == 0 {
             break;
         }
     }
@@ -295,17 +356,17 @@ fn spawn_stdin(h: EmulatorHandle, units: usize, axes: usize, stop_when_closed: b
             match line.parse::<FaultCommand>() {
                 Ok(c) => {
                     if let Err(e) = c.check_targets(units, axes) {
-                        eprintln!("rig_emulator: `{line}`: {e}");
+                        esay!("rig_emulator: `{line}`: {e}");
                         continue;
                     }
                     if c == FaultCommand::Status {
                         print_status(&h);
                     } else {
-                        startup::stdout_line(format_args!("rig_emulator: ok {line}"));
+                        say!("rig_emulator: ok {line}");
                         h.inject(c);
                     }
                 }
-                Err(e) => eprintln!("rig_emulator: {e}"),
+                Err(e) => esay!("rig_emulator: {e}"),
             }
         }
         // End of input: keep running unless told otherwise; stop with `quit` or a signal.

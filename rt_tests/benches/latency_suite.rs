@@ -759,8 +759,15 @@ fn decision(o: &Opts, r: &mut Report) -> Result<()> {
         let stamp = monotonic_ns()?;
         let mut state = ActuatorState::new(k, stamp, n as u32);
         state.lengths_m[..n].copy_from_slice(&lengths);
+        // What the proxy reports it released for this step (the simulator predicts from it).
+        if let Some(v) = &running {
+            state.executed_rates_mps[..n].copy_from_slice(v.rates());
+            state.executed_verdict = k.max(1);
+        }
         let t = Instant::now();
-        let rates = core.on_state(&state, running.as_ref(), stamp)?;
+        let rates = core
+            .on_state(&state, stamp)?
+            .ok_or("the simulator planned nothing for a new step")?;
         let sim_ns = t.elapsed().as_nanos() as u64;
         let t = Instant::now();
         sup.on_state(&state);

@@ -14,13 +14,26 @@ use rt_tests::process::ChildGuard;
 use rt_tests::trio::TrioOptions;
 use rt_tests::workspace::binary;
 use shared_types::transport::{monotonic_ns, IpcConfig, IpcNode};
-use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
+use shared_types::{ActuatorState, Verdict, VerdictKind};
 use simulator::SimulatorCore;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 const STEPS: u64 = 600;
 const TIME_SCALE: f64 = 10.0;
+
+/// The actuator state of step `k` as the proxy publishes it: the lengths at its start and
+/// the rates it released for it.
+fn proxy_state(k: u64, stamp_ns: u64, lengths: &[f64], executing: &[f64; 48]) -> ActuatorState {
+    let n = lengths.len();
+    let mut state = ActuatorState::new(k, stamp_ns, n as u32);
+    state.lengths_m[..n].copy_from_slice(lengths);
+    if executing.iter().any(|r| *r != 0.0) {
+        state.executed_verdict = k.max(1);
+        state.executed_rates_mps = *executing;
+    }
+    state
+}
 
 fn pin_self(core: usize) {
     unsafe {
@@ -87,28 +100,19 @@ fn main() {
     let mut core = SimulatorCore::new(&rig, &scenario);
     let mut lengths = vec![scenario.start_length_m; n];
     let mut baseline = Vec::new();
-    let mut running: Option<Verdict> = None;
+    let mut running = [0.0; 48];
     for k in 0..STEPS {
-        let mut state = ActuatorState::new(k, 0, n as u32);
-        state.lengths_m[..n].copy_from_slice(&lengths);
+        let state = proxy_state(k, 0, &lengths, &running);
         let start = Instant::now();
-        let out = core.on_state(&state, running.as_ref(), 0).unwrap();
+        let out = core.on_state(&state, 0).unwrap();
         baseline.push(start.elapsed().as_secs_f64() * 1e6);
         // Step k runs what was approved for it; the rates just planned run in step k+1.
-        if let Some(v) = &running {
-            for (l, r) in lengths.iter_mut().zip(v.rates()) {
-                *l += r * rig.control.period_s;
-            }
+        for (l, r) in lengths.iter_mut().zip(&running) {
+            *l += r * rig.control.period_s;
         }
-        let mut next = Verdict::new(
-            k + 1,
-            0,
-            n as u32,
-            VerdictKind::Approved,
-            Reasons::default(),
-        );
-        next.rates_mps[..n].copy_from_slice(out.rates());
-        running = Some(next);
+        if let Some(out) = out {
+            running[..n].copy_from_slice(out.rates());
+        }
     }
 
     let common = TrioOptions {
@@ -130,7 +134,7 @@ fn main() {
     .unwrap();
     pin(supervisor.pid().unwrap(), 0);
     pin(simulator.pid().unwrap(), 1);
-    let node = IpcNode::create(&config, "proxy").unwrap();
+    let node = IpcNode::create(&config, "actuator_proxy").unwrap();
     let mut states = node.publisher::<ActuatorState>().unwrap();
     let verdicts = node.subscriber::<Verdict>().unwrap();
     let waitset = node.waitset().unwrap();
@@ -141,8 +145,7 @@ fn main() {
     let mut executing = [0.0; 48];
     let mut round_trip = Vec::new();
     for k in 0..STEPS {
-        let mut state = ActuatorState::new(k, monotonic_ns().unwrap(), n as u32);
-        state.lengths_m[..n].copy_from_slice(&lengths);
+        let state = proxy_state(k, monotonic_ns().unwrap(), &lengths, &executing);
         let sent = Instant::now();
         states.publish(&state).unwrap();
         let mut got = None;

@@ -17,7 +17,7 @@ import math
 
 import iceoryx2 as iox2
 
-CONTRACT_VERSION = 2
+CONTRACT_VERSION = 3
 CONTRACT_VERSION_ATTRIBUTE = "vgt.contract_version"
 
 MAX_BAYS = 16
@@ -35,6 +35,7 @@ PAYLOAD_IDS = {
     "control": 6,
     "run_info": 7,
     "fault_request": 8,
+    "simulator_checkpoint": 9,
 }
 
 VERDICT_KINDS = {1: "approved", 2: "scaled", 3: "held", 4: "emergency_stop"}
@@ -63,6 +64,14 @@ FAULT_KINDS = {
     11: "clear",
 }
 FAULT_OUTCOMES = {1: "applied", 2: "refused", 3: "unanswered"}
+RUN_OUTCOMES = {
+    1: "docked",
+    2: "pattern-completed",
+    3: "singular",
+    4: "unreachable",
+    5: "limit",
+    6: "timeout",
+}
 NOTIFICATIONS = {
     1: "sample",
     2: "port_created",
@@ -106,6 +115,9 @@ REASON_BITS = [
     "bus_fault",
     "operator_estop",
     "latched",
+    "foreign_publisher",
+    "latch_timeout",
+    "restarted",
 ]
 
 u8 = ctypes.c_uint8
@@ -168,14 +180,17 @@ class StepCounters(ctypes.Structure):
 
 
 class ActuatorState(ctypes.Structure):
-    """`{prefix}/actuator_state`, 736 bytes."""
+    """`{prefix}/actuator_state`, 1136 bytes."""
 
     SERVICE = "actuator_state"
     _fields_ = [
         ("header", Header),
         ("axis_count", u32),
-        ("_reserved", u32),
+        ("latched", u32),
+        ("executed_verdict", u64),
+        ("foreign_verdicts", u64),
         ("lengths_m", f64 * MAX_AXES),
+        ("executed_rates_mps", f64 * MAX_AXES),
         ("axis_status", u32 * MAX_AXES),
         ("bus", BusHealth),
         ("counters", StepCounters),
@@ -230,7 +245,7 @@ class Verdict(ctypes.Structure):
 
 
 class SupervisorStatus(ctypes.Structure):
-    """`{prefix}/supervisor_status`, 120 bytes."""
+    """`{prefix}/supervisor_status`, 136 bytes."""
 
     SERVICE = "supervisor_status"
     _fields_ = [
@@ -238,7 +253,7 @@ class SupervisorStatus(ctypes.Structure):
         ("mode", u32),
         ("latched_faults", u32),
         ("last_reasons", u32),
-        ("_reserved", u32),
+        ("proxy_latched", u32),
         ("commands_checked", u64),
         ("approved", u64),
         ("scaled", u64),
@@ -248,6 +263,8 @@ class SupervisorStatus(ctypes.Structure):
         ("missed_deadlines_proxy", u64),
         ("contract_violations", u64),
         ("resets", u64),
+        ("foreign_samples", u64),
+        ("proxy_foreign_verdicts", u64),
     ]
 
     @staticmethod
@@ -273,13 +290,15 @@ class GroundTruth(ctypes.Structure):
 
 
 class Control(ctypes.Structure):
-    """`{prefix}/control`, 40 bytes."""
+    """`{prefix}/control`, 48 bytes."""
 
     SERVICE = "control"
     _fields_ = [
         ("header", Header),
         ("command", u32),
         ("origin_pid", u32),
+        ("reasons", u32),
+        ("_reserved", u32),
     ]
 
     @staticmethod
@@ -361,6 +380,31 @@ class FaultRequest(ctypes.Structure):
         return "vgt::FaultRequest"
 
 
+class SimulatorCheckpoint(ctypes.Structure):
+    """`{prefix}/simulator_checkpoint` (a blackboard, key 0), 904 bytes."""
+
+    SERVICE = "simulator_checkpoint"
+    _fields_ = [
+        ("header", Header),
+        ("axis_count", u32),
+        ("stage", u32),
+        ("scenario_id", u64),
+        ("controller_steps", u64),
+        ("singular_steps", u32),
+        ("outcome", u32),
+        ("attitude", f64 * 4),
+        ("centre_m", f64 * 3),
+        ("progress_best", f64),
+        ("progress_at_s", f64),
+        ("model_lengths_m", f64 * MAX_AXES),
+        ("start_lengths_m", f64 * MAX_AXES),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "vgt::SimulatorCheckpoint"
+
+
 def text(field):
     """A text field's value: its bytes up to the first zero, as UTF-8."""
     raw = bytes(field)
@@ -376,13 +420,14 @@ PAYLOADS = [
     Control,
     RunInfo,
     FaultRequest,
+    SimulatorCheckpoint,
 ]
 STRUCTS = [Header, BusHealth, StepCounters, EmulatorFaults] + PAYLOADS
 
 
 def _periodic(history_size, subscriber_max_buffer_size):
     return {
-        "max_publishers": 2,
+        "max_publishers": 1,
         "max_subscribers": 8,
         "max_nodes": 16,
         "history_size": history_size,
@@ -445,11 +490,11 @@ def _event(max_notifiers, max_listeners, deadline_periods):
 
 
 EVENT_QOS = {
-    "actuator_state": _event(2, 8, DEADLINE_PERIODS),
-    "joint_rates": _event(2, 8, DEADLINE_PERIODS),
-    "verdict": _event(2, 8, DEADLINE_PERIODS),
-    "supervisor_status": _event(2, 8, DEADLINE_PERIODS),
-    "ground_truth": _event(2, 8, None),
+    "actuator_state": _event(1, 8, DEADLINE_PERIODS),
+    "joint_rates": _event(1, 8, DEADLINE_PERIODS),
+    "verdict": _event(1, 8, DEADLINE_PERIODS),
+    "supervisor_status": _event(1, 8, DEADLINE_PERIODS),
+    "ground_truth": _event(1, 8, None),
     "control": _event(8, 4, None),
     "estop": _event(8, 8, None),
     "run_info": _event(1, 8, None),
@@ -494,9 +539,11 @@ def validate(p):
         raise ContractError(f"payload id {h.payload} where {expected} was expected")
     if isinstance(p, ActuatorState):
         n = _axis_count(p.axis_count)
-        if p._reserved:
-            raise ContractError("reserved field _reserved is not zero")
+        _bits("Reasons", p.latched, REASON_BITS)
         _finite("lengths_m", p.lengths_m, n, lambda v: v > 0.0)
+        _finite("executed_rates_mps", p.executed_rates_mps, n)
+        if p.executed_verdict == 0 and any(r != 0.0 for r in p.executed_rates_mps):
+            raise ContractError("executed rates without an executed verdict")
         for i, raw in enumerate(p.axis_status):
             _bits("AxisStatus", raw, AXIS_STATUS_BITS)
             if i >= n and raw:

@@ -28,6 +28,12 @@ pub fn actuator_state(step: u64, axis_count: u32, stamp_ns: u64) -> ActuatorStat
             bits |= AxisStatus::ALARM;
         }
         s.axis_status[i] = bits.bits();
+        s.executed_rates_mps[i] = 1e-5 * (i as f64 + 1.0) - 1e-7 * step as f64;
+    }
+    s.executed_verdict = step + 1;
+    s.foreign_verdicts = step / 3;
+    if step.is_multiple_of(5) {
+        s.latched = (Reasons::BUS_FAULT | Reasons::AXIS_FAULT).bits();
     }
     s.bus = BusHealth {
         frames_sent: 12 * step,

@@ -6,12 +6,14 @@
 //!   tests that check what arrived;
 //! - [`python`]: running the Python programs of `rt_tests/python/`;
 //! - [`operate`]: what the tests of operating a launched run share (a short scenario, the
-//!   run's status, its `/dev/shm` files).
-//! - [`terminal`]: a program in a tmux pseudo-terminal, its screen read as text.
+//!   run's status, its `/dev/shm` files);
+//! - [`terminal`]: a program in a tmux pseudo-terminal, its screen read as text;
+//! - [`watch`]: a running trio's record, judged from the emulator's ground truth.
 
 pub mod fixtures;
 pub mod operate;
 pub mod python;
 pub mod terminal;
+pub mod watch;
 
 pub use test_support::{ipc, process, trio, workspace};

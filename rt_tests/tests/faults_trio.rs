@@ -167,11 +167,15 @@ fn a_stuck_axis_latches_an_emergency_stop_until_reset() {
 
 #[test]
 fn broken_and_stale_commands_are_held_with_their_reasons() {
-    let trio = Trio::start("rogue", &TrioOptions::default());
+    let mut trio = Trio::start("rogue", &TrioOptions::default());
     assert!(Trio::watch(&trio.verdicts, WAIT, |v| kind(v)
         == VerdictKind::Approved
         && v.header.step > 5));
-    let mut rogue = trio.node.publisher::<JointRates>().unwrap();
+    // The supervisor judges only the simulator's commands: this test takes its place (a
+    // node of that name, once the simulator and its publisher are gone).
+    trio.simulator.kill_9().unwrap();
+    let node = shared_types::transport::IpcNode::create(&trio.config, "simulator").unwrap();
+    let mut rogue = node.publisher::<JointRates>().unwrap();
     // A command for a step long gone.
     let mut stale = JointRates::new(1, monotonic_ns().unwrap(), 12);
     stale.period_s = Rig::paper_default().control.period_s;

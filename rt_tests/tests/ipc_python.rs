@@ -13,7 +13,8 @@ use rt_tests::{fixtures, python};
 use serde_json::Value;
 use shared_types::{
     ActuatorState, BusHealth, Control, Deadline, EmulatorFaults, FaultRequest, GroundTruth, Header,
-    JointRates, RunInfo, ServiceId, StepCounters, SupervisorStatus, Verdict, MAX_AXES,
+    JointRates, RunInfo, ServiceId, SimulatorCheckpoint, StepCounters, SupervisorStatus, Verdict,
+    MAX_AXES,
 };
 
 const PROBE: &str = env!("CARGO_BIN_EXE_ipc_probe");
@@ -63,8 +64,11 @@ fn state_from(v: &Value) -> ActuatorState {
     ActuatorState {
         header: header_from(&v["header"]),
         axis_count: u(v, "axis_count") as u32,
-        _reserved: u(v, "_reserved") as u32,
+        latched: u(v, "latched") as u32,
+        executed_verdict: u(v, "executed_verdict"),
+        foreign_verdicts: u(v, "foreign_verdicts"),
         lengths_m: f_array::<MAX_AXES>(v, "lengths_m"),
+        executed_rates_mps: f_array::<MAX_AXES>(v, "executed_rates_mps"),
         axis_status: u32_array::<MAX_AXES>(v, "axis_status"),
         bus: BusHealth {
             frames_sent: u(bus, "frames_sent"),
@@ -150,8 +154,11 @@ fn check_layout(layout: &Value) {
             [
                 header,
                 axis_count,
-                _reserved,
+                latched,
+                executed_verdict,
+                foreign_verdicts,
                 lengths_m,
+                executed_rates_mps,
                 axis_status,
                 bus,
                 counters
@@ -196,7 +203,7 @@ fn check_layout(layout: &Value) {
                 mode,
                 latched_faults,
                 last_reasons,
-                _reserved,
+                proxy_latched,
                 commands_checked,
                 approved,
                 scaled,
@@ -205,7 +212,9 @@ fn check_layout(layout: &Value) {
                 missed_deadlines_simulator,
                 missed_deadlines_proxy,
                 contract_violations,
-                resets
+                resets,
+                foreign_samples,
+                proxy_foreign_verdicts
             ]
         ),
         rust_layout!(
@@ -213,7 +222,11 @@ fn check_layout(layout: &Value) {
             "GroundTruth",
             [header, node_count, _reserved, time_s, nodes_m]
         ),
-        rust_layout!(Control, "Control", [header, command, origin_pid]),
+        rust_layout!(
+            Control,
+            "Control",
+            [header, command, origin_pid, reasons, _reserved]
+        ),
         rust_layout!(
             EmulatorFaults,
             "EmulatorFaults",
@@ -261,6 +274,25 @@ fn check_layout(layout: &Value) {
             FaultRequest,
             "FaultRequest",
             [header, kind, origin_pid, target, on, rate, seconds, amount]
+        ),
+        rust_layout!(
+            SimulatorCheckpoint,
+            "SimulatorCheckpoint",
+            [
+                header,
+                axis_count,
+                stage,
+                scenario_id,
+                controller_steps,
+                singular_steps,
+                outcome,
+                attitude,
+                centre_m,
+                progress_best,
+                progress_at_s,
+                model_lengths_m,
+                start_lengths_m
+            ]
         ),
     ];
     assert_eq!(

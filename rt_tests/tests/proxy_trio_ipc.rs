@@ -5,6 +5,7 @@
 //! estop event). Every test has its own run prefix and iceoryx2 domain; its processes are
 //! killed when it ends, pass or fail.
 
+use rt_tests::watch::batten_length;
 use shared_types::transport::iceoryx2::prelude::{set_log_level, CallbackProgression, LogLevel};
 use shared_types::transport::{
     monotonic_ns, ContractPublisher, ContractSubscriber, EmergencyStopNotifier, IpcNode,
@@ -31,7 +32,10 @@ struct Run {
     emulator: ChildGuard,
     states: ContractSubscriber<ActuatorState>,
     truth: ContractSubscriber<GroundTruth>,
-    verdicts: ContractPublisher<Verdict>,
+    /// The verdict publisher (the service admits one: see [`Run::verdicts_from`]).
+    verdicts: Option<ContractPublisher<Verdict>>,
+    /// The node of a publisher other than the test's own "supervisor" node.
+    other: Option<IpcNode>,
     control: ContractPublisher<Control>,
     estop: EmergencyStopNotifier,
     node: IpcNode,
@@ -48,7 +52,8 @@ impl Run {
         let prefix = config.prefix().to_string();
         let domain_name = config.domain().unwrap_or_default().to_string();
         // This process's ports first: the first actuator state is not missed.
-        let node = IpcNode::create(&config, "test").unwrap();
+        // The proxy executes only verdicts from the supervisor's node: this test plays it.
+        let node = IpcNode::create(&config, "supervisor").unwrap();
         let states = node.subscriber::<ActuatorState>().unwrap();
         let truth = node.subscriber::<GroundTruth>().unwrap();
         let verdicts = node.publisher::<Verdict>().unwrap();
@@ -81,7 +86,8 @@ impl Run {
             emulator,
             states,
             truth,
-            verdicts,
+            verdicts: Some(verdicts),
+            other: None,
             control,
             estop,
             node,
@@ -134,7 +140,11 @@ impl Run {
                 .unwrap();
             for s in got {
                 if let Some(v) = answer(&s) {
-                    self.verdicts.publish(&v).unwrap();
+                    self.verdicts
+                        .as_mut()
+                        .expect("a publisher")
+                        .publish(&v)
+                        .unwrap();
                 }
                 out.push(s);
             }
@@ -143,6 +153,21 @@ impl Run {
             }
         }
         out
+    }
+
+    /// Verdicts from now on come from a new publisher of a node named `name` (the test's own
+    /// "supervisor" node for that name): the old publisher goes first.
+    fn verdicts_from(&mut self, name: &str) {
+        self.verdicts = None;
+        self.other = None;
+        self.verdicts = Some(if name == "supervisor" {
+            self.node.publisher().unwrap()
+        } else {
+            let node = IpcNode::create(&self.node.config().clone(), name).unwrap();
+            let p = node.publisher().unwrap();
+            self.other = Some(node);
+            p
+        });
     }
 
     fn request(&mut self, command: ControlCommand) {
@@ -471,16 +496,6 @@ fn emergency_stop_stops_the_axes_until_a_reset() {
     assert!(run.proxy.stderr().contains("reset: latch cleared"));
 }
 
-/// Length of actuator `i` (actuator j of bay k joins active nodes j and j + 1) from the
-/// truth's node positions.
-fn batten_length(t: &GroundTruth, i: usize) -> f64 {
-    let (bay, j) = (i / 3 + 1, i % 3);
-    let plane = 2 * bay - 1;
-    let a = t.nodes_m[3 * plane + j];
-    let b = t.nodes_m[3 * plane + (j + 1) % 3];
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
 #[test]
 fn ground_truth_matches_the_measured_lengths_at_the_launchers_time_scale() {
     let scale = 3.5;
@@ -687,4 +702,110 @@ fn sigterm_exits_cleanly_with_the_axes_commanded_to_stop() {
     run.signal(&run.emulator, libc::SIGTERM);
     let status = run.emulator.wait_timeout(Duration::from_secs(5));
     assert_eq!(status.and_then(|s| s.code()), Some(0));
+}
+
+#[test]
+fn proxy_executes_only_its_supervisors_verdicts_and_reports_what_it_ran() {
+    let mut run = Run::start("authority", 1.0);
+    let rates = test_rates();
+    let mut truths = Vec::new();
+    let answer = |s: &ActuatorState| Some(approved(s.header.step + 1, &rates));
+    let a = run.states(6, &mut truths, answer);
+    assert!(a[1..].iter().all(executed));
+    // Every executing state says which verdict ran, with its rates.
+    for s in &a[1..] {
+        assert_ne!(s.executed_verdict, 0, "step {}", s.header.step);
+        assert_eq!(
+            &s.executed_rates_mps[..AXES],
+            &rates[..],
+            "step {}",
+            s.header.step
+        );
+        assert_eq!((s.latched, s.foreign_verdicts), (0, 0));
+    }
+    assert_eq!(a[0].executed_rates_mps, [0.0; 48]);
+
+    // The supervisor's publisher goes; "rogue" takes the slot with approved verdicts for
+    // every step: refused on every sample, counted, logged once, and nothing moves.
+    run.verdicts_from("rogue");
+    let b = run.states(8, &mut truths, answer);
+    assert_holds(&run, &b, "foreign verdicts");
+    // (The first state may still run the supervisor's last verdict.)
+    assert!(b[1..].iter().all(|s| s.executed_verdict == 0));
+    let refused = b.last().unwrap().foreign_verdicts;
+    assert!(refused >= 6, "{refused} foreign verdicts counted");
+    let log = run.proxy.stderr();
+    let lines = log
+        .lines()
+        .filter(|l| l.contains("refused a verdict sample from node"))
+        .count();
+    assert!(log.contains("/rogue"), "{log}");
+    // Logged once, then as a count at most once a second (the 8 states take 2 s).
+    assert!(
+        lines <= 3,
+        "{lines} log lines for {refused} refusals:\n{log}"
+    );
+
+    // A supervisor again (a restarted one, its node named so): bound, executed.
+    run.verdicts_from("supervisor");
+    let c = run.states(8, &mut truths, answer);
+    let back = c.iter().position(executed).expect("executing again");
+    assert!(back <= 2, "resumed only after {back} states");
+    assert!(c[back..].iter().all(|s| s.executed_verdict != 0));
+    // The rogue's answer to the last of those states may have been refused too; nothing
+    // since.
+    let after = c[0].foreign_verdicts;
+    assert!(
+        (refused..=refused + 1).contains(&after),
+        "{after} after {refused}"
+    );
+    assert!(c.iter().all(|s| s.foreign_verdicts == after));
+}
+
+#[test]
+fn sigterm_to_the_proxy_and_the_emulator_at_once_stops_the_axes_before_the_emulator_exits() {
+    // A launcher that dies takes both down at once (their parent-death signal): the
+    // emulator serves the line until the proxy's DECEL_STOP has stopped every axis.
+    let mut run = Run::start("sigterm-both", 1.0);
+    let rates = test_rates();
+    let mut truths = Vec::new();
+    let s = run.states(6, &mut truths, |s| {
+        Some(approved(s.header.step + 1, &rates))
+    });
+    assert!(largest_change_pulses(&s[4], &s[5]) >= 5.0, "not moving");
+    run.signal(&run.proxy, libc::SIGTERM);
+    run.signal(&run.emulator, libc::SIGTERM);
+    for child in [&mut run.proxy, &mut run.emulator] {
+        let status = child.wait_timeout(Duration::from_secs(10));
+        assert_eq!(
+            status.and_then(|s| s.code()),
+            Some(0),
+            "{}: {}",
+            child.name(),
+            child.stderr()
+        );
+    }
+    let out = run.emulator.stdout_lines();
+    let stopped = out
+        .iter()
+        .position(|l| l.starts_with("rig_emulator: stopped"))
+        .unwrap_or_else(|| panic!("no stop line: {out:?}"));
+    assert!(
+        out[stopped].contains("watchdog stops 0"),
+        "{}",
+        out[stopped]
+    );
+    let truth = &out[stopped + 1];
+    let field = |key: &str| -> Vec<u16> {
+        truth
+            .split_whitespace()
+            .find_map(|w| w.strip_prefix(key))
+            .unwrap_or_else(|| panic!("no {key} in {truth}"))
+            .split(',')
+            .map(|x| x.parse().unwrap())
+            .collect()
+    };
+    // Standing, stopped by the proxy's command (stop cause 2), none by the watchdog (6).
+    assert_eq!(field("motion_states="), vec![0; AXES], "{truth}");
+    assert_eq!(field("stop_causes="), vec![2; AXES], "{truth}");
 }

@@ -125,8 +125,10 @@ mod process {
     /// the supervisor's verdicts and status and to the estop event.
     pub struct Peer {
         _node: IpcNode,
+        _proxy: IpcNode,
+        simulator: IpcNode,
         pub states: ContractPublisher<ActuatorState>,
-        pub rates: ContractPublisher<JointRates>,
+        rates: Option<ContractPublisher<JointRates>>,
         pub control: ContractPublisher<Control>,
         verdicts: ContractSubscriber<Verdict>,
         statuses: ContractSubscriber<SupervisorStatus>,
@@ -154,9 +156,15 @@ mod process {
         pub fn new(run: &Run) -> Self {
             set_log_level_from_env_or(LogLevel::Error);
             let node = IpcNode::create(&run.config, "test").expect("node");
+            // The supervisor takes states from the proxy's node and commands from the
+            // simulator's only.
+            let proxy = IpcNode::create(&run.config, "actuator_proxy").expect("node");
+            let simulator = IpcNode::create(&run.config, "simulator").expect("node");
             Self {
-                states: node.publisher().expect("state publisher"),
-                rates: node.publisher().expect("rates publisher"),
+                states: proxy.publisher().expect("state publisher"),
+                rates: Some(simulator.publisher().expect("rates publisher")),
+                _proxy: proxy,
+                simulator,
                 control: node.publisher().expect("control publisher"),
                 verdicts: node.subscriber().expect("verdict subscriber"),
                 statuses: node.subscriber().expect("status subscriber"),
@@ -207,10 +215,23 @@ mod process {
             }
         }
 
+        /// The simulator's publisher (see [`Peer::commands_from`]).
+        pub fn rates(&mut self) -> &mut ContractPublisher<JointRates> {
+            self.rates.as_mut().expect("a commands publisher")
+        }
+
+        /// The commands from now on come from a node named `name`: the service admits one
+        /// publisher, so the present one goes first.
+        pub fn commands_from(&mut self, run: &Run, name: &str) {
+            self.rates = None;
+            self.simulator = IpcNode::create(&run.config, name).expect("node");
+            self.rates = Some(self.simulator.publisher().expect("rates publisher"));
+        }
+
         /// Publishes `c` and returns the verdict for it.
         pub fn judge(&mut self, c: &JointRates, sup: &Supervisor) -> Verdict {
             let sent = Instant::now();
-            let sequence = self.rates.publish(c).expect("publish rates").sequence;
+            let sequence = self.rates().publish(c).expect("publish rates").sequence;
             let step = c.header.step;
             let found = |s: &Seen| {
                 s.verdicts
@@ -259,6 +280,9 @@ mod process {
         pub step: u64,
         pub lengths: [f64; N],
         pub executing: [f64; N],
+        /// The sequence number of the verdict executing (0: none), reported in the state as
+        /// the proxy does.
+        pub executing_verdict: u64,
     }
 
     impl Plant {
@@ -267,6 +291,7 @@ mod process {
                 step: 1,
                 lengths: [0.51; N],
                 executing: [0.0; N],
+                executing_verdict: 0,
             }
         }
 
@@ -275,7 +300,9 @@ mod process {
             for i in 0..N {
                 s.lengths_m[i] = self.lengths[i] + offset[i];
                 s.axis_status[i] = (AxisStatus::ENABLED | AxisStatus::MOVING).bits();
+                s.executed_rates_mps[i] = self.executing[i];
             }
+            s.executed_verdict = self.executing_verdict;
             s
         }
 
@@ -306,8 +333,10 @@ mod process {
                 Ok(VerdictKind::Approved | VerdictKind::Scaled)
             );
             self.executing = [0.0; N];
+            self.executing_verdict = 0;
             if executes && verdict.header.step == self.step {
                 self.executing.copy_from_slice(&verdict.rates_mps[..N]);
+                self.executing_verdict = verdict.header.sequence;
             }
         }
     }
@@ -391,8 +420,8 @@ fn process_supervisor_judges_latches_resets_and_notices_silence() {
     let mut bad = plant.command([0.3 * v0; N]);
     bad.rates_mps[2] = f64::NAN;
     bad.header.sequence = u64::MAX;
-    peer.rates.publisher().send_copy(bad).expect("raw send");
-    peer.rates.heartbeat().expect("notify");
+    peer.rates().publisher().send_copy(bad).expect("raw send");
+    peer.rates().heartbeat().expect("notify");
     let due = plant.step + 1;
     assert!(
         peer.wait_for(Duration::from_secs(10), |s| s
@@ -623,4 +652,81 @@ fn process_supervisor_stops_cleanly_on_sigterm_and_refuses_bad_input() {
     assert_eq!(code, Some(2));
     let (code, _) = bad(&["--help"]);
     assert_eq!(code, Some(0));
+}
+
+#[test]
+fn process_supervisor_judges_only_its_simulator_and_checks_what_the_proxy_ran() {
+    use process::*;
+    use std::time::Duration;
+
+    let run = process::Run::new("authority");
+    let mut peer = Peer::new(&run);
+    let sup = process::Supervisor::spawn(&run);
+    peer.status_where(&sup, "mode starting", |s| {
+        mode(s) == SupervisorMode::Starting
+    });
+    let v0 = rated();
+    let mut plant = Plant::new();
+    peer.states.publish(&plant.state([0.0; N])).unwrap();
+    // Two approved steps from the simulator; the plant reports the verdict it ran, which is
+    // the supervisor's: nothing to object to.
+    for _ in 0..2 {
+        let v = peer.judge(&plant.command([0.5 * v0; N]), &sup);
+        assert_eq!(kind_reasons(&v), (VerdictKind::Approved, Reasons::EMPTY));
+        plant.boundary(&v);
+        peer.states.publish(&plant.state([0.0; N])).unwrap();
+    }
+    let s = peer.status_where(&sup, "mode running", |s| mode(s) == SupervisorMode::Running);
+    assert_eq!(s.foreign_samples, 0);
+
+    // The simulator's publisher goes; a process named "rogue" takes the slot and publishes
+    // a command the checks would approve: refused, counted, shown, no verdict for it.
+    peer.commands_from(&run, "rogue");
+    let c = plant.command([0.5 * v0; N]);
+    let sequence = peer.rates().publish(&c).unwrap().sequence;
+    let s = peer.status_where(&sup, "a refused foreign command", |s| {
+        s.foreign_samples >= 1
+    });
+    assert!(
+        s.last_reasons()
+            .unwrap()
+            .contains(Reasons::FOREIGN_PUBLISHER),
+        "{:?}",
+        s.last_reasons()
+    );
+    assert!(
+        !peer.wait_for(Duration::from_secs(1), |seen| seen.verdicts.iter().any(
+            |v| v.header.step == c.header.step && v.command_sequence == sequence
+        )),
+        "a verdict for the rogue's command"
+    );
+    let stderr = sup.stderr();
+    assert!(
+        stderr.contains("refused a joint_rates sample from node") && stderr.contains("/rogue"),
+        "{stderr}"
+    );
+    // A simulator again (its node named so), for the next step (the one due got a
+    // no_command verdict meanwhile): judged again.
+    peer.commands_from(&run, "simulator");
+    plant.boundary(&Verdict::new(
+        plant.step + 1,
+        0,
+        N as u32,
+        VerdictKind::Held,
+        Reasons::NO_COMMAND,
+    ));
+    peer.states.publish(&plant.state([0.0; N])).unwrap();
+    let v = peer.judge(&plant.command([0.5 * v0; N]), &sup);
+    assert_eq!(v.kind(), Ok(VerdictKind::Approved));
+    plant.boundary(&v);
+
+    // The proxy reports having run a verdict this supervisor never gave (another sequence):
+    // an emergency stop that says so.
+    let mut state = plant.state([0.0; N]);
+    state.executed_verdict = 9_999;
+    peer.states.publish(&state).unwrap();
+    let s = peer.status_where(&sup, "an emergency stop for a foreign verdict", |s| {
+        mode(s) == SupervisorMode::EmergencyStop
+    });
+    assert_eq!(s.latched_faults, Reasons::FOREIGN_PUBLISHER.bits());
 }

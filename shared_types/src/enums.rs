@@ -87,6 +87,8 @@ contract_enum! {
         RunInfo = 7 => "run_info",
         /// [`crate::FaultRequest`]
         FaultRequest = 8 => "fault_request",
+        /// [`crate::SimulatorCheckpoint`]
+        SimulatorCheckpoint = 9 => "simulator_checkpoint",
     }
 }
 
@@ -133,6 +135,24 @@ contract_enum! {
         Docked = 4 => "docked",
         /// The scenario gave up (workspace left, singular, ...).
         Aborted = 5 => "aborted",
+    }
+}
+
+contract_enum! {
+    /// How a scenario ended ([`crate::SimulatorCheckpoint::outcome`]; 0 there: not yet).
+    RunOutcome {
+        /// Every port reached within tolerance.
+        Docked = 1 => "docked",
+        /// The self-motion pattern ran its full duration.
+        PatternCompleted = 2 => "pattern-completed",
+        /// The task Jacobian stayed singular.
+        Singular = 3 => "singular",
+        /// The error stopped shrinking: out of reach.
+        Unreachable = 4 => "unreachable",
+        /// The error stopped shrinking with actuators at their stroke limits.
+        Limit = 5 => "limit",
+        /// The scenario's time limit passed.
+        Timeout = 6 => "timeout",
     }
 }
 
@@ -431,5 +451,14 @@ contract_bits! {
         OPERATOR_ESTOP = 16 => "operator_estop",
         /// Held because faults are latched and no reset came yet.
         LATCHED = 17 => "latched",
+        /// A sample from a process that does not hold the role was refused (a verdict not
+        /// from the supervisor, a command not from the simulator, a state not from the
+        /// proxy).
+        FOREIGN_PUBLISHER = 18 => "foreign_publisher",
+        /// A latch held the run for longer than `supervisor.latch_timeout_s`: the run ends.
+        LATCH_TIMEOUT = 19 => "latch_timeout",
+        /// The supervisor started into a run already in motion (a restart): latched until an
+        /// operator's reset.
+        RESTARTED = 20 => "restarted",
     }
 }

@@ -4,7 +4,8 @@
 //! Everything a process must agree on with its peers lives here:
 //!
 //! - the payloads ([`ActuatorState`], [`JointRates`], [`Verdict`], [`SupervisorStatus`],
-//!   [`GroundTruth`], [`Control`]): fixed-size `#[repr(C)]` structs without pointers and without
+//!   [`GroundTruth`], [`Control`], and the simulator's [`SimulatorCheckpoint`] on a blackboard):
+//!   fixed-size `#[repr(C)]` structs without pointers and without
 //!   implicit padding (checked at compile time by `PlainOldDataWithoutPadding`), deriving
 //!   iceoryx2's `ZeroCopySend` with an explicit, versioned-by-contract type name;
 //! - the [`Header`] every payload starts with, carrying [`CONTRACT_VERSION`];
@@ -40,15 +41,15 @@ pub mod transport;
 
 pub use enums::{
     AxisStatus, BusKind, ControlCommand, FaultKind, FaultOutcome, Notification, PayloadId, Reasons,
-    RunState, ScenarioStage, SupervisorMode, VerdictKind,
+    RunOutcome, RunState, ScenarioStage, SupervisorMode, VerdictKind,
 };
 pub use error::ContractError;
 pub use header::Header;
 pub use names::{Prefix, PrefixError, ServiceId, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV};
 pub use payloads::{
     text_of, write_text, ActuatorState, BusHealth, Control, EmulatorFaults, FaultRequest,
-    GroundTruth, JointRates, Payload, RunInfo, StepCounters, SupervisorStatus, Verdict, MAX_UNITS,
-    TASK_DIM,
+    GroundTruth, JointRates, Payload, RunInfo, SimulatorCheckpoint, StepCounters, SupervisorStatus,
+    Verdict, MAX_UNITS, TASK_DIM,
 };
 pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 
@@ -57,7 +58,7 @@ pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 /// version refuses the payloads (and fails to open the services).
 ///
 /// Bump it on any change of a payload's layout or meaning, of a service name or of a QoS value.
-pub const CONTRACT_VERSION: u32 = 2;
+pub const CONTRACT_VERSION: u32 = 3;
 
 /// The service attribute key that carries [`CONTRACT_VERSION`] (as decimal text).
 pub const CONTRACT_VERSION_ATTRIBUTE: &str = "vgt.contract_version";

@@ -153,10 +153,15 @@ pub enum ServiceId {
     RunInfo,
     /// `{prefix}/fault_request`: [`crate::FaultRequest`], tools (`vgt inject`) → launcher.
     FaultRequest,
+    /// `{prefix}/simulator_checkpoint`: an iceoryx2 *blackboard* (not publish-subscribe, not
+    /// in [`ServiceId::ALL`]) holding the simulator's [`crate::SimulatorCheckpoint`]; the
+    /// supervisor and the proxy keep it open, so it outlives a simulator that dies.
+    SimulatorCheckpoint,
 }
 
 impl ServiceId {
-    /// Every service.
+    /// Every publish-subscribe and event service (the blackboard
+    /// [`ServiceId::SimulatorCheckpoint`] is not one).
     pub const ALL: [ServiceId; 9] = [
         Self::ActuatorState,
         Self::JointRates,
@@ -181,6 +186,7 @@ impl ServiceId {
             Self::EmergencyStop => "estop",
             Self::RunInfo => "run_info",
             Self::FaultRequest => "fault_request",
+            Self::SimulatorCheckpoint => "simulator_checkpoint",
         }
     }
 

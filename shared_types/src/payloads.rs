@@ -16,9 +16,9 @@ use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zeroable::Zeroable;
 
 use crate::{
-    AxisStatus, ContractError, ControlCommand, Header, PayloadId, Reasons, ScenarioStage,
-    ServiceId, SupervisorMode, VerdictKind, AXES_PER_BAY, MAX_AXES, MAX_BAYS, MAX_NODES,
-    NODES_PER_PLANE,
+    AxisStatus, ContractError, ControlCommand, Header, PayloadId, Reasons, RunOutcome,
+    ScenarioStage, ServiceId, SupervisorMode, VerdictKind, AXES_PER_BAY, MAX_AXES, MAX_BAYS,
+    MAX_NODES, NODES_PER_PLANE,
 };
 
 /// Number of task-space error components in [`JointRates::task_error`]: the docking plane
@@ -252,7 +252,8 @@ impl StepCounters {
     }
 }
 
-/// The measured actuator state, published by the actuator proxy once per step.
+/// The measured actuator state, published by the actuator proxy once per step, with what it
+/// executed in that step and what it has latched.
 ///
 /// `header.step` is the step being executed when the lengths were read.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Zeroable, PlainOldDataWithoutPadding)]
@@ -263,11 +264,23 @@ pub struct ActuatorState {
     pub header: Header,
     /// Driven axes in use: 3 per bay, `3..=48`, a multiple of 3.
     pub axis_count: u32,
-    /// Explicit padding, zero.
-    pub _reserved: u32,
+    /// What the proxy has latched ([`Reasons`] bits, raw): `bus_fault` / `axis_fault` (plus
+    /// `following_error`) for a bus or drive fault, `operator_estop` for an emergency stop;
+    /// empty when nothing is. Cleared by a reset (or, for a line outage or a drive watchdog
+    /// stop, by itself).
+    pub latched: u32,
+    /// `header.sequence` of the supervisor's verdict executed in this step; 0 when the axes
+    /// held.
+    pub executed_verdict: u64,
+    /// Verdict samples the proxy refused since it started because they did not come from
+    /// the supervisor it is bound to.
+    pub foreign_verdicts: u64,
     /// Measured actuator (active batten) lengths in m, axis order `3 (k-1) + j` for actuator
     /// j of bay k (`docs/model.md`); positive.
     pub lengths_m: [f64; MAX_AXES],
+    /// The rates the proxy released in this step, m/s (the executed verdict's); all zero
+    /// when it held. The simulator predicts from these, not from any verdict.
+    pub executed_rates_mps: [f64; MAX_AXES],
     /// Per-axis [`AxisStatus`] bits (raw).
     pub axis_status: [u32; MAX_AXES],
     /// Bus health counters.
@@ -284,8 +297,11 @@ impl ActuatorState {
         Self {
             header: Header::new(PayloadId::ActuatorState, step, stamp_ns),
             axis_count,
-            _reserved: 0,
+            latched: 0,
+            executed_verdict: 0,
+            foreign_verdicts: 0,
             lengths_m: [0.0; MAX_AXES],
+            executed_rates_mps: [0.0; MAX_AXES],
             axis_status: [0; MAX_AXES],
             bus: BusHealth {
                 frames_sent: 0,
@@ -314,6 +330,16 @@ impl ActuatorState {
         &self.lengths_m[..clamp_count(self.axis_count, MAX_AXES)]
     }
 
+    /// The used executed rates (clamped).
+    pub fn executed_rates(&self) -> &[f64] {
+        &self.executed_rates_mps[..clamp_count(self.axis_count, MAX_AXES)]
+    }
+
+    /// What the proxy has latched, checked.
+    pub const fn latched(&self) -> Result<Reasons, ContractError> {
+        Reasons::from_raw(self.latched)
+    }
+
     /// The status of axis `i`, checked.
     pub fn status(&self, i: usize) -> Result<AxisStatus, ContractError> {
         match self.axis_status.get(i) {
@@ -329,8 +355,14 @@ impl ActuatorState {
 
     fn validate_body(&self) -> Result<(), ContractError> {
         let n = check_axis_count(self.axis_count)?;
-        check_reserved("_reserved", self._reserved)?;
+        self.latched()?;
         check_f64s("lengths_m", &self.lengths_m, n, positive)?;
+        check_f64s("executed_rates_mps", &self.executed_rates_mps, n, any)?;
+        if self.executed_verdict == 0 && self.executed_rates_mps.iter().any(|&r| r != 0.0) {
+            return Err(ContractError::Inconsistent {
+                what: "executed rates without an executed verdict",
+            });
+        }
         for (i, &raw) in self.axis_status.iter().enumerate() {
             AxisStatus::from_raw(raw)?;
             if i >= n && raw != 0 {
@@ -577,12 +609,14 @@ pub struct SupervisorStatus {
     pub header: Header,
     /// The [`SupervisorMode`] (raw).
     pub mode: u32,
-    /// Latched faults, [`Reasons`] bits (raw); cleared only by a reset.
+    /// Every latch of the run, [`Reasons`] bits (raw): the supervisor's own (cleared only by
+    /// a reset) and the proxy's (`proxy_latched`).
     pub latched_faults: u32,
     /// The last verdict's [`Reasons`] bits (raw).
     pub last_reasons: u32,
-    /// Explicit padding, zero.
-    pub _reserved: u32,
+    /// The part of `latched_faults` that the actuator proxy latched (as its latest state
+    /// says), [`Reasons`] bits (raw); it clears when the proxy's latch does.
+    pub proxy_latched: u32,
     /// Commands checked.
     pub commands_checked: u64,
     /// Verdicts approved.
@@ -601,6 +635,11 @@ pub struct SupervisorStatus {
     pub contract_violations: u64,
     /// Resets accepted.
     pub resets: u64,
+    /// Samples the supervisor refused because they did not come from the process of the role
+    /// (commands not from its simulator, states not from its proxy).
+    pub foreign_samples: u64,
+    /// Verdicts the proxy refused as foreign, as its latest state says.
+    pub proxy_foreign_verdicts: u64,
 }
 
 impl_payload!(SupervisorStatus, SupervisorStatus, "vgt::SupervisorStatus");
@@ -613,7 +652,7 @@ impl SupervisorStatus {
             mode: mode.raw(),
             latched_faults: 0,
             last_reasons: 0,
-            _reserved: 0,
+            proxy_latched: 0,
             commands_checked: 0,
             approved: 0,
             scaled: 0,
@@ -623,6 +662,8 @@ impl SupervisorStatus {
             missed_deadlines_proxy: 0,
             contract_violations: 0,
             resets: 0,
+            foreign_samples: 0,
+            proxy_foreign_verdicts: 0,
         }
     }
 
@@ -641,6 +682,11 @@ impl SupervisorStatus {
         Reasons::from_raw(self.last_reasons)
     }
 
+    /// The proxy's part of the latched faults, checked.
+    pub const fn proxy_latched(&self) -> Result<Reasons, ContractError> {
+        Reasons::from_raw(self.proxy_latched)
+    }
+
     /// Missed deadlines of both peers.
     pub const fn missed_deadlines(&self) -> u64 {
         self.missed_deadlines_simulator
@@ -651,7 +697,11 @@ impl SupervisorStatus {
         let mode = self.mode()?;
         let latched = self.latched_faults()?;
         self.last_reasons()?;
-        check_reserved("_reserved", self._reserved)?;
+        if !latched.contains(self.proxy_latched()?) {
+            return Err(ContractError::Inconsistent {
+                what: "the proxy's latch is not among the latched faults",
+            });
+        }
         if mode == SupervisorMode::EmergencyStop && latched.is_empty() {
             return Err(ContractError::Inconsistent {
                 what: "emergency-stop mode without a latched fault",
@@ -764,6 +814,11 @@ pub struct Control {
     pub command: u32,
     /// The requesting process' id (informative, for logs).
     pub origin_pid: u32,
+    /// Why ([`Reasons`] bits, raw): for a shutdown that ends the run on a fault, the fault
+    /// (e.g. `latch_timeout` + the latch's reasons); 0 for an operator's request.
+    pub reasons: u32,
+    /// Explicit padding, zero.
+    pub _reserved: u32,
 }
 
 impl_payload!(Control, Control, "vgt::Control");
@@ -775,7 +830,14 @@ impl Control {
             header: Header::new(PayloadId::Control, step, stamp_ns),
             command: command.raw(),
             origin_pid,
+            reasons: 0,
+            _reserved: 0,
         }
+    }
+
+    /// The reasons, checked.
+    pub const fn reasons(&self) -> Result<Reasons, ContractError> {
+        Reasons::from_raw(self.reasons)
     }
 
     /// The command, checked.
@@ -784,7 +846,132 @@ impl Control {
     }
 
     fn validate_body(&self) -> Result<(), ContractError> {
-        self.command().map(|_| ())
+        self.command()?;
+        self.reasons()?;
+        check_reserved("_reserved", self._reserved)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// SimulatorCheckpoint
+
+/// What a restarted simulator needs to go on where the last one stopped: the controller's
+/// model of the structure (lengths and the free endplane's attitude estimate, which no
+/// sensor measures) and its progress through the scenario. Kept on the blackboard
+/// [`ServiceId::SimulatorCheckpoint`], written after every step.
+///
+/// `header.step` is the actuator state step the model was last advanced from.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Zeroable, PlainOldDataWithoutPadding)]
+#[type_name("vgt::SimulatorCheckpoint")]
+#[repr(C)]
+pub struct SimulatorCheckpoint {
+    /// Header (`payload` = [`PayloadId::SimulatorCheckpoint`]).
+    pub header: Header,
+    /// Driven axes in use: `3..=48`, a multiple of 3.
+    pub axis_count: u32,
+    /// The scenario's [`ScenarioStage`] (raw): approach, docking, docked or aborted.
+    pub stage: u32,
+    /// Which scenario (a hash of its name and file, `simulator`): a checkpoint of another
+    /// scenario is never resumed.
+    pub scenario_id: u64,
+    /// Control steps the controller has planned (its clock: `steps x period_s`).
+    pub controller_steps: u64,
+    /// Consecutive stage-2 steps below the scenario's singular threshold.
+    pub singular_steps: u32,
+    /// How the scenario ended ([`RunOutcome`], raw); 0 while it runs.
+    pub outcome: u32,
+    /// The free endplane's attitude estimate, a unit quaternion (w, x, y, z).
+    pub attitude: [f64; 4],
+    /// The structure's centre of mass in the inertial frame, m (fixed since the start).
+    pub centre_m: [f64; 3],
+    /// The best error metric so far (m + rad); `f64::MAX` before the first.
+    pub progress_best: f64,
+    /// When it was reached, s of controller time.
+    pub progress_at_s: f64,
+    /// The lengths the model stands at, m (positive).
+    pub model_lengths_m: [f64; MAX_AXES],
+    /// The lengths the scenario started from, m (positive): the resumed controller plans
+    /// and holds exactly what the first one did from them.
+    pub start_lengths_m: [f64; MAX_AXES],
+}
+
+impl_payload!(
+    SimulatorCheckpoint,
+    SimulatorCheckpoint,
+    "vgt::SimulatorCheckpoint"
+);
+
+impl SimulatorCheckpoint {
+    /// An empty checkpoint (what the blackboard holds before the first step): version 0, so
+    /// it never validates.
+    pub const EMPTY: Self = Self {
+        header: Header {
+            version: 0,
+            payload: 0,
+            sequence: 0,
+            step: 0,
+            stamp_ns: 0,
+        },
+        axis_count: 0,
+        stage: 0,
+        scenario_id: 0,
+        controller_steps: 0,
+        singular_steps: 0,
+        outcome: 0,
+        attitude: [0.0; 4],
+        centre_m: [0.0; 3],
+        progress_best: 0.0,
+        progress_at_s: 0.0,
+        model_lengths_m: [0.0; MAX_AXES],
+        start_lengths_m: [0.0; MAX_AXES],
+    };
+
+    /// A checkpoint of `axis_count` axes at the identity attitude, with a current-version
+    /// header.
+    pub const fn new(step: u64, stamp_ns: u64, axis_count: u32) -> Self {
+        Self {
+            header: Header::new(PayloadId::SimulatorCheckpoint, step, stamp_ns),
+            axis_count,
+            stage: ScenarioStage::Approach.raw(),
+            attitude: [1.0, 0.0, 0.0, 0.0],
+            progress_best: f64::MAX,
+            ..Self::EMPTY
+        }
+    }
+
+    /// The stage, checked.
+    pub const fn stage(&self) -> Result<ScenarioStage, ContractError> {
+        ScenarioStage::from_raw(self.stage)
+    }
+
+    /// How the scenario ended, checked (`None` while it runs).
+    pub const fn outcome(&self) -> Result<Option<RunOutcome>, ContractError> {
+        if self.outcome == 0 {
+            return Ok(None);
+        }
+        match RunOutcome::from_raw(self.outcome) {
+            Ok(o) => Ok(Some(o)),
+            Err(e) => Err(e),
+        }
+    }
+
+    fn validate_body(&self) -> Result<(), ContractError> {
+        let n = check_axis_count(self.axis_count)?;
+        self.stage()?;
+        self.outcome()?;
+        check_f64s("attitude", &self.attitude, 4, any)?;
+        let norm = self.attitude.iter().map(|a| a * a).sum::<f64>();
+        if (norm - 1.0).abs() > 1e-6 {
+            return Err(ContractError::OutOfRange {
+                field: "attitude",
+                index: 0,
+            });
+        }
+        check_f64s("centre_m", &self.centre_m, 3, any)?;
+        check_scalar("progress_best", self.progress_best, non_negative)?;
+        check_scalar("progress_at_s", self.progress_at_s, non_negative)?;
+        check_f64s("model_lengths_m", &self.model_lengths_m, n, positive)?;
+        check_f64s("start_lengths_m", &self.start_lengths_m, n, positive)
     }
 }
 
@@ -810,9 +997,9 @@ assert_layout!(StepCounters, size = 72, align = 8, {
     steps @ 0, executed @ 8, held @ 16, hold_episodes @ 24, missed_deadlines @ 32,
     overruns @ 40, skipped @ 48, max_bus_cycle_ns @ 56, bus_cycle_ns @ 64,
 });
-assert_layout!(ActuatorState, size = 736, align = 8, {
-    header @ 0, axis_count @ 32, _reserved @ 36, lengths_m @ 40, axis_status @ 424, bus @ 616,
-    counters @ 664,
+assert_layout!(ActuatorState, size = 1136, align = 8, {
+    header @ 0, axis_count @ 32, latched @ 36, executed_verdict @ 40, foreign_verdicts @ 48,
+    lengths_m @ 56, executed_rates_mps @ 440, axis_status @ 824, bus @ 1016, counters @ 1064,
 });
 assert_layout!(JointRates, size = 888, align = 8, {
     header @ 0, axis_count @ 32, stage @ 36, source_step @ 40, period_s @ 48, rates_mps @ 56,
@@ -823,17 +1010,22 @@ assert_layout!(Verdict, size = 448, align = 8, {
     header @ 0, kind @ 32, reasons @ 36, axis_count @ 40, _reserved @ 44,
     command_sequence @ 48, scale @ 56, rates_mps @ 64,
 });
-assert_layout!(SupervisorStatus, size = 120, align = 8, {
-    header @ 0, mode @ 32, latched_faults @ 36, last_reasons @ 40, _reserved @ 44,
+assert_layout!(SupervisorStatus, size = 136, align = 8, {
+    header @ 0, mode @ 32, latched_faults @ 36, last_reasons @ 40, proxy_latched @ 44,
     commands_checked @ 48, approved @ 56, scaled @ 64, held @ 72, emergency_stops @ 80,
     missed_deadlines_simulator @ 88, missed_deadlines_proxy @ 96, contract_violations @ 104,
-    resets @ 112,
+    resets @ 112, foreign_samples @ 120, proxy_foreign_verdicts @ 128,
 });
 assert_layout!(GroundTruth, size = 2424, align = 8, {
     header @ 0, node_count @ 32, _reserved @ 36, time_s @ 40, nodes_m @ 48,
 });
-assert_layout!(Control, size = 40, align = 8, {
-    header @ 0, command @ 32, origin_pid @ 36,
+assert_layout!(Control, size = 48, align = 8, {
+    header @ 0, command @ 32, origin_pid @ 36, reasons @ 40, _reserved @ 44,
+});
+assert_layout!(SimulatorCheckpoint, size = 904, align = 8, {
+    header @ 0, axis_count @ 32, stage @ 36, scenario_id @ 40, controller_steps @ 48,
+    singular_steps @ 56, outcome @ 60, attitude @ 64, centre_m @ 96, progress_best @ 120,
+    progress_at_s @ 128, model_lengths_m @ 136, start_lengths_m @ 520,
 });
 
 mod run;

@@ -101,9 +101,12 @@ const fn sporadic(
     }
 }
 
-/// A periodic service's: two publishers, eight subscribers.
+/// A periodic service's: exactly one publisher, the process of its role (a second process
+/// cannot even create a publisher on it: iceoryx2 refuses it at open, and a subscriber checks
+/// every sample's origin besides: `transport`, docs/ipc.md "Who may publish"), eight
+/// subscribers.
 const fn periodic(history_size: usize, subscriber_max_buffer_size: usize) -> PubSubQos {
-    sporadic(2, 8, history_size, subscriber_max_buffer_size)
+    sporadic(1, 8, history_size, subscriber_max_buffer_size)
 }
 
 pub(crate) const fn pubsub(service: ServiceId) -> Option<PubSubQos> {
@@ -122,7 +125,7 @@ pub(crate) const fn pubsub(service: ServiceId) -> Option<PubSubQos> {
         // Any tool may ask; only the launcher (which owns the emulator's input) listens. A
         // fault is never replayed to a late joiner.
         ServiceId::FaultRequest => Some(sporadic(8, 4, 0, 8)),
-        ServiceId::EmergencyStop => None,
+        ServiceId::EmergencyStop | ServiceId::SimulatorCheckpoint => None,
     }
 }
 
@@ -131,8 +134,8 @@ pub(crate) const fn event(service: ServiceId) -> EventQos {
         ServiceId::ActuatorState
         | ServiceId::JointRates
         | ServiceId::Verdict
-        | ServiceId::SupervisorStatus => (2, 8, Deadline::Periods(DEADLINE_PERIODS)),
-        ServiceId::GroundTruth => (2, 8, Deadline::None),
+        | ServiceId::SupervisorStatus => (1, 8, Deadline::Periods(DEADLINE_PERIODS)),
+        ServiceId::GroundTruth | ServiceId::SimulatorCheckpoint => (1, 8, Deadline::None),
         ServiceId::Control => (8, 4, Deadline::None),
         ServiceId::EmergencyStop => (8, 8, Deadline::None),
         // Sporadic: no deadline, so a tool opens them whatever the run's period.

@@ -139,40 +139,55 @@ fn layout_matches_docs() {
             size_of::<FaultRequest>(),
             align_of::<FaultRequest>(),
         ),
+        (
+            "SimulatorCheckpoint",
+            size_of::<SimulatorCheckpoint>(),
+            align_of::<SimulatorCheckpoint>(),
+        ),
     ];
     let expected: &[(&str, usize, usize)] = &[
         ("Header", 32, 8),
         ("BusHealth", 48, 8),
         ("StepCounters", 72, 8),
-        ("ActuatorState", 736, 8),
+        ("ActuatorState", 1136, 8),
         ("JointRates", 888, 8),
         ("Verdict", 448, 8),
-        ("SupervisorStatus", 120, 8),
+        ("SupervisorStatus", 136, 8),
         ("GroundTruth", 2424, 8),
-        ("Control", 40, 8),
+        ("Control", 48, 8),
         ("EmulatorFaults", 56, 8),
         ("RunInfo", 952, 8),
         ("FaultRequest", 72, 8),
+        ("SimulatorCheckpoint", 904, 8),
     ];
     assert_eq!(table, expected);
 
-    assert_eq!(offset_of!(ActuatorState, lengths_m), 40);
-    assert_eq!(offset_of!(ActuatorState, axis_status), 424);
-    assert_eq!(offset_of!(ActuatorState, bus), 616);
-    assert_eq!(offset_of!(ActuatorState, counters), 664);
+    assert_eq!(offset_of!(ActuatorState, latched), 36);
+    assert_eq!(offset_of!(ActuatorState, executed_verdict), 40);
+    assert_eq!(offset_of!(ActuatorState, lengths_m), 56);
+    assert_eq!(offset_of!(ActuatorState, executed_rates_mps), 440);
+    assert_eq!(offset_of!(ActuatorState, axis_status), 824);
+    assert_eq!(offset_of!(ActuatorState, bus), 1016);
+    assert_eq!(offset_of!(ActuatorState, counters), 1064);
     assert_eq!(offset_of!(JointRates, rates_mps), 56);
     assert_eq!(offset_of!(JointRates, predicted_lengths_m), 440);
     assert_eq!(offset_of!(JointRates, task_error), 824);
     assert_eq!(offset_of!(JointRates, manipulability), 880);
     assert_eq!(offset_of!(Verdict, scale), 56);
     assert_eq!(offset_of!(Verdict, rates_mps), 64);
+    assert_eq!(offset_of!(SupervisorStatus, proxy_latched), 44);
     assert_eq!(offset_of!(SupervisorStatus, resets), 112);
+    assert_eq!(offset_of!(SupervisorStatus, proxy_foreign_verdicts), 128);
     assert_eq!(offset_of!(GroundTruth, nodes_m), 48);
     assert_eq!(offset_of!(Control, origin_pid), 36);
     assert_eq!(offset_of!(RunInfo, faults), 128);
     assert_eq!(offset_of!(RunInfo, scenario), 184);
     assert_eq!(offset_of!(RunInfo, software), 920);
     assert_eq!(offset_of!(FaultRequest, amount), 64);
+    assert_eq!(offset_of!(Control, reasons), 40);
+    assert_eq!(offset_of!(SimulatorCheckpoint, attitude), 64);
+    assert_eq!(offset_of!(SimulatorCheckpoint, model_lengths_m), 136);
+    assert_eq!(offset_of!(SimulatorCheckpoint, start_lengths_m), 520);
     // Every payload starts with the header.
     assert_eq!(offset_of!(ActuatorState, header), 0);
     assert_eq!(offset_of!(JointRates, header), 0);
@@ -608,11 +623,56 @@ fn rejects_out_of_range_and_inconsistent_values() {
         })
     );
     let mut s = state();
-    s._reserved = 1;
+    s.latched = 1 << 31;
     assert!(matches!(
         s.validate(),
-        Err(ContractError::ReservedNotZero { .. })
+        Err(ContractError::UnknownBits { .. })
     ));
+    // Executed rates need the verdict they came from.
+    let mut s = state();
+    s.executed_rates_mps[0] = 1e-4;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::Inconsistent { .. })
+    ));
+    s.executed_verdict = 3;
+    assert_eq!(s.validate(), Ok(()));
+    s.executed_rates_mps[20] = 1e-4;
+    assert!(matches!(
+        s.validate(),
+        Err(ContractError::UnusedNotZero { .. })
+    ));
+    // The proxy's latch is among the latched faults.
+    let mut st = status();
+    st.proxy_latched = Reasons::BUS_FAULT.bits();
+    assert!(st.validate().is_err());
+    st.latched_faults = (Reasons::BUS_FAULT | Reasons::AXIS_FAULT).bits();
+    st.mode = SupervisorMode::Holding.raw();
+    assert_eq!(st.validate(), Ok(()));
+    let mut c = control();
+    c._reserved = 1;
+    assert!(c.validate().is_err());
+    let mut c = control();
+    c.reasons = (Reasons::LATCH_TIMEOUT | Reasons::BUS_FAULT).bits();
+    assert_eq!(c.validate(), Ok(()));
+    // The checkpoint: empty is never valid; a unit attitude, positive lengths.
+    assert!(SimulatorCheckpoint::EMPTY.validate().is_err());
+    let mut cp = SimulatorCheckpoint::new(5, 0, 12);
+    cp.model_lengths_m[..12].fill(0.5);
+    cp.start_lengths_m[..12].fill(0.51);
+    assert_eq!(cp.validate(), Ok(()));
+    assert_eq!(cp.outcome(), Ok(None));
+    let mut bad = cp;
+    bad.attitude = [1.0, 1.0, 0.0, 0.0];
+    assert!(bad.validate().is_err());
+    let mut bad = cp;
+    bad.outcome = 9;
+    assert!(bad.validate().is_err());
+    bad.outcome = RunOutcome::Docked.raw();
+    assert_eq!(bad.outcome(), Ok(Some(RunOutcome::Docked)));
+    let mut bad = cp;
+    bad.start_lengths_m[3] = 0.0;
+    assert!(bad.validate().is_err());
     let mut r = rates();
     r.period_s = 0.0;
     assert!(r.validate().is_err());
@@ -762,6 +822,18 @@ fn qos_is_coherent() {
             );
         }
     }
+    // One publisher (and one notifier) per role: a second process is refused at open.
+    for s in [
+        ServiceId::ActuatorState,
+        ServiceId::JointRates,
+        ServiceId::Verdict,
+        ServiceId::SupervisorStatus,
+    ] {
+        assert_eq!(s.pubsub_qos().unwrap().max_publishers, 1, "{s}");
+        assert_eq!(s.event_qos().max_notifiers, 1, "{s}");
+    }
+    assert!(ServiceId::SimulatorCheckpoint.pubsub_qos().is_none());
+    assert!(!ServiceId::ALL.contains(&ServiceId::SimulatorCheckpoint));
     assert!(ServiceId::Control.pubsub_qos().unwrap().max_publishers > 2);
     assert!(ServiceId::EmergencyStop.event_qos().max_notifiers > 2);
     assert!(ServiceId::EmergencyStop.pubsub_qos().is_none());

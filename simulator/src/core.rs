@@ -1,14 +1,20 @@
 //! One step ahead: while the actuators execute step k, plan step k+1.
 //!
-//! The lengths at the start of step k+1 are predicted as the measured lengths of step k
-//! plus what the approved command for step k does over the period; the controller plans
-//! step k+1 from them. Nothing here allocates after construction.
+//! The lengths at the start of step k+1 are predicted as the measured lengths of step k plus
+//! what the proxy says it executed in step k (its actuator state carries the released
+//! rates): never a verdict, which another process could have written and the proxy may not
+//! have run. The controller plans step k+1 from them. After every step [`SimulatorCore`]
+//! gives its checkpoint ([`SimulatorCore::checkpoint`]), from which a simulator started
+//! after this one died goes on ([`SimulatorCore::resume`]). Nothing here allocates after
+//! construction.
 
+use controller::control::resume::Snapshot;
 use controller::control::{ControlError, Controller, Outcome, Stage};
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use controller::MAX_JOINTS;
-use shared_types::{ActuatorState, JointRates, ScenarioStage, Verdict, VerdictKind};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use shared_types::{ActuatorState, JointRates, RunOutcome, ScenarioStage, SimulatorCheckpoint};
 
 /// Why a step could not be planned.
 #[derive(Debug, thiserror::Error)]
@@ -17,8 +23,8 @@ pub enum SimulatorError {
     Control(#[from] ControlError),
     #[error("actuator state has {got} axes, the rig {expected}")]
     AxisCount { expected: usize, got: usize },
-    #[error("actuator state for step {got} arrived after step {last}")]
-    OutOfOrder { last: u64, got: u64 },
+    #[error("the checkpoint is of another scenario or rig (scenario id {got:#x}, this one {expected:#x}, {axes} axes)")]
+    OtherRun { expected: u64, got: u64, axes: u32 },
 }
 
 /// The simulator's state between steps.
@@ -26,8 +32,10 @@ pub enum SimulatorError {
 pub struct SimulatorCore {
     rig: Rig,
     scenario: Scenario,
+    scenario_id: u64,
     controller: Option<Controller>,
     last_step: Option<u64>,
+    last_stage: ScenarioStage,
     outcome: Option<Outcome>,
 }
 
@@ -37,20 +45,66 @@ impl SimulatorCore {
         Self {
             rig: rig.clone(),
             scenario: scenario.clone(),
+            scenario_id: scenario_id(scenario),
             controller: None,
             last_step: None,
+            last_stage: ScenarioStage::Idle,
             outcome: None,
         }
     }
 
-    /// Plans step k+1 from the state of step k and the verdict that step k runs under (if
-    /// any reached the simulator). Returns the payload to publish.
+    /// A simulator that goes on from `checkpoint`, written by an earlier simulator of the
+    /// same scenario and rig (refused otherwise).
+    pub fn resume(
+        rig: &Rig,
+        scenario: &Scenario,
+        checkpoint: &SimulatorCheckpoint,
+    ) -> Result<Self, SimulatorError> {
+        let mut core = Self::new(rig, scenario);
+        let n = rig.actuator_count();
+        if checkpoint.scenario_id != core.scenario_id || checkpoint.axis_count as usize != n {
+            return Err(SimulatorError::OtherRun {
+                expected: core.scenario_id,
+                got: checkpoint.scenario_id,
+                axes: checkpoint.axis_count,
+            });
+        }
+        let mut start_lengths = [0.0; MAX_JOINTS];
+        let mut lengths = [0.0; MAX_JOINTS];
+        start_lengths[..n].copy_from_slice(&checkpoint.start_lengths_m[..n]);
+        lengths[..n].copy_from_slice(&checkpoint.model_lengths_m[..n]);
+        let [w, x, y, z] = checkpoint.attitude;
+        let outcome = checkpoint.outcome().ok().flatten().map(outcome_of);
+        let snapshot = Snapshot {
+            start_lengths,
+            lengths,
+            attitude: UnitQuaternion::new_normalize(Quaternion::new(w, x, y, z)),
+            centre: Vector3::from(checkpoint.centre_m),
+            steps: checkpoint.controller_steps,
+            stage: match checkpoint.stage() {
+                Ok(ScenarioStage::Approach) => Stage::Approach,
+                _ => Stage::InverseKinematics,
+            },
+            progress: (checkpoint.progress_best, checkpoint.progress_at_s),
+            singular_steps: checkpoint.singular_steps as usize,
+            finished: outcome,
+        };
+        core.controller = Some(Controller::resume(rig, scenario, &snapshot)?);
+        core.last_step = Some(checkpoint.header.step);
+        core.last_stage = checkpoint.stage().unwrap_or(ScenarioStage::Approach);
+        core.outcome = outcome;
+        Ok(core)
+    }
+
+    /// Plans step k+1 from the state of step k (the lengths at its start and the rates the
+    /// proxy released for it). `None` for a state of the step just planned from (replayed:
+    /// nothing to do); a state for an earlier step than the last (a restarted proxy counts
+    /// from 0 again) is planned from like any other.
     pub fn on_state(
         &mut self,
         state: &ActuatorState,
-        verdict_for_this_step: Option<&Verdict>,
         stamp_ns: u64,
-    ) -> Result<JointRates, SimulatorError> {
+    ) -> Result<Option<JointRates>, SimulatorError> {
         let n = self.rig.actuator_count();
         let measured = state.lengths();
         if measured.len() != n {
@@ -60,23 +114,14 @@ impl SimulatorCore {
             });
         }
         let k = state.header.step;
-        if let Some(last) = self.last_step {
-            if k <= last {
-                return Err(SimulatorError::OutOfOrder { last, got: k });
-            }
+        if self.last_step == Some(k) {
+            return Ok(None);
         }
         self.last_step = Some(k);
         let period = self.rig.control.period_s;
-        // What runs during step k: the approved (or scaled) rates of its verdict, else
-        // nothing (the proxy holds).
-        let mut executing = [0.0; MAX_JOINTS];
-        if let Some(v) = verdict_for_this_step.filter(|v| v.header.step == k) {
-            if matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)) {
-                executing[..n].copy_from_slice(&v.rates()[..n]);
-            }
-        }
+        let executing = state.executed_rates();
         let mut predicted = [0.0; MAX_JOINTS];
-        for (p, (m, e)) in predicted.iter_mut().zip(measured.iter().zip(&executing)) {
+        for (p, (m, e)) in predicted.iter_mut().zip(measured.iter().zip(executing)) {
             *p = m + e * period;
         }
         let controller = match &mut self.controller {
@@ -91,13 +136,14 @@ impl SimulatorCore {
         let mut out = JointRates::new(k + 1, stamp_ns, n as u32);
         out.source_step = k;
         out.period_s = period;
-        out.stage = match (cmd.finished, cmd.stage) {
+        let stage = match (cmd.finished, cmd.stage) {
             (Some(o), _) if o.is_success() => ScenarioStage::Docked,
             (Some(_), _) => ScenarioStage::Aborted,
             (None, Stage::Approach) => ScenarioStage::Approach,
             (None, Stage::InverseKinematics) => ScenarioStage::Docking,
-        }
-        .raw();
+        };
+        self.last_stage = stage;
+        out.stage = stage.raw();
         out.rates_mps[..n].copy_from_slice(&cmd.rates[..n]);
         for (p, (l, r)) in out
             .predicted_lengths_m
@@ -113,12 +159,74 @@ impl SimulatorCore {
         out.sigma_min_task = finite_or(cmd.sigma_min, f64::MAX);
         out.sigma_min_jd = finite_or(cmd.sigma_min_fixed, f64::MAX);
         out.manipulability = finite_or(cmd.manipulability, 0.0);
-        Ok(out)
+        Ok(Some(out))
+    }
+
+    /// The checkpoint after the last planned step (`None` before the first).
+    pub fn checkpoint(&self, stamp_ns: u64) -> Option<SimulatorCheckpoint> {
+        let c = self.controller.as_ref()?;
+        let s = c.snapshot();
+        let n = self.rig.actuator_count();
+        let mut out = SimulatorCheckpoint::new(self.last_step?, stamp_ns, n as u32);
+        out.stage = match self.last_stage {
+            ScenarioStage::Idle => ScenarioStage::Approach,
+            other => other,
+        }
+        .raw();
+        out.scenario_id = self.scenario_id;
+        out.controller_steps = s.steps;
+        out.singular_steps = u32::try_from(s.singular_steps).unwrap_or(u32::MAX);
+        out.outcome = s.finished.map_or(0, |o| run_outcome(o).raw());
+        let q = s.attitude.quaternion();
+        out.attitude = [q.w, q.i, q.j, q.k];
+        out.centre_m = s.centre.into();
+        let finite = |x: f64| if x.is_finite() { x } else { f64::MAX };
+        out.progress_best = finite(s.progress.0);
+        out.progress_at_s = finite(s.progress.1);
+        out.model_lengths_m[..n].copy_from_slice(&s.lengths[..n]);
+        out.start_lengths_m[..n].copy_from_slice(&s.start_lengths[..n]);
+        Some(out)
     }
 
     /// How the scenario ended, once it has.
     pub fn outcome(&self) -> Option<Outcome> {
         self.outcome
+    }
+
+    /// The last step planned from.
+    pub fn last_step(&self) -> Option<u64> {
+        self.last_step
+    }
+}
+
+/// A scenario's identity for checkpoints: FNV-1a over its full description.
+fn scenario_id(scenario: &Scenario) -> u64 {
+    format!("{scenario:?}")
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+}
+
+fn run_outcome(o: Outcome) -> RunOutcome {
+    match o {
+        Outcome::Docked => RunOutcome::Docked,
+        Outcome::PatternCompleted => RunOutcome::PatternCompleted,
+        Outcome::Singular => RunOutcome::Singular,
+        Outcome::Unreachable => RunOutcome::Unreachable,
+        Outcome::Limit => RunOutcome::Limit,
+        Outcome::Timeout => RunOutcome::Timeout,
+    }
+}
+
+fn outcome_of(o: RunOutcome) -> Outcome {
+    match o {
+        RunOutcome::Docked => Outcome::Docked,
+        RunOutcome::PatternCompleted => Outcome::PatternCompleted,
+        RunOutcome::Singular => Outcome::Singular,
+        RunOutcome::Unreachable => Outcome::Unreachable,
+        RunOutcome::Limit => Outcome::Limit,
+        RunOutcome::Timeout => Outcome::Timeout,
     }
 }
 

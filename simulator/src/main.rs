@@ -5,17 +5,24 @@ use clap::Parser;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use shared_types::transport::iceoryx2::prelude::CallbackProgression;
-use shared_types::transport::monotonic_ns;
-use shared_types::{ActuatorState, Control, ControlCommand, JointRates, ScenarioStage, Verdict};
+use shared_types::transport::{monotonic_ns, run_until_stopped};
+use shared_types::{ActuatorState, Control, ControlCommand, JointRates, ScenarioStage};
 use simulator::SimulatorCore;
+use startup::{esay, say, RefusalLog};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The VGT simulator process: plans every next control step of the running scenario.
 ///
 /// It waits for the actuator proxy's state of step k (shared memory, iceoryx2), predicts
-/// the lengths at the end of step k from the command the supervisor approved for it,
-/// computes the rates for step k+1 and publishes them for the supervisor to check.
+/// the lengths at the end of step k from what the proxy says it executed in step k,
+/// computes the rates for step k+1 and publishes them for the supervisor to check. Only the
+/// proxy's states are taken (a second process publishing states is refused and logged).
+///
+/// After every step it leaves a checkpoint (its model of the structure and its progress) in
+/// the run's shared memory; a simulator started into a running trio, after one died, goes
+/// on from it. Stops on SIGINT/SIGTERM or a shutdown request, not on other signals (a
+/// SIGSTOP/SIGCONT pause is no stop).
 #[derive(Parser, Debug)]
 #[command(name = "simulator", version, about, long_about)]
 struct Args {
@@ -35,7 +42,7 @@ fn main() -> ExitCode {
     match run(&args) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("simulator: {e}");
+            esay!("simulator: {e}");
             ExitCode::from(2)
         }
     }
@@ -47,26 +54,42 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let wall_period = args.run.wall_period(rig.control.period_s)?;
     let config = args.run.id.ipc_config(wall_period)?;
     let node = startup::open_node(&config, "simulator")?;
-    let states = node.subscriber::<ActuatorState>()?;
-    let verdicts = node.subscriber::<Verdict>()?;
+    // Only the proxy's states: they say what it executed, which is what the next step
+    // starts from.
+    let states = node.subscriber_from::<ActuatorState>("actuator_proxy")?;
     let control = node.subscriber::<Control>()?;
     let mut rates = node.publisher::<JointRates>()?;
+    let mut board = node.checkpoint_board()?;
     let waitset = node.waitset()?;
     let state_guard = states.attach_to(&waitset)?;
     let control_guard = control.attach_to(&waitset)?;
+
+    let mut core = match board.read()? {
+        Some(cp) => {
+            let core = SimulatorCore::resume(&rig, &scenario, &cp)?;
+            tracing::warn!(
+                step = cp.header.step,
+                stage = %cp.stage().map_or("?", |s| s.as_str()),
+                "resuming the run from the checkpoint a previous simulator left"
+            );
+            core
+        }
+        None => SimulatorCore::new(&rig, &scenario),
+    };
+    let mut resumed_at = core.last_step();
     tracing::info!(scenario = %scenario.name, prefix = %config.prefix(), period_ms = wall_period.as_secs_f64() * 1e3, "simulator ready");
 
-    let mut core = SimulatorCore::new(&rig, &scenario);
-    let mut last_verdict: Option<Verdict> = None;
     let mut missed = 0u64;
     let mut failure: Option<String> = None;
     let mut announced = false;
-    waitset.wait_and_process(|id| {
+    let mut refusals = RefusalLog::default();
+    run_until_stopped(&waitset, |id| {
         if id.has_event_from(&control_guard) {
             let _ = control.take_events();
             while let Ok(Some(c)) = control.receive() {
                 if matches!(c.payload().command(), Ok(ControlCommand::Shutdown)) {
-                    tracing::info!("shutdown requested");
+                    let why = c.payload().reasons().unwrap_or_default();
+                    tracing::info!(reasons = %why, "shutdown requested");
                     return CallbackProgression::Stop;
                 }
             }
@@ -79,43 +102,57 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
             return CallbackProgression::Continue;
         }
         let _ = states.take_events();
-        match verdicts.receive_latest() {
-            Ok(Some(v)) => last_verdict = Some(v),
-            Ok(None) => {}
-            Err(e) => tracing::warn!("verdict rejected: {e}"),
-        }
         loop {
             let state = match states.receive() {
                 Ok(Some(s)) => *s.payload(),
                 Ok(None) => break,
                 Err(e) => {
-                    tracing::warn!("actuator state rejected: {e}");
+                    refusals.log("actuator state", &e);
                     continue;
                 }
             };
+            let k = state.header.step;
+            if core.last_step().is_some_and(|last| k < last) {
+                tracing::warn!(
+                    step = k,
+                    "the actuator proxy counts from step {k} again (restarted)"
+                );
+            }
+            if let Some(r) = resumed_at.take().filter(|r| k > r + 1) {
+                tracing::warn!(
+                    held = k - r - 1,
+                    "resumed at step {k}: the steps since the checkpoint were held"
+                );
+            }
             let stamp = monotonic_ns().unwrap_or(0);
-            match core.on_state(&state, last_verdict.as_ref(), stamp) {
-                Ok(out) => {
-                    if let Err(e) = rates.publish(&out) {
-                        failure = Some(format!("publishing joint rates: {e}"));
-                        return CallbackProgression::Stop;
-                    }
-                    let done = matches!(
-                        out.stage(),
-                        Ok(ScenarioStage::Docked | ScenarioStage::Aborted)
-                    );
-                    if done && !announced {
-                        announced = true;
-                        let outcome = core.outcome().map_or("?", |o| o.as_str());
-                        tracing::info!(outcome, step = state.header.step, "scenario finished");
-                        // For the launcher, which reports it.
-                        startup::stdout_line(format_args!("outcome: {outcome}"));
-                    }
-                }
+            let out = match core.on_state(&state, stamp) {
+                Ok(Some(out)) => out,
+                Ok(None) => continue,
                 Err(e) => {
                     failure = Some(e.to_string());
                     return CallbackProgression::Stop;
                 }
+            };
+            if let Err(e) = rates.publish(&out) {
+                failure = Some(format!("publishing joint rates: {e}"));
+                return CallbackProgression::Stop;
+            }
+            if let Some(cp) = core.checkpoint(stamp) {
+                if let Err(e) = board.write(&cp) {
+                    failure = Some(format!("writing the checkpoint: {e}"));
+                    return CallbackProgression::Stop;
+                }
+            }
+            let done = matches!(
+                out.stage(),
+                Ok(ScenarioStage::Docked | ScenarioStage::Aborted)
+            );
+            if done && !announced {
+                announced = true;
+                let outcome = core.outcome().map_or("?", |o| o.as_str());
+                tracing::info!(outcome, step = k, "scenario finished");
+                // For the launcher, which reports it.
+                say!("outcome: {outcome}");
             }
         }
         CallbackProgression::Continue

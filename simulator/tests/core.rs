@@ -1,54 +1,55 @@
-//! The simulator's one-step-ahead bookkeeping, without transport: what step k runs decides
-//! where step k+1 starts, out-of-order and malformed states are refused, and a step after
-//! the first allocates nothing.
+//! The simulator's one-step-ahead bookkeeping, without transport: what the proxy executed in
+//! step k decides where step k+1 starts, malformed states are refused, a replayed state is
+//! skipped, a restarted proxy's steps are taken, a simulator resumed from a checkpoint plans
+//! exactly what the first one would have, and a step after the first allocates nothing.
 
 // Index loops compare several arrays axis by axis; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
 
 use controller::rig::Rig;
 use controller::scenario::Scenario;
-use shared_types::{ActuatorState, Reasons, Verdict, VerdictKind};
+use shared_types::{ActuatorState, JointRates, Payload};
 use simulator::{SimulatorCore, SimulatorError};
 #[global_allocator]
 static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
 use test_support::counting_allocator::allocations;
 
-fn state(step: u64, lengths: &[f64]) -> ActuatorState {
+/// The state of `step`: the lengths at its start, and `executed` the rates the proxy
+/// released in it (the verdict with sequence 1, when any).
+fn state(step: u64, lengths: &[f64], executed: Option<&[f64]>) -> ActuatorState {
     let mut s = ActuatorState::new(step, 0, lengths.len() as u32);
     s.lengths_m[..lengths.len()].copy_from_slice(lengths);
+    if let Some(r) = executed {
+        s.executed_verdict = 1;
+        s.executed_rates_mps[..r.len()].copy_from_slice(r);
+    }
+    s.validate().expect("a valid state");
     s
 }
 
-fn approved(step: u64, rates: &[f64]) -> Verdict {
-    let mut v = Verdict::new(
-        step,
-        0,
-        rates.len() as u32,
-        VerdictKind::Approved,
-        Reasons::default(),
-    );
-    v.rates_mps[..rates.len()].copy_from_slice(rates);
-    v
+fn rates(core: &mut SimulatorCore, s: &ActuatorState) -> JointRates {
+    core.on_state(s, 0)
+        .unwrap()
+        .unwrap_or_else(|| panic!("step {} taken as a duplicate", s.header.step))
 }
 
 #[test]
-fn the_next_step_starts_where_the_approved_command_of_this_one_ends() {
+fn the_next_step_starts_where_what_the_proxy_executed_ends() {
     let rig = Rig::paper_default();
     let scenario = Scenario::load("dual-docking", &rig).unwrap(); // straight to stage 2
     let t = rig.control.period_s;
     let mut core = SimulatorCore::new(&rig, &scenario);
     let l0 = vec![0.51; 12];
-    let first = core.on_state(&state(0, &l0), None, 1).unwrap();
+    let first = rates(&mut core, &state(0, &l0, None));
     assert_eq!((first.header.step, first.source_step), (1, 0));
     // Nothing ran in step 0: step 1 starts at the measured lengths.
     for i in 0..12 {
         let expect = l0[i] + first.rates_mps[i] * t;
         assert!((first.predicted_lengths_m[i] - expect).abs() < 1e-15);
     }
-    // Step 1 runs the approved rates: step 2 starts after them.
-    let v = approved(1, &first.rates_mps[..12]);
+    // Step 1 ran the rates planned for it: step 2 starts after them.
     let l1: Vec<f64> = (0..12).map(|i| l0[i] + first.rates_mps[i] * t).collect();
-    let second = core.on_state(&state(1, &l1), Some(&v), 2).unwrap();
+    let second = rates(&mut core, &state(1, &l1, Some(&first.rates_mps[..12])));
     assert_eq!((second.header.step, second.source_step), (2, 1));
     for i in 0..12 {
         let start_of_2 = l1[i] + first.rates_mps[i] * t;
@@ -58,39 +59,30 @@ fn the_next_step_starts_where_the_approved_command_of_this_one_ends() {
             "axis {i}"
         );
     }
-    // A verdict for another step, or a held one, runs nothing.
-    for v in [approved(9, &second.rates_mps[..12]), {
-        let mut h = approved(2, &[0.0; 12]);
-        h.kind = VerdictKind::Held.raw();
-        h
-    }] {
-        let mut c = SimulatorCore::new(&rig, &scenario);
-        c.on_state(&state(1, &l1), None, 0).unwrap();
-        let out = c.on_state(&state(2, &l1), Some(&v), 0).unwrap();
-        for i in 0..12 {
-            let expect = l1[i] + out.rates_mps[i] * t;
-            assert!((out.predicted_lengths_m[i] - expect).abs() < 1e-15);
-        }
+    // A held step (nothing executed) runs nothing.
+    let mut c = SimulatorCore::new(&rig, &scenario);
+    rates(&mut c, &state(1, &l1, None));
+    let out = rates(&mut c, &state(2, &l1, None));
+    for i in 0..12 {
+        let expect = l1[i] + out.rates_mps[i] * t;
+        assert!((out.predicted_lengths_m[i] - expect).abs() < 1e-15);
     }
 }
 
 #[test]
-fn stale_and_malformed_states_are_refused() {
+fn replayed_restarted_and_malformed_states() {
     let rig = Rig::paper_default();
     let scenario = Scenario::load("dual-docking", &rig).unwrap();
     let mut core = SimulatorCore::new(&rig, &scenario);
     let l = vec![0.51; 12];
-    core.on_state(&state(5, &l), None, 0).unwrap();
+    rates(&mut core, &state(5, &l, None));
+    assert_eq!(core.on_state(&state(5, &l, None), 0).unwrap(), None);
+    // A restarted proxy counts from 0 again: planned from, as step 1.
+    let again = rates(&mut core, &state(0, &l, None));
+    assert_eq!((again.header.step, again.source_step), (1, 0));
+    assert_eq!(core.last_step(), Some(0));
     assert!(matches!(
-        core.on_state(&state(5, &l), None, 0),
-        Err(SimulatorError::OutOfOrder { last: 5, got: 5 })
-    ));
-    assert!(matches!(
-        core.on_state(&state(3, &l), None, 0),
-        Err(SimulatorError::OutOfOrder { .. })
-    ));
-    assert!(matches!(
-        core.on_state(&state(6, &l[..9]), None, 0),
+        core.on_state(&state(6, &l[..9], None), 0),
         Err(SimulatorError::AxisCount {
             expected: 12,
             got: 9
@@ -99,24 +91,71 @@ fn stale_and_malformed_states_are_refused() {
 }
 
 #[test]
+fn a_resumed_simulator_plans_what_the_first_would_have() {
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("docking", &rig).unwrap();
+    let t = rig.control.period_s;
+    let mut first = SimulatorCore::new(&rig, &scenario);
+    let mut l = vec![0.51; 12];
+    let mut executed: Option<Vec<f64>> = None;
+    let mut resumed: Option<SimulatorCore> = None;
+    for k in 0..120u64 {
+        let s = state(k, &l, executed.as_deref());
+        let a = rates(&mut first, &s);
+        if let Some(r) = resumed.as_mut() {
+            let b = rates(r, &s);
+            assert_eq!(a.stage, b.stage, "step {k}");
+            for i in 0..12 {
+                assert!(
+                    (a.rates_mps[i] - b.rates_mps[i]).abs() < 1e-12,
+                    "step {k} axis {i}: {} vs {}",
+                    a.rates_mps[i],
+                    b.rates_mps[i]
+                );
+            }
+        }
+        if k == 60 {
+            // Through the contract, as a restarted process reads it.
+            let cp = first.checkpoint(7).expect("a checkpoint");
+            cp.validate().unwrap();
+            assert_eq!(cp.header.step, 60);
+            resumed = Some(SimulatorCore::resume(&rig, &scenario, &cp).unwrap());
+            // Another scenario's checkpoint is refused.
+            let other = Scenario::load("dual-docking", &rig).unwrap();
+            assert!(matches!(
+                SimulatorCore::resume(&rig, &other, &cp),
+                Err(SimulatorError::OtherRun { .. })
+            ));
+        }
+        if let Some(r) = &executed {
+            for (x, v) in l.iter_mut().zip(r) {
+                *x += v * t;
+            }
+        }
+        executed = Some(a.rates_mps[..12].to_vec());
+    }
+    assert!(resumed.is_some());
+}
+
+#[test]
 fn a_step_after_the_first_allocates_nothing() {
     let rig = Rig::paper_default();
     let scenario = Scenario::load("docking", &rig).unwrap();
     let mut core = SimulatorCore::new(&rig, &scenario);
     let mut l = vec![0.51; 12];
-    let mut verdict = None;
-    core.on_state(&state(0, &l), None, 0).unwrap();
+    let mut executed = [0.0; 12];
+    rates(&mut core, &state(0, &l, None));
     for k in 1..200 {
-        let s = state(k, &l);
+        let s = state(k, &l, Some(&executed));
         let before = allocations();
-        let out = core.on_state(&s, verdict.as_ref(), 0).unwrap();
+        let out = core.on_state(&s, 0).unwrap();
+        let cp = core.checkpoint(0);
         assert_eq!(allocations(), before, "step {k} allocated");
-        if let Some(v) = &verdict {
-            let v: &Verdict = v;
-            for (x, r) in l.iter_mut().zip(v.rates()) {
-                *x += r * rig.control.period_s;
-            }
+        assert!(cp.is_some());
+        let out = out.expect("not a duplicate");
+        for (x, r) in l.iter_mut().zip(&executed) {
+            *x += r * rig.control.period_s;
         }
-        verdict = Some(approved(k + 1, &out.rates_mps[..12]));
+        executed.copy_from_slice(&out.rates_mps[..12]);
     }
 }

@@ -25,15 +25,124 @@
 //!   colour only on a terminal; iceoryx2's own log goes through the same subscriber;
 //! - [`open_node`]: the process's iceoryx2 node, after the stale resources of dead processes
 //!   of the same run were removed;
-//! - [`stdout_line`]: a line on standard output that never panics, also when whoever read it
-//!   (a launcher) is gone.
+//! - [`say!`] and [`esay!`]: `println!`/`eprintln!` that ignore a closed pipe (a launcher
+//!   that died is no reason for a process to panic);
+//! - [`Repeats`]: a flood of identical events logged once, then as a count once a second;
+//!   [`RefusalLog`] does it for refused and rejected samples.
 #![deny(missing_docs)]
 
 use shared_types::transport::iceoryx2::prelude::{set_log_level, LogLevel};
-use shared_types::transport::{CleanupScope, IpcConfig, IpcNode, TransportError};
+use shared_types::transport::{CleanupScope, IpcConfig, IpcNode, Origin, TransportError};
+use shared_types::ContractError;
 use std::io::IsTerminal;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tracing::level_filters::LevelFilter;
+
+/// `println!` that ignores a closed or broken stdout (the reader went away): a process must
+/// not panic, nor stop what it is doing, because nobody reads its output any more.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, $($arg)*);
+        let _ = out.flush();
+    }};
+}
+
+/// [`say!`] on stderr (`eprintln!` that ignores a closed pipe).
+#[macro_export]
+macro_rules! esay {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
+
+/// Identical events logged once, then counted: [`Repeats::note`] says when to log (the
+/// first of a kind at once, the same again at most once a second, with how many there were).
+/// Nothing allocates.
+#[derive(Debug, Clone, Copy)]
+pub struct Repeats<K> {
+    last: Option<K>,
+    count: u64,
+    logged_at: Option<Instant>,
+}
+
+impl<K> Default for Repeats<K> {
+    fn default() -> Self {
+        Self {
+            last: None,
+            count: 0,
+            logged_at: None,
+        }
+    }
+}
+
+impl<K: PartialEq + Copy> Repeats<K> {
+    /// How often the same event is logged at most.
+    pub const EVERY: Duration = Duration::from_secs(1);
+
+    /// One event of kind `key` at `now`: `Some(n)` when it is to be logged now, `n` the
+    /// events of this kind since the last log line (this one included: 1 for a new kind),
+    /// `None` when it is only counted.
+    pub fn note(&mut self, key: K, now: Instant) -> Option<u64> {
+        let same = self.last == Some(key);
+        self.count = if same { self.count + 1 } else { 1 };
+        let due = self
+            .logged_at
+            .is_none_or(|t| now.saturating_duration_since(t) >= Self::EVERY);
+        if same && !due {
+            return None;
+        }
+        self.last = Some(key);
+        self.logged_at = Some(now);
+        let n = self.count;
+        self.count = 0;
+        Some(n)
+    }
+}
+
+/// Received samples that were refused (from a process that does not hold the role) or
+/// rejected (broken): each origin, and each kind of break, logged once and then as a count
+/// at most once a second (a flood of bad samples must not flood the log).
+#[derive(Debug, Default)]
+pub struct RefusalLog {
+    foreign: Repeats<Origin>,
+    broken: Repeats<ContractError>,
+}
+
+impl RefusalLog {
+    /// Logs `e`, an error receiving `what` (e.g. "verdict"); returns what it was.
+    pub fn log(&mut self, what: &str, e: &TransportError) -> Refused {
+        let now = Instant::now();
+        if let Some(r) = e.foreign() {
+            if let Some(n) = self.foreign.note(r.origin, now) {
+                tracing::error!(repeated = n, "{e}");
+            }
+            Refused::Foreign
+        } else if let Some(c) = e.contract_violation() {
+            if let Some(n) = self.broken.note(c, now) {
+                tracing::warn!(repeated = n, "{what} rejected: {e}");
+            }
+            Refused::Broken(c)
+        } else {
+            tracing::error!("{what}: {e}");
+            Refused::Other
+        }
+    }
+}
+
+/// What [`RefusalLog::log`] saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Refused {
+    /// A sample from another publisher than the role's.
+    Foreign,
+    /// A sample that broke the contract.
+    Broken(ContractError),
+    /// Another transport error.
+    Other,
+}
 
 /// The shortest wall-clock control period a run may have, s: below it the event deadlines
 /// (two periods) are shorter than the scheduling noise of a loaded host.
@@ -149,17 +258,6 @@ pub fn init_logging() {
     });
 }
 
-/// Writes `line` and a newline to standard output and flushes it, ignoring a closed pipe:
-/// `println!` panics when the reader (the launcher) died, and a process of the run must then
-/// still stop its axes and clean up.
-pub fn stdout_line(line: std::fmt::Arguments<'_>) {
-    use std::io::Write;
-    let mut out = std::io::stdout().lock();
-    let _ = out.write_fmt(line);
-    let _ = out.write_all(b"\n");
-    let _ = out.flush();
-}
-
 /// The process's node `{prefix}/{role}` in the run of `config`, after removing the stale
 /// resources that dead processes of the same run left behind (a crashed earlier run must not
 /// block this one).
@@ -183,6 +281,23 @@ mod tests {
     fn wall_period_divides_the_rig_period() {
         assert_eq!(wall_period(0.25, 2.0).unwrap(), Duration::from_millis(125));
         assert_eq!(wall_period(0.25, 1.0).unwrap(), Duration::from_millis(250));
+    }
+
+    #[test]
+    fn repeats_log_the_first_then_a_count_a_second() {
+        let t0 = Instant::now();
+        let ms = |n| t0 + Duration::from_millis(n);
+        let mut r = Repeats::default();
+        assert_eq!(r.note("a", ms(0)), Some(1));
+        for i in 1..100 {
+            assert_eq!(r.note("a", ms(i)), None);
+        }
+        // A second later: the 99 counted and this one.
+        assert_eq!(r.note("a", ms(1000)), Some(100));
+        // Another kind is logged at once; back to the first, too.
+        assert_eq!(r.note("b", ms(1001)), Some(1));
+        assert_eq!(r.note("a", ms(1002)), Some(1));
+        assert_eq!(r.note("a", ms(1003)), None);
     }
 
     #[test]

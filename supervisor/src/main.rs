@@ -16,12 +16,15 @@ use shared_types::transport::iceoryx2::prelude::{
 };
 use shared_types::transport::iceoryx2::waitset::{WaitSetRunError, WaitSetRunResult};
 use shared_types::transport::{
-    monotonic_ns, ContractPublisher, ContractSubscriber, EmergencyStopNotifier, Ipc, IpcConfig,
-    TransportError,
+    monotonic_ns, run_until_stopped, ContractPublisher, ContractSubscriber, EmergencyStopNotifier,
+    Ipc, IpcConfig, TransportError,
 };
 use shared_types::{
-    ActuatorState, Control, JointRates, Reasons, SupervisorStatus, Verdict, VerdictKind,
+    ActuatorState, Control, ControlCommand, JointRates, Reasons, SupervisorStatus, Verdict,
+    VerdictKind,
 };
+use startup::{say, RefusalLog};
+use std::time::Duration;
 use tracing::{debug, error, info, warn};
 
 /// The VGT rig's safety supervisor: nothing reaches the bus that it has not approved.
@@ -38,12 +41,21 @@ use tracing::{debug, error, info, warn};
 /// hold). Thresholds: the rig file's [supervisor] section (and drive.following_error_limit_m).
 ///
 /// An emergency stop is latched: every later command gets an emergency-stop verdict until an
-/// operator sends a reset (`vgt reset`). `vgt status` shows the mode, the latched faults and
-/// the counters the supervisor publishes every period.
+/// operator sends a reset (`vgt reset`). The actuator proxy's own latch (a bus or drive
+/// fault) is shown with it. `vgt status` shows the mode, the latched faults and the counters
+/// the supervisor publishes every period. A latch that holds the run for
+/// supervisor.latch_timeout_s ends the run: the supervisor asks the trio to shut down, says
+/// why on stdout ("run ended: ...") and exits with status 3.
+///
+/// Only the simulator's commands and the proxy's states are judged: a second process
+/// publishing either is refused, logged once with its node id, and shown as
+/// foreign_publisher. Started into a run already in motion (the simulator's checkpoint says
+/// steps were planned: a restart) it comes up latched (restarted) until a reset.
 ///
 /// Every process of a run must use the same rig period, time scale, prefix and domain.
-/// Stops on SIGINT/SIGTERM or a shutdown request. Logs go to stderr (RUST_LOG=debug for every
-/// verdict). Exit status: 0 after an orderly stop, 1 on an IPC failure, 2 on bad input.
+/// Stops on SIGINT/SIGTERM or a shutdown request (a SIGSTOP/SIGCONT pause is no stop). Logs
+/// go to stderr (RUST_LOG=debug for every verdict). Exit status: 0 after an orderly stop, 1
+/// on an IPC failure, 2 on bad input, 3 the run ended on a latch that outlived its timeout.
 // The doc comments below are clap's `--help` text, printed verbatim: `[supervisor]` is the
 // rig file's TOML section, not an intra-doc link, and escaping it would show in the help.
 #[allow(rustdoc::broken_intra_doc_links)]
@@ -86,8 +98,12 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match run(&rig, &config) {
-        Ok(()) => ExitCode::SUCCESS,
+    match run(&rig, &config, cli.run.time_scale) {
+        Ok(None) => ExitCode::SUCCESS,
+        Ok(Some(reasons)) => {
+            say!("run ended: {reasons}: a latch held the run for supervisor.latch_timeout_s without a reset");
+            ExitCode::from(3)
+        }
         Err(e) => {
             error!("{e}");
             ExitCode::FAILURE
@@ -100,15 +116,24 @@ struct Outputs {
     verdicts: ContractPublisher<Verdict>,
     status: ContractPublisher<SupervisorStatus>,
     estop: EmergencyStopNotifier,
+    control: ContractPublisher<Control>,
     last_status: Option<SupervisorStatus>,
     last_verdict: Option<(VerdictKind, Reasons)>,
     /// A command was approved (or scaled) since the start.
     approved_once: bool,
     verdict_since_tick: bool,
+    /// A latch that held the run too long: it ends, for these reasons.
+    ended: Option<Reasons>,
+    /// The wall time a latch may hold the run.
+    latch_timeout: Duration,
+    /// The proxy's latch as last logged.
+    proxy_latched: Reasons,
+    /// Refused and rejected samples, logged once and then as a count a second.
+    refusals: RefusalLog,
 }
 
 impl Outputs {
-    fn apply(&mut self, sup: &Supervisor, effects: Effects) -> Result<bool, TransportError> {
+    fn apply(&mut self, sup: &mut Supervisor, effects: Effects) -> Result<bool, TransportError> {
         if effects.estop {
             error!(latched = %sup.latched(), "EMERGENCY STOP latched; a reset (vgt reset) is needed");
             if let Err(e) = self.estop.trigger() {
@@ -119,13 +144,14 @@ impl Outputs {
             info!("reset: latched faults cleared");
         }
         if let Some(v) = effects.verdict {
-            self.publish_verdict(&v)?;
+            self.publish_verdict(sup, &v)?;
         }
         Ok(effects.shutdown)
     }
 
-    fn publish_verdict(&mut self, v: &Verdict) -> Result<(), TransportError> {
+    fn publish_verdict(&mut self, sup: &mut Supervisor, v: &Verdict) -> Result<(), TransportError> {
         let published = self.verdicts.publish(v)?;
+        sup.on_published(v, published.sequence);
         self.verdict_since_tick = true;
         let kind = v.kind().unwrap_or(VerdictKind::Held);
         let reasons = v.reasons().unwrap_or(Reasons::CONTRACT_VIOLATION);
@@ -186,14 +212,34 @@ impl Outputs {
     }
 
     /// Once per period: the status, and a keep-alive on the verdict service when no verdict
-    /// went out (the proxy tells a silent supervisor from a silent simulator).
-    fn tick(&mut self, sup: &Supervisor) -> Result<(), TransportError> {
+    /// went out (the proxy tells a silent supervisor from a silent simulator). A latch that
+    /// held the run too long ends it here: true to stop.
+    fn tick(&mut self, sup: &mut Supervisor) -> Result<bool, TransportError> {
+        let timeout = u64::try_from(self.latch_timeout.as_nanos()).unwrap_or(u64::MAX);
+        if let Some(reasons) = sup.latch_expired(monotonic_ns()?, timeout) {
+            error!(
+                %reasons,
+                timeout_s = self.latch_timeout.as_secs_f64(),
+                "a latch held the run without a reset for supervisor.latch_timeout_s: ending the run"
+            );
+            sup.end(reasons);
+            let mut c = Control::new(
+                sup.status(0).header.step,
+                monotonic_ns()?,
+                ControlCommand::Shutdown,
+                std::process::id(),
+            );
+            c.reasons = reasons.bits();
+            self.control.publish(&c)?;
+            self.ended = Some(reasons);
+            return Ok(true);
+        }
         self.publish_status(sup, true)?;
         if !self.verdict_since_tick {
             self.verdicts.heartbeat()?;
         }
         self.verdict_since_tick = false;
-        Ok(())
+        Ok(false)
     }
 }
 
@@ -248,8 +294,15 @@ impl Inputs<'_, '_> {
                 warn!("the simulator is silent (no command for two periods)");
             }
         }
+        if sup.proxy_latched() != out.proxy_latched {
+            out.proxy_latched = sup.proxy_latched();
+            match out.proxy_latched {
+                r if r.is_empty() => info!("the actuator proxy's latch cleared"),
+                r => warn!(reasons = %r, "the actuator proxy holds, latched"),
+            }
+        }
         if id.has_event_from(&self.tick) {
-            out.tick(sup)?;
+            stop |= out.tick(sup)?;
         } else {
             out.publish_status(sup, false)?;
         }
@@ -271,8 +324,8 @@ impl Inputs<'_, '_> {
                     sup.on_control(c)
                 }
                 Ok(None) => break,
-                Err(TransportError::Contract { error, .. }) => {
-                    warn!("control request rejected: {error}");
+                Err(e @ TransportError::Contract { error, .. }) => {
+                    out.refusals.log("control request", &e);
                     sup.on_control_rejected(error)
                 }
                 Err(e) => return Err(e),
@@ -287,8 +340,13 @@ impl Inputs<'_, '_> {
             let effects = match self.states.receive() {
                 Ok(Some(sample)) => sup.on_state(sample.payload()),
                 Ok(None) => break,
-                Err(TransportError::Contract { error, .. }) => {
-                    warn!("actuator state rejected: {error}");
+                Err(e @ TransportError::ForeignPublisher { .. }) => {
+                    out.refusals.log("actuator state", &e);
+                    sup.on_foreign();
+                    continue;
+                }
+                Err(e @ TransportError::Contract { error, .. }) => {
+                    out.refusals.log("actuator state", &e);
                     sup.on_state_rejected(error)
                 }
                 Err(e) => return Err(e),
@@ -310,8 +368,13 @@ impl Inputs<'_, '_> {
             let effects = match self.commands.receive() {
                 Ok(Some(sample)) => sup.on_command(sample.payload(), monotonic_ns()?),
                 Ok(None) => break,
-                Err(TransportError::Contract { error, .. }) => {
-                    warn!("command rejected: {error}");
+                Err(e @ TransportError::ForeignPublisher { .. }) => {
+                    out.refusals.log("command", &e);
+                    sup.on_foreign();
+                    continue;
+                }
+                Err(e @ TransportError::Contract { error, .. }) => {
+                    out.refusals.log("command", &e);
                     sup.on_command_rejected(error, monotonic_ns()?)
                 }
                 Err(e) => return Err(e),
@@ -322,19 +385,31 @@ impl Inputs<'_, '_> {
     }
 }
 
-fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
+/// Runs until a stop; `Some(reasons)` when a latch that outlived its timeout ended the run.
+fn run(rig: &Rig, config: &IpcConfig, time_scale: f64) -> Result<Option<Reasons>, RunError> {
     let node = startup::open_node(config, "supervisor")?;
-    let states = node.subscriber::<ActuatorState>()?;
-    let commands = node.subscriber::<JointRates>()?;
+    // Held open so that the simulator's checkpoint outlives a simulator that dies. A
+    // checkpoint on it already: the simulator has planned steps, so this supervisor was
+    // (re)started into a run in motion.
+    let checkpoints = node.checkpoint_board()?;
+    let restarted = checkpoints.read()?;
+    // Only the proxy's states and the simulator's commands are judged.
+    let states = node.subscriber_from::<ActuatorState>("actuator_proxy")?;
+    let commands = node.subscriber_from::<JointRates>("simulator")?;
     let controls = node.subscriber::<Control>()?;
     let mut out = Outputs {
         verdicts: node.publisher::<Verdict>()?,
         status: node.publisher::<SupervisorStatus>()?,
         estop: node.estop_notifier()?,
+        control: node.publisher::<Control>()?,
         last_status: None,
         last_verdict: None,
         approved_once: false,
         verdict_since_tick: false,
+        ended: None,
+        latch_timeout: Duration::from_secs_f64(rig.supervisor.latch_timeout_s / time_scale),
+        proxy_latched: Reasons::EMPTY,
+        refusals: RefusalLog::default(),
     };
     let waitset = node.waitset()?;
     let inputs = Inputs {
@@ -350,6 +425,13 @@ fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
     };
     let limits = Limits::from_rig(rig);
     let mut sup = Supervisor::new(limits);
+    if let Some(cp) = restarted {
+        sup.restarted();
+        warn!(
+            checkpoint_step = cp.header.step,
+            "started into a run in motion (the simulator has planned steps): latched as restarted until a reset (vgt reset)"
+        );
+    }
     out.publish_status(&sup, true)?;
     info!(
         prefix = %config.prefix(),
@@ -363,18 +445,20 @@ fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
     );
 
     let mut failure = None;
-    let result = waitset.wait_and_process(|id| match inputs.on_wake(&id, &mut sup, &mut out) {
-        Ok(false) => CallbackProgression::Continue,
-        Ok(true) => CallbackProgression::Stop,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
+    let result = run_until_stopped(&waitset, |id| {
+        match inputs.on_wake(&id, &mut sup, &mut out) {
+            Ok(false) => CallbackProgression::Continue,
+            Ok(true) => CallbackProgression::Stop,
+            Err(e) => {
+                failure = Some(e);
+                CallbackProgression::Stop
+            }
         }
     });
     sup.stop();
     match (&result, &failure) {
         (_, Some(_)) => {}
-        (Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt), _) => {
+        (Ok(WaitSetRunResult::TerminationRequest), _) => {
             info!("termination requested, stopping")
         }
         (Ok(_), None) => info!("shutdown requested, stopping"),
@@ -399,5 +483,5 @@ fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
     if let Some(e) = failure {
         return Err(e.into());
     }
-    result.map(|_| ()).map_err(RunError::WaitSet)
+    result.map(|_| out.ended).map_err(RunError::WaitSet)
 }

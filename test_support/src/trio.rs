@@ -9,7 +9,7 @@ use crate::process::ChildGuard;
 use crate::workspace::binary;
 use crate::workspace::root;
 use shared_types::transport::{ContractSubscriber, IpcConfig, IpcNode};
-use shared_types::{ActuatorState, Payload, SupervisorStatus, Verdict};
+use shared_types::{ActuatorState, GroundTruth, JointRates, Payload, SupervisorStatus, Verdict};
 use std::path::PathBuf;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -67,6 +67,17 @@ impl TrioOptions {
     }
 }
 
+/// One of the trio's processes (to restart it: [`Trio::respawn`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// `simulator`.
+    Simulator,
+    /// `supervisor`.
+    Supervisor,
+    /// `actuator_proxy`.
+    Proxy,
+}
+
 /// A running emulator + proxy + simulator + supervisor, and a node to watch them.
 pub struct Trio {
     /// The rig emulator (its standard input takes fault commands).
@@ -81,12 +92,20 @@ pub struct Trio {
     pub config: IpcConfig,
     /// The test's own node in the run.
     pub node: IpcNode,
-    /// The supervisor's verdicts.
+    /// The supervisor's verdicts (only the supervisor's: the subscriber is bound to it).
     pub verdicts: ContractSubscriber<Verdict>,
-    /// The proxy's actuator states.
+    /// The proxy's actuator states (only the proxy's).
     pub states: ContractSubscriber<ActuatorState>,
     /// The supervisor's status.
     pub status: ContractSubscriber<SupervisorStatus>,
+    /// The simulator's commands (only the simulator's).
+    pub rates: ContractSubscriber<JointRates>,
+    /// The emulator's ground truth.
+    pub truth: ContractSubscriber<GroundTruth>,
+    /// The arguments every process took, and the emulator's device.
+    common: Vec<String>,
+    pty: String,
+    opts: TrioOptions,
 }
 
 impl Trio {
@@ -97,9 +116,13 @@ impl Trio {
         let period = Duration::from_secs_f64(shipped_rig_period_s() / opts.time_scale);
         let config = IpcConfig::from_args(Some(&prefix), Some(&domain), period).unwrap();
         let node = IpcNode::create(&config, "test").unwrap();
-        let verdicts = node.subscriber::<Verdict>().unwrap();
-        let states = node.subscriber::<ActuatorState>().unwrap();
+        let verdicts = node.subscriber_from::<Verdict>("supervisor").unwrap();
+        let states = node
+            .subscriber_from::<ActuatorState>("actuator_proxy")
+            .unwrap();
         let status = node.subscriber::<SupervisorStatus>().unwrap();
+        let rates = node.subscriber_from::<JointRates>("simulator").unwrap();
+        let truth = node.subscriber::<GroundTruth>().unwrap();
         let baud = opts.baud.to_string();
         let common = opts.common_args(&prefix, &domain);
         let emulator = ChildGuard::spawn_interactive(
@@ -113,30 +136,12 @@ impl Trio {
         .unwrap();
         let pty = emulator
             .expect_line(Duration::from_secs(20), |l| l.starts_with("/dev/"))
-            .unwrap();
-        let mut sup = Command::new(binary("supervisor"));
-        sup.args(&common);
-        if let Some(r) = &opts.supervisor_rig {
-            sup.arg("--rig").arg(r);
-        }
-        let supervisor = ChildGuard::spawn("supervisor", &mut sup).unwrap();
-        let simulator = ChildGuard::spawn(
-            "simulator",
-            Command::new(binary("simulator"))
-                .args(&common)
-                .args(["--scenario", &opts.scenario]),
-        )
-        .unwrap();
-        let proxy = ChildGuard::spawn(
-            "actuator_proxy",
-            Command::new(binary("actuator_proxy")).args(&common).args([
-                "--bus",
-                pty.trim(),
-                "--baud",
-                &baud,
-            ]),
-        )
-        .unwrap();
+            .unwrap()
+            .trim()
+            .to_string();
+        let supervisor = spawn(Role::Supervisor, &common, &pty, opts);
+        let simulator = spawn(Role::Simulator, &common, &pty, opts);
+        let proxy = spawn(Role::Proxy, &common, &pty, opts);
         Trio {
             emulator,
             proxy,
@@ -147,6 +152,31 @@ impl Trio {
             verdicts,
             states,
             status,
+            rates,
+            truth,
+            common,
+            pty,
+            opts: opts.clone(),
+        }
+    }
+
+    /// Starts `role` again with the arguments it first had (the old process must be gone:
+    /// [`ChildGuard::kill_9`]); the new one replaces it in the trio.
+    pub fn respawn(&mut self, role: Role) {
+        let child = spawn(role, &self.common, &self.pty, &self.opts);
+        match role {
+            Role::Simulator => self.simulator = child,
+            Role::Supervisor => self.supervisor = child,
+            Role::Proxy => self.proxy = child,
+        }
+    }
+
+    /// The process of `role`.
+    pub fn child(&mut self, role: Role) -> &mut ChildGuard {
+        match role {
+            Role::Simulator => &mut self.simulator,
+            Role::Supervisor => &mut self.supervisor,
+            Role::Proxy => &mut self.proxy,
         }
     }
 
@@ -184,6 +214,31 @@ impl Trio {
         });
         last
     }
+}
+
+/// Starts the process of `role` of a trio.
+fn spawn(role: Role, common: &[String], pty: &str, opts: &TrioOptions) -> ChildGuard {
+    let baud = opts.baud.to_string();
+    let (name, mut cmd) = match role {
+        Role::Supervisor => {
+            let mut c = Command::new(binary("supervisor"));
+            if let Some(r) = &opts.supervisor_rig {
+                c.arg("--rig").arg(r);
+            }
+            ("supervisor", c)
+        }
+        Role::Simulator => {
+            let mut c = Command::new(binary("simulator"));
+            c.args(["--scenario", &opts.scenario]);
+            ("simulator", c)
+        }
+        Role::Proxy => {
+            let mut c = Command::new(binary("actuator_proxy"));
+            c.args(["--bus", pty, "--baud", &baud]);
+            ("actuator_proxy", c)
+        }
+    };
+    ChildGuard::spawn(name, cmd.args(common)).unwrap()
 }
 
 /// `vgt launch` of a run of its own (a unique prefix and domain) with `extra` arguments:

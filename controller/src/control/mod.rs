@@ -10,6 +10,7 @@
 //! After construction, [`Controller::step`] allocates nothing.
 
 pub mod approach;
+pub mod resume;
 pub mod solve;
 pub mod tasks;
 
@@ -173,6 +174,8 @@ impl Limits {
 pub struct Controller {
     scenario: Scenario,
     limits: Limits,
+    /// The lengths it started from (a resumed controller is rebuilt from them).
+    start_lengths: [f64; MAX_JOINTS],
     model: Tracker,
     steps: u64,
     stage: Stage,
@@ -231,9 +234,13 @@ impl Controller {
             plan = Some(p);
             stage = Stage::Approach;
         }
+        let mut start_lengths = [0.0; MAX_JOINTS];
+        let n_joints = lengths.len().min(MAX_JOINTS);
+        start_lengths[..n_joints].copy_from_slice(&lengths[..n_joints]);
         Ok(Self {
             scenario: scenario.clone(),
             limits,
+            start_lengths,
             model,
             steps: 0,
             stage,

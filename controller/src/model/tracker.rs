@@ -51,6 +51,24 @@ impl Tracker {
         Ok(Self { state, free })
     }
 
+    /// A structure at `lengths` (bay-major) turned to `attitude` (free endplane, inertial
+    /// frame) with its centre of mass at `centre`: where a tracker that stood there was (a
+    /// restarted simulator going on from its checkpoint).
+    pub fn resume(
+        model: &VgtModel,
+        lengths: &[f64],
+        attitude: UnitQuaternion<f64>,
+        centre: nalgebra::Vector3<f64>,
+    ) -> Result<Self, ModelError> {
+        let mut state = FloatingState::at_rest(model, lengths)?;
+        state.attitude = attitude;
+        state.centre = centre;
+        let free = state.body_free.clone();
+        let mut t = Self { state, free };
+        t.place();
+        Ok(t)
+    }
+
     /// Follows every length linearly to `new_lengths` over `dt_s` (constant actuator
     /// rates). On error nothing changes.
     pub fn advance_to(&mut self, dt_s: f64, new_lengths: &[f64]) -> Result<(), ModelError> {

@@ -148,6 +148,9 @@ pub struct SupervisorLimits {
     pub rate_tolerance_m_per_s: f64,
     /// Consecutive actuator states with an unmeasured axis that latch an emergency stop.
     pub comm_timeout_steps: u32,
+    /// How long a latch (the supervisor's or the proxy's) may hold the run without a reset
+    /// before the run ends with its reason, s of rig time.
+    pub latch_timeout_s: f64,
 }
 
 impl Rig {

@@ -216,6 +216,17 @@ impl Rig {
         if s.comm_timeout_steps == 0 {
             return Err(invalid("supervisor.comm_timeout_steps", "must be >= 1"));
         }
+        // At least a few periods: a latch must be seen (and reset) before it ends the run.
+        let shortest = 4.0 * self.control.period_s;
+        if !(s.latch_timeout_s.is_finite() && s.latch_timeout_s >= shortest) {
+            return Err(invalid(
+                "supervisor.latch_timeout_s",
+                format!(
+                    "{} is not a duration >= 4 control periods ({shortest} s)",
+                    s.latch_timeout_s
+                ),
+            ));
+        }
         Ok(())
     }
 

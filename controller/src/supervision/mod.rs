@@ -56,7 +56,21 @@
 //! `latched_faults`, and every verdict is an emergency stop with `latched` and the latched
 //! faults, until a `Control` reset ([`Supervisor::on_control`]). An operator's emergency stop
 //! (`Control`) latches `operator_estop`. A fault that persists latches again at the next
-//! actuator state.
+//! actuator state. A supervisor started into a running trio latches `restarted`
+//! ([`Supervisor::restarted`]).
+//!
+//! The proxy's own latch (a bus or drive fault, an emergency stop: `ActuatorState::latched`)
+//! is shown too: it is added to `latched_faults` and in `proxy_latched`, the mode is
+//! `holding`, and commands are held with `latched` and its reasons, until the proxy's latch
+//! clears (a reset, or by itself after a line outage). While it holds, unmeasured axes do
+//! not latch here as well. Any latch that holds the run for `supervisor.latch_timeout_s`
+//! ends it ([`Supervisor::latch_expired`]: `latch_timeout` and the latch's reasons).
+//!
+//! Command authority: what the proxy reports it executed in a step must be a verdict given
+//! here for that step, with its rates, or it is an emergency stop (`foreign_publisher`,
+//! [`Supervisor::on_published`]). Samples refused because they came from a process that does
+//! not hold the role ([`Supervisor::on_foreign`], and the proxy's count in its states) are
+//! counted and shown as `foreign_publisher` in the status for a while.
 
 mod checks;
 mod supervisor;
@@ -112,6 +126,9 @@ pub struct Limits {
     pub manipulability: Threshold,
     /// Actuator states in a row with an unmeasured axis that latch an emergency stop.
     pub comm_timeout_steps: u32,
+    /// How long a latch may hold the run before it ends it, s of rig time
+    /// ([`Supervisor::latch_expired`]).
+    pub latch_timeout_s: f64,
 }
 
 impl Limits {
@@ -143,6 +160,7 @@ impl Limits {
                 stop: s.manipulability_stop,
             },
             comm_timeout_steps: s.comm_timeout_steps,
+            latch_timeout_s: s.latch_timeout_s,
         }
     }
 }

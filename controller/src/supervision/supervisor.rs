@@ -42,6 +42,22 @@ struct Expectation {
     lengths: [f64; MAX_AXES],
 }
 
+/// A verdict this supervisor published: what the proxy may report it executed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Given {
+    step: u64,
+    sequence: u64,
+    executes: bool,
+    rates: [f64; MAX_AXES],
+}
+
+/// How many of the last verdicts are kept to check the proxy's executed ones against.
+const GIVEN: usize = 4;
+
+/// For how many actuator states after a refused foreign sample the status says
+/// `foreign_publisher`.
+const FOREIGN_SHOWN_STEPS: u64 = 20;
+
 /// The latest valid actuator state, as far as the checks need it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct LastState {
@@ -71,6 +87,13 @@ pub struct Supervisor {
     seen_command: bool,
     simulator_silent: bool,
     proxy_silent: bool,
+    /// What the proxy reports it has latched (its latest state).
+    proxy_latched: Reasons,
+    /// The last state step at which a foreign sample was refused (here or by the proxy).
+    foreign_at: Option<u64>,
+    /// Since when something (ours or the proxy's) is latched, monotonic ns.
+    latch_since_ns: Option<u64>,
+    given: [Option<Given>; GIVEN],
 }
 
 impl Supervisor {
@@ -95,6 +118,10 @@ impl Supervisor {
             seen_command: false,
             simulator_silent: false,
             proxy_silent: false,
+            proxy_latched: Reasons::EMPTY,
+            foreign_at: None,
+            latch_since_ns: None,
+            given: [None; GIVEN],
         }
     }
 
@@ -103,19 +130,27 @@ impl Supervisor {
         &self.limits
     }
 
-    /// The latched faults (empty unless in emergency stop).
+    /// The supervisor's own latched faults (empty unless in emergency stop).
     pub fn latched(&self) -> Reasons {
         self.latched
     }
 
+    /// What the proxy reported latched in its latest state.
+    pub fn proxy_latched(&self) -> Reasons {
+        self.proxy_latched
+    }
+
     /// The current mode: `stopping` after a shutdown, `emergency_stop` while faults are
-    /// latched, `starting` until both peers spoke once, `holding` while a peer is silent or
-    /// the last verdict did not execute, `running` otherwise.
+    /// latched, `holding` while the proxy has a latch, `starting` until both peers spoke
+    /// once, `holding` while a peer is silent or the last verdict did not execute, `running`
+    /// otherwise.
     pub fn mode(&self) -> SupervisorMode {
         if self.stopping {
             SupervisorMode::Stopping
         } else if !self.latched.is_empty() {
             SupervisorMode::EmergencyStop
+        } else if !self.proxy_latched.is_empty() {
+            SupervisorMode::Holding
         } else if !(self.seen_state && self.seen_command) {
             SupervisorMode::Starting
         } else if self.simulator_silent
@@ -131,16 +166,65 @@ impl Supervisor {
         }
     }
 
-    /// The status to publish: mode, latched faults, the last verdict's reasons (plus
-    /// `simulator_silent` / `proxy_silent` while a peer is silent), counters; `header.step` is
-    /// the last step a verdict was given for.
+    /// The status to publish: mode, every latch (ours and the proxy's), the last verdict's
+    /// reasons (plus `simulator_silent` / `proxy_silent` while a peer is silent and
+    /// `foreign_publisher` for a while after a foreign sample was refused), counters;
+    /// `header.step` is the last step a verdict was given for.
     pub fn status(&self, stamp_ns: u64) -> SupervisorStatus {
         let mut s = self.counters;
         s.header = SupervisorStatus::new(self.last_step, stamp_ns, self.mode()).header;
         s.mode = self.mode().raw();
-        s.latched_faults = self.latched.bits();
-        s.last_reasons = (self.last_reasons | self.silence()).bits();
+        s.latched_faults = (self.latched | self.proxy_latched).bits();
+        s.proxy_latched = self.proxy_latched.bits();
+        let now = self.last_state.map_or(0, |l| l.step);
+        let foreign = match self.foreign_at {
+            Some(at) if now.saturating_sub(at) <= FOREIGN_SHOWN_STEPS => Reasons::FOREIGN_PUBLISHER,
+            _ => Reasons::EMPTY,
+        };
+        s.last_reasons = (self.last_reasons | self.silence() | foreign).bits();
         s
+    }
+
+    /// A sample from a process that does not hold the role was refused (a command not from
+    /// the simulator, a state not from the proxy): counted, and shown in the status.
+    pub fn on_foreign(&mut self) {
+        self.counters.foreign_samples = self.counters.foreign_samples.saturating_add(1);
+        self.foreign_at = Some(self.last_state.map_or(0, |l| l.step));
+    }
+
+    /// This supervisor started into a run already in motion (steps were planned): it
+    /// does not know what was approved before, so it comes up latched (`restarted`) until an
+    /// operator's reset. The axes hold meanwhile (every verdict is an emergency stop); no
+    /// `estop` event, since nothing moves without a verdict.
+    pub fn restarted(&mut self) {
+        self.latch(Reasons::RESTARTED);
+    }
+
+    /// A verdict was published with `sequence`: the proxy may now report it executed.
+    pub fn on_published(&mut self, verdict: &Verdict, sequence: u64) {
+        self.given.rotate_left(1);
+        self.given[GIVEN - 1] = Some(Given {
+            step: verdict.header.step,
+            sequence,
+            executes: matches!(
+                verdict.kind(),
+                Ok(VerdictKind::Approved | VerdictKind::Scaled)
+            ),
+            rates: verdict.rates_mps,
+        });
+    }
+
+    /// The run has been held by a latch (ours or the proxy's) for `timeout_ns` without a
+    /// reset: the reasons it ends with (the latch's plus `latch_timeout`). Call it with the
+    /// time every period; the clock starts when a latch appears and stops when none is left.
+    pub fn latch_expired(&mut self, now_ns: u64, timeout_ns: u64) -> Option<Reasons> {
+        let all = self.latched | self.proxy_latched;
+        if all.is_empty() || self.stopping {
+            self.latch_since_ns = None;
+            return None;
+        }
+        let since = *self.latch_since_ns.get_or_insert(now_ns);
+        (now_ns.saturating_sub(since) >= timeout_ns).then_some(all | Reasons::LATCH_TIMEOUT)
     }
 
     fn silence(&self) -> Reasons {
@@ -193,6 +277,11 @@ impl Supervisor {
         self.proxy_silent = false;
         self.state_rejected = false;
         let step = state.header.step;
+        self.proxy_latched = state.latched().unwrap_or(Reasons::CONTRACT_VIOLATION);
+        if state.foreign_verdicts > self.counters.proxy_foreign_verdicts {
+            self.foreign_at = Some(step);
+        }
+        self.counters.proxy_foreign_verdicts = state.foreign_verdicts;
         let previous = self.last_state;
         if previous.is_some_and(|p| step <= p.step) {
             // A restarted proxy (or a replayed state): start the step bookkeeping afresh.
@@ -202,9 +291,23 @@ impl Supervisor {
         }
         let n = self.limits.axis_count;
         let status = &state.axis_status[..n];
-        let axes = check_axis_status(status, self.unmeasured_run, &self.limits);
-        self.unmeasured_run = axes.unmeasured_run;
-        let mut found = axes.decision;
+        // A latched proxy holds already and says why: axes it cannot read are its latch's
+        // matter (a line outage clears by itself), not a second latch of ours.
+        let limits = if self.proxy_latched.is_empty() {
+            self.limits
+        } else {
+            Limits {
+                comm_timeout_steps: u32::MAX,
+                ..self.limits
+            }
+        };
+        let axes = check_axis_status(status, self.unmeasured_run, &limits);
+        self.unmeasured_run = if self.proxy_latched.is_empty() {
+            axes.unmeasured_run
+        } else {
+            0
+        };
+        let mut found = axes.decision.and(self.check_executed(state));
         let slot = (step % 2) as usize;
         if let Some(expected) = self.expectations[slot].take() {
             let previous_holding = previous.is_some_and(|p| p.holding);
@@ -230,6 +333,27 @@ impl Supervisor {
         Effects {
             estop,
             ..Effects::NONE
+        }
+    }
+
+    /// What the proxy reports it executed in the state's step must be a verdict this
+    /// supervisor gave for that step, approved, with exactly its rates: else an emergency
+    /// stop (`foreign_publisher`: the axes ran a command that did not come from here).
+    fn check_executed(&self, state: &ActuatorState) -> Decision {
+        if state.executed_verdict == 0 {
+            return Decision::APPROVED;
+        }
+        let n = self.limits.axis_count;
+        let ours = self.given.iter().flatten().any(|g| {
+            g.step == state.header.step
+                && g.sequence == state.executed_verdict
+                && g.executes
+                && g.rates[..n] == state.executed_rates_mps[..n]
+        });
+        if ours {
+            Decision::APPROVED
+        } else {
+            Decision::emergency_stop(Reasons::FOREIGN_PUBLISHER)
         }
     }
 
@@ -271,6 +395,9 @@ impl Supervisor {
             }
             if self.proxy_silent {
                 d = d.and(Decision::held(Reasons::PROXY_SILENT));
+            }
+            if !self.proxy_latched.is_empty() {
+                d = d.and(Decision::held(Reasons::LATCHED | self.proxy_latched));
             }
             d
         } else {
@@ -409,6 +536,13 @@ impl Supervisor {
     /// An orderly stop (a termination signal): mode `stopping` for the final status.
     pub fn stop(&mut self) {
         self.stopping = true;
+    }
+
+    /// The run ends for `reasons` (a latch that outlived its timeout): mode `stopping`, and
+    /// the final status's `last_reasons` say why.
+    pub fn end(&mut self, reasons: Reasons) {
+        self.stopping = true;
+        self.last_reasons = reasons;
     }
 
     /// A `Control` sample that broke the contract: counted, otherwise ignored.

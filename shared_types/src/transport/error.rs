@@ -150,6 +150,25 @@ pub enum TransportError {
         /// The broken rule.
         error: ContractError,
     },
+    /// A received sample came from a publisher other than the one of the subscriber's role
+    /// (the sample was dropped): a second process claiming the role, or a stray one.
+    #[error("refused a {service} sample from {refusal}: only the {role}'s are taken")]
+    ForeignPublisher {
+        /// The service.
+        service: ServiceId,
+        /// The role whose samples the subscriber takes.
+        role: &'static str,
+        /// Where the sample came from.
+        refusal: super::Refusal,
+    },
+    /// The simulator's checkpoint blackboard could not be opened, created or written.
+    #[error("simulator checkpoint {name:?}: {reason}")]
+    Checkpoint {
+        /// The blackboard's service name.
+        name: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
 }
 
 impl TransportError {
@@ -178,5 +197,13 @@ impl TransportError {
                 ..
             }
         )
+    }
+
+    /// Where a refused sample came from, if that is what this error is.
+    pub fn foreign(&self) -> Option<&super::Refusal> {
+        match self {
+            Self::ForeignPublisher { refusal, .. } => Some(refusal),
+            _ => None,
+        }
     }
 }

@@ -9,7 +9,12 @@
 //! - [`IpcNode::subscriber`]: a [`ContractSubscriber`] = subscriber + [`EventListener`];
 //!   it can be attached to a [`WaitSet`] (it is `SynchronousMultiplexing`), with the service's
 //!   deadline ([`ContractSubscriber::attach_to`]), and validates every sample it hands out;
-//! - [`IpcNode::estop_notifier`] / [`IpcNode::estop_listener`]: the `estop` event service.
+//!   [`IpcNode::subscriber_from`] takes samples from the publisher of one role only
+//!   (`authority`: the origin of every sample is checked);
+//! - [`IpcNode::checkpoint_board`]: the blackboard with the simulator's checkpoint;
+//! - [`IpcNode::estop_notifier`] / [`IpcNode::estop_listener`]: the `estop` event service;
+//! - [`run_until_stopped`]: a WaitSet loop that retries an interrupted wait and stops only on
+//!   a termination signal or the callback's request.
 //!
 //! Every service is opened (or created) with the contract's QoS ([`ServiceId::pubsub_qos`],
 //! [`ServiceId::event_qos`]) and the attribute [`CONTRACT_VERSION_ATTRIBUTE`]; a process with
@@ -23,8 +28,8 @@
 //!
 //! The module is split by concern: `error` ([`TransportError`]), `config` ([`IpcConfig`], the
 //! environment), `clock` ([`monotonic_ns`]), `node` ([`IpcNode`] and the service builders),
-//! `publisher`, `subscriber`, `listener` (the typed ports) and `cleanup` (dead nodes, node
-//! list). Everything is re-exported here: use it as `shared_types::transport::X`.
+//! `publisher`, `subscriber`, `listener` (the typed ports), `authority` (whose samples a
+//! subscriber takes), `checkpoint` (the blackboard) and `cleanup` (dead nodes, node list). Everything is re-exported here: use it as `shared_types::transport::X`.
 //!
 //! [`Notification::Sample`]: crate::Notification::Sample
 //! [`WaitSet`]: iceoryx2::waitset::WaitSet
@@ -32,6 +37,8 @@
 //! [`ServiceId::event_qos`]: crate::ServiceId::event_qos
 //! [`CONTRACT_VERSION_ATTRIBUTE`]: crate::CONTRACT_VERSION_ATTRIBUTE
 
+mod authority;
+mod checkpoint;
 mod cleanup;
 mod clock;
 mod config;
@@ -44,12 +51,14 @@ mod subscriber;
 use iceoryx2::prelude::ipc;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
+pub use authority::{Origin, Refusal};
+pub use checkpoint::CheckpointBoard;
 pub use cleanup::{list_nodes, remove_dead_nodes, CleanupReport, CleanupScope, Liveness, NodeInfo};
 pub use clock::monotonic_ns;
 pub use config::{prefix_from_env, IpcConfig, DOMAIN_ENV, IOX2_CONFIG_ENV};
 pub use error::TransportError;
 pub use listener::{EmergencyStopNotifier, EventListener, Events};
-pub use node::IpcNode;
+pub use node::{run_until_stopped, IpcNode};
 pub use publisher::{ContractPublisher, Published};
 pub use subscriber::{ContractSubscriber, SubscriberStats};
 

@@ -6,11 +6,14 @@ use std::vec::Vec;
 
 use iceoryx2::prelude::*;
 use iceoryx2::service::attribute::{AttributeKey, AttributeValue};
+use iceoryx2::waitset::WaitSetRunResult;
 
+use super::authority::Authority;
 use super::cleanup::{list_nodes_in, remove_dead_nodes_in};
 use super::{
-    CleanupReport, CleanupScope, ContractPublisher, ContractSubscriber, EmergencyStopNotifier,
-    EventFactory, EventListener, Ipc, IpcConfig, NodeInfo, PubSubFactory, TransportError,
+    CheckpointBoard, CleanupReport, CleanupScope, ContractPublisher, ContractSubscriber,
+    EmergencyStopNotifier, EventFactory, EventListener, Ipc, IpcConfig, NodeInfo, PubSubFactory,
+    TransportError,
 };
 use crate::{Notification, Payload, ServiceId, CONTRACT_VERSION, CONTRACT_VERSION_ATTRIBUTE};
 
@@ -21,7 +24,8 @@ fn service_name(name: &str) -> Result<ServiceName, TransportError> {
     })
 }
 
-fn version_verifier() -> Result<AttributeVerifier, TransportError> {
+/// The contract-version attribute's key and value.
+pub(crate) fn version_attribute() -> Result<(AttributeKey, AttributeValue), TransportError> {
     let key = CONTRACT_VERSION_ATTRIBUTE;
     let value = CONTRACT_VERSION.to_string();
     let key = AttributeKey::new(key.as_bytes()).map_err(|_| TransportError::Name {
@@ -32,6 +36,11 @@ fn version_verifier() -> Result<AttributeVerifier, TransportError> {
         kind: "attribute value",
         name: value.clone(),
     })?;
+    Ok((key, value))
+}
+
+pub(crate) fn version_verifier() -> Result<AttributeVerifier, TransportError> {
+    let (key, value) = version_attribute()?;
     Ok(AttributeVerifier::new().require(&key, &value)?)
 }
 
@@ -167,17 +176,53 @@ impl IpcNode {
         Ok(ContractPublisher::new(publisher, notifier))
     }
 
-    /// A subscriber of `T` with its listener.
+    /// A subscriber of `T` with its listener, taking every valid sample (tools).
     pub fn subscriber<T: Payload>(&self) -> Result<ContractSubscriber<T>, TransportError> {
+        self.make_subscriber(None)
+    }
+
+    /// A subscriber of `T` taking samples only from the publisher of `role`, the node
+    /// `{prefix}/{role}` (`supervisor`, `simulator`, `actuator_proxy`), every sample's origin
+    /// checked ([`TransportError::ForeignPublisher`] for another's; the binding moves only
+    /// when the bound publisher is gone). What a process acts on comes through one of these.
+    pub fn subscriber_from<T: Payload>(
+        &self,
+        role: &'static str,
+    ) -> Result<ContractSubscriber<T>, TransportError> {
+        let role_node = std::format!("{}/{}", self.config.prefix(), role);
+        self.make_subscriber(Some(Authority::new(
+            role,
+            role_node,
+            self.node.config().clone(),
+        )))
+    }
+
+    fn make_subscriber<T: Payload>(
+        &self,
+        authority: Option<Authority>,
+    ) -> Result<ContractSubscriber<T>, TransportError> {
         let name = self.config.service_name(T::SERVICE);
         // The listener first: no notification of a sample the subscriber receives is lost.
         let listener = self.listener(T::SERVICE)?;
-        let subscriber = self
-            .pubsub::<T>()?
+        let service = self.pubsub::<T>()?;
+        let subscriber = service
             .subscriber_builder()
             .create()
             .map_err(|source| TransportError::Subscriber { name, source })?;
-        Ok(ContractSubscriber::new(subscriber, listener))
+        Ok(ContractSubscriber::new(
+            subscriber, listener, service, authority,
+        ))
+    }
+
+    /// The simulator's checkpoint blackboard ([`ServiceId::SimulatorCheckpoint`]), opened, or
+    /// created empty by the first process of the run that asks. It lives while any process
+    /// of the run holds it: the supervisor and the proxy do, so a restarted simulator finds
+    /// what the dead one wrote.
+    pub fn checkpoint_board(&self) -> Result<CheckpointBoard, TransportError> {
+        CheckpointBoard::open_or_create(
+            &self.node,
+            self.config.service_name(ServiceId::SimulatorCheckpoint),
+        )
     }
 
     /// A listener on the event service of `service`.
@@ -208,7 +253,8 @@ impl IpcNode {
         self.listener(ServiceId::EmergencyStop)
     }
 
-    /// A WaitSet that returns on SIGINT/SIGTERM.
+    /// A WaitSet that returns on SIGINT/SIGTERM (run it with [`run_until_stopped`], which
+    /// tells a termination signal from an interrupted wait).
     pub fn waitset(&self) -> Result<WaitSet<Ipc>, TransportError> {
         Ok(WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
@@ -228,5 +274,27 @@ impl IpcNode {
     /// the node was created with.
     pub fn list_nodes(&self, scope: CleanupScope<'_>) -> Result<Vec<NodeInfo>, TransportError> {
         list_nodes_in(self.node.config(), scope)
+    }
+}
+
+/// Runs `waitset` until `f` returns [`CallbackProgression::Stop`] or a termination signal
+/// (SIGINT or SIGTERM) arrives, and says which: [`WaitSetRunResult::StopRequest`] or
+/// [`WaitSetRunResult::TerminationRequest`].
+///
+/// A wait that a signal merely interrupted (iceoryx2's [`WaitSetRunResult::Interrupt`]: the
+/// kernel's EINTR, e.g. after SIGSTOP and SIGCONT) is not a stop: it is retried. A SIGINT
+/// interrupts the wait too, and the retry then reports it as the termination request it is.
+pub fn run_until_stopped<F>(
+    waitset: &WaitSet<Ipc>,
+    mut f: F,
+) -> Result<WaitSetRunResult, iceoryx2::waitset::WaitSetRunError>
+where
+    F: FnMut(WaitSetAttachmentId<Ipc>) -> CallbackProgression,
+{
+    loop {
+        match waitset.wait_and_process(&mut f)? {
+            WaitSetRunResult::Interrupt => continue,
+            other => return Ok(other),
+        }
     }
 }
