@@ -123,65 +123,6 @@ fn only_watchdog(report: &StepReport) -> bool {
         .all(|f| matches!(f, Fault::DriveWatchdog { .. }))
 }
 
-#[cfg(test)]
-mod latch_tests {
-    use super::*;
-
-    fn report(faults: &[Fault]) -> StepReport {
-        let mut r = StepReport::new(12);
-        for f in faults {
-            r.faults.push(*f).unwrap();
-        }
-        r
-    }
-
-    #[test]
-    fn silence_and_watchdog_stops_recover_noise_and_drive_faults_do_not() {
-        let timeout = |unit| Fault::UnitUnreachable {
-            unit,
-            error: BusError::Timeout { unit },
-        };
-        let crc = Fault::UnitUnreachable {
-            unit: 2,
-            error: BusError::Crc { unit: 2 },
-        };
-        let watchdog = Fault::DriveWatchdog { actuator: 3 };
-        let dropped = |actuator| Fault::CommandNotApplied {
-            actuator,
-            expected_seq: 5,
-            applied_seq: 4,
-        };
-        let quiet = |f: &[Fault]| Latch::of(&report(f)).recovers_by_itself;
-        assert!(quiet(&[timeout(1), timeout(4)]));
-        assert!(quiet(&[watchdog, dropped(3)]));
-        assert!(
-            !quiet(&[watchdog, dropped(4)]),
-            "a command lost without a watchdog stop"
-        );
-        assert!(!quiet(&[timeout(1), crc]), "a noisy line");
-        assert!(!quiet(&[Fault::AxisAlarm {
-            actuator: 0,
-            code: 1
-        }]));
-        assert!(!quiet(&[Fault::UnitRebooted {
-            unit: 1,
-            boot_count: 2
-        }]));
-        let l = Latch::of(&report(&[crc, Fault::Stalled { actuator: 1 }]));
-        assert_eq!(
-            l.reasons,
-            Reasons::BUS_FAULT | Reasons::AXIS_FAULT | Reasons::FOLLOWING_ERROR
-        );
-        // Non-fatal reports alone latch nothing of their own.
-        let info = Fault::BusRecovered {
-            unit: 1,
-            error: BusError::Crc { unit: 1 },
-        };
-        assert!(only_watchdog(&report(&[info, watchdog])));
-        assert!(!only_watchdog(&report(&[crc])));
-    }
-}
-
 /// Why a step was not executed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum HoldReason {
@@ -819,6 +760,60 @@ impl Schedule {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn report(faults: &[Fault]) -> StepReport {
+        let mut r = StepReport::new(12);
+        for f in faults {
+            r.faults.push(*f).unwrap();
+        }
+        r
+    }
+
+    #[test]
+    fn silence_and_watchdog_stops_recover_noise_and_drive_faults_do_not() {
+        let timeout = |unit| Fault::UnitUnreachable {
+            unit,
+            error: BusError::Timeout { unit },
+        };
+        let crc = Fault::UnitUnreachable {
+            unit: 2,
+            error: BusError::Crc { unit: 2 },
+        };
+        let watchdog = Fault::DriveWatchdog { actuator: 3 };
+        let dropped = |actuator| Fault::CommandNotApplied {
+            actuator,
+            expected_seq: 5,
+            applied_seq: 4,
+        };
+        let quiet = |f: &[Fault]| Latch::of(&report(f)).recovers_by_itself;
+        assert!(quiet(&[timeout(1), timeout(4)]));
+        assert!(quiet(&[watchdog, dropped(3)]));
+        assert!(
+            !quiet(&[watchdog, dropped(4)]),
+            "a command lost without a watchdog stop"
+        );
+        assert!(!quiet(&[timeout(1), crc]), "a noisy line");
+        assert!(!quiet(&[Fault::AxisAlarm {
+            actuator: 0,
+            code: 1
+        }]));
+        assert!(!quiet(&[Fault::UnitRebooted {
+            unit: 1,
+            boot_count: 2
+        }]));
+        let l = Latch::of(&report(&[crc, Fault::Stalled { actuator: 1 }]));
+        assert_eq!(
+            l.reasons,
+            Reasons::BUS_FAULT | Reasons::AXIS_FAULT | Reasons::FOLLOWING_ERROR
+        );
+        // Non-fatal reports alone latch nothing of their own.
+        let info = Fault::BusRecovered {
+            unit: 1,
+            error: BusError::Crc { unit: 1 },
+        };
+        assert!(only_watchdog(&report(&[info, watchdog])));
+        assert!(!only_watchdog(&report(&[crc])));
+    }
 
     #[test]
     fn schedule_keeps_a_fixed_grid_and_skips_missed_boundaries() {

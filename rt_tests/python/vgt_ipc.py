@@ -439,9 +439,9 @@ def _periodic(history_size, subscriber_max_buffer_size):
 
 # The services' static configuration: must equal the Rust contract's, or opening fails.
 PUBSUB_QOS = {
-    "actuator_state": _periodic(1, 16),
-    "joint_rates": _periodic(0, 16),
-    "verdict": _periodic(0, 16),
+    "actuator_state": _periodic(1, 64),
+    "joint_rates": _periodic(0, 64),
+    "verdict": _periodic(0, 64),
     "supervisor_status": _periodic(1, 4),
     "ground_truth": _periodic(1, 16),
     "control": {

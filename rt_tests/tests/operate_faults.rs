@@ -1,7 +1,8 @@
 //! Operating a launched run through faults, with the real binaries: `vgt estop` and
 //! `vgt reset` reporting the outcome, `vgt inject` reaching the emulator for every fault kind
 //! (and refused on real drives), the launcher killed (issue 14's orderly end: no row lost,
-//! the axes stopped before the emulator, no panic) and a dead simulator restarted.
+//! the axes stopped before the emulator, no panic) or paused (the run docks), and a dead
+//! simulator restarted (it resumes from its checkpoint: the run docks).
 
 use controller::record::Log;
 use rt_tests::operate::{alive, one_at_a_time, short_scenario, Launched};
@@ -376,15 +377,56 @@ fn a_dead_simulator_is_restarted_and_counted() {
         .find_map(|l| l.trim().strip_prefix("final error: position "))
         .and_then(|r| r.split_whitespace().next()?.parse().ok())
         .expect("the final true error");
-    match code {
-        Some(0) => assert!(
-            truth_mm <= 3.0,
-            "exit 0 at {truth_mm} mm from the port: {out}"
-        ),
-        Some(1) => assert!(
-            truth_mm > 3.0 || !out.contains("docked"),
-            "exit 1 yet docked in truth: {out}"
-        ),
-        other => panic!("exit {other:?}: {out}"),
+    // The restarted simulator resumes from the checkpoint the dead one left (issue 14): the
+    // run docks, in truth too.
+    assert_eq!(code, Some(0), "the resumed run docks: {out}");
+    assert!(
+        truth_mm <= 3.0,
+        "exit 0 at {truth_mm} mm from the port: {out}"
+    );
+    let err = run.launcher.stderr();
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_paused_launcher_is_not_a_stopped_one_and_the_run_docks() {
+    let _serial = one_at_a_time();
+    let sc = short_scenario().display().to_string();
+    let record = std::env::temp_dir().join(format!("vgt-pause-{}.csv", std::process::id()));
+    let record_text = record.display().to_string();
+    let mut run = Launched::start("pause", &["--scenario", &sc, "--record", &record_text], &[]);
+    run.status_until(Duration::from_secs(30), |s| {
+        s["supervisor"]["mode"] == "running" && s["actuators"]["step"].as_u64() > Some(8)
+    });
+    let (_node, states) = run.watch_states();
+    run.launcher.signal(libc::SIGSTOP).unwrap();
+    // The trio goes on without its launcher: it only starts, watches and records.
+    let during = states_for(&states, Duration::from_secs(2));
+    run.launcher.signal(libc::SIGCONT).unwrap();
+    assert!(
+        during.len() >= 4,
+        "the trio ran on while the launcher was paused: {} states",
+        during.len()
+    );
+    let (code, out) = run.finish(Duration::from_secs(240));
+    assert_eq!(code, Some(0), "a paused launcher's run docks: {out}");
+    // The rows of the pause were written after it (the launcher reads the queued states).
+    let text = std::fs::read_to_string(&record).unwrap();
+    let log = Log::parse(&text).expect("the log parses");
+    let steps: Vec<u64> = log
+        .values("t_s")
+        .unwrap()
+        .iter()
+        .map(|t| (t / 0.25).round() as u64)
+        .collect();
+    for s in &during {
+        assert!(
+            steps.contains(&s.header.step),
+            "step {} of the pause is in the log",
+            s.header.step
+        );
     }
+    let err = run.launcher.stderr();
+    assert!(!err.contains("panicked"), "{err}");
+    let _ = std::fs::remove_file(record);
 }

@@ -112,10 +112,10 @@ const fn periodic(history_size: usize, subscriber_max_buffer_size: usize) -> Pub
 pub(crate) const fn pubsub(service: ServiceId) -> Option<PubSubQos> {
     match service {
         // Late joiners (a restarted simulator, `vgt status`) get the latest state at once.
-        ServiceId::ActuatorState => Some(periodic(1, 16)),
+        ServiceId::ActuatorState => Some(periodic(1, 64)),
         // Commands are never replayed to a restarted peer: no history.
-        ServiceId::JointRates => Some(periodic(0, 16)),
-        ServiceId::Verdict => Some(periodic(0, 16)),
+        ServiceId::JointRates => Some(periodic(0, 64)),
+        ServiceId::Verdict => Some(periodic(0, 64)),
         ServiceId::SupervisorStatus => Some(periodic(1, 4)),
         ServiceId::GroundTruth => Some(periodic(1, 16)),
         // Any tool may send a request: more publishers; a reset is never replayed.

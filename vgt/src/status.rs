@@ -223,6 +223,7 @@ impl Snapshot {
                 "mode": s.mode().map_or("?", |m| m.as_str()),
                 "step": s.header.step,
                 "latched_faults": s.latched_faults().map_or("?".into(), |r| r.to_string()),
+                "proxy_latched": s.proxy_latched().map_or("?".into(), |r| r.to_string()),
                 "last_reasons": s.last_reasons().map_or("?".into(), |r| r.to_string()),
                 "commands_checked": s.commands_checked,
                 "approved": s.approved,
@@ -233,6 +234,8 @@ impl Snapshot {
                 "missed_deadlines_proxy": s.missed_deadlines_proxy,
                 "contract_violations": s.contract_violations,
                 "resets": s.resets,
+                "foreign_samples": s.foreign_samples,
+                "proxy_foreign_verdicts": s.proxy_foreign_verdicts,
             })),
             "actuators": self.state.map(|s| json!({
                 "step": s.header.step,
@@ -316,10 +319,10 @@ impl Snapshot {
         }
         if let Some(s) = &self.supervisor {
             println!(
-                "  supervisor: mode {}, step {}, latched faults [{}], last reasons [{}]",
+                "  supervisor: mode {}, step {}, latched faults {}, last reasons [{}]",
                 s.mode().map_or("?".into(), |m| m.to_string()),
                 s.header.step,
-                s.latched_faults().map_or("?".into(), |r| r.to_string()),
+                latches(s),
                 s.last_reasons().map_or("?".into(), |r| r.to_string()),
             );
             println!("  supervisor counts: {}", counters(s));
@@ -370,7 +373,7 @@ impl Snapshot {
 /// The supervisor's counters as one phrase (`vgt status` and the launch summary).
 pub fn counters(s: &SupervisorStatus) -> String {
     format!(
-        "{} commands checked: {} approved, {} scaled, {} held, {} emergency stops, {} resets; missed deadlines: simulator {}, proxy {}; {} contract violations",
+        "{} commands checked: {} approved, {} scaled, {} held, {} emergency stops, {} resets; missed deadlines: simulator {}, proxy {}; {} contract violations; foreign samples refused: {} by the supervisor, {} verdicts by the proxy",
         s.commands_checked,
         s.approved,
         s.scaled,
@@ -379,8 +382,23 @@ pub fn counters(s: &SupervisorStatus) -> String {
         s.resets,
         s.missed_deadlines_simulator,
         s.missed_deadlines_proxy,
-        s.contract_violations
+        s.contract_violations,
+        s.foreign_samples,
+        s.proxy_foreign_verdicts
     )
+}
+
+/// Every latch of the run with its reasons, and which of them the proxy holds: `none`, or
+/// `[bus_fault] (the proxy's: [bus_fault])`.
+pub fn latches(s: &SupervisorStatus) -> String {
+    let all = s.latched_faults().unwrap_or(Reasons::CONTRACT_VIOLATION);
+    if all.is_empty() {
+        return "none".into();
+    }
+    match s.proxy_latched() {
+        Ok(p) if !p.is_empty() => format!("[{all}] (the proxy's: [{p}])"),
+        _ => format!("[{all}]"),
+    }
 }
 
 /// The docking plane's distance to its port, as the simulator's model sees it.

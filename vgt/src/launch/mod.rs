@@ -174,6 +174,9 @@ struct Run<'a> {
     progress: Progress,
     proxy_summary: Option<String>,
     emulator_summary: Option<String>,
+    /// The supervisor's "run ended: REASONS" (a latch held the run for
+    /// `supervisor.latch_timeout_s`): why the trio shut itself down.
+    run_ended: Option<String>,
 }
 
 pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
@@ -256,6 +259,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         progress: Progress::new(),
         proxy_summary: None,
         emulator_summary: None,
+        run_ended: None,
     };
     let started = Instant::now();
     let ending = match run.start(&config, scale, baud) {
@@ -317,7 +321,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
     }
     Ok(ExitCode::from(match ending {
         Ending::Scenario if summary.outcome.is_success() && !truth_disagrees => EXIT_DOCKED,
-        Ending::Scenario | Ending::Timeout(_) => EXIT_STOPPED,
+        Ending::Scenario | Ending::Timeout(_) | Ending::Ended(_) => EXIT_STOPPED,
         Ending::Died(..) => EXIT_DIED,
         Ending::Interrupted => EXIT_INTERRUPTED,
     }))
@@ -554,11 +558,18 @@ impl Run<'_> {
                     self.watch.finished = Some(o);
                 }
             }
+            "supervisor" => {
+                if let Some(why) = line.strip_prefix("run ended: ") {
+                    let reasons = why.split(':').next().unwrap_or(why).trim();
+                    self.run_ended = Some(reasons.to_string());
+                }
+            }
             _ => {}
         }
     }
 
-    /// A dead simulator is restarted within the budget; any other death ends the run.
+    /// A dead simulator is restarted within the budget; the supervisor's end of the run on
+    /// a latch that nobody reset is that ending; any other death ends the run.
     fn check_children(&mut self) -> Option<Ending> {
         let i = self
             .children
@@ -569,6 +580,14 @@ impl Run<'_> {
             .map(|s| s.to_string())
             .unwrap_or_default();
         let name = self.children[i].name;
+        // What it said last (the supervisor's "run ended: ..." comes just before its exit).
+        let last = self.children[i].remaining_lines(Duration::from_millis(300));
+        for line in last {
+            self.on_line(name, line);
+        }
+        if let Some(reasons) = &self.run_ended {
+            return Some(Ending::Ended(reasons.clone()));
+        }
         if name != "simulator" {
             return Some(Ending::Died(name, status));
         }

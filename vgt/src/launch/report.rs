@@ -86,6 +86,9 @@ pub enum Ending {
     Interrupted,
     /// The scenario did not finish within the limit, s.
     Timeout(f64),
+    /// The supervisor ended the run: a latch (its reasons) held it for
+    /// `supervisor.latch_timeout_s` without a reset.
+    Ended(String),
 }
 
 /// Everything the summary reports.
@@ -121,6 +124,9 @@ pub fn print_report(r: &Report<'_>) {
         Ending::Timeout(limit) => {
             format!("did not finish within {limit:.0} s; the run was stopped")
         }
+        Ending::Ended(reasons) => format!(
+            "stopped: latched [{reasons}] for supervisor.latch_timeout_s without a reset; the run was stopped"
+        ),
     };
     print_summary(r.scenario, &outcome, &r.summary, r.wall_s);
     match r.model_truth_gap_m {
@@ -131,7 +137,10 @@ pub fn print_report(r: &Report<'_>) {
         None => println!("  no ground truth (real drives): errors are the simulator's model"),
     }
     match &r.supervisor {
-        Some(s) => println!("  supervisor: {}", crate::status::counters(s)),
+        Some(s) => {
+            println!("  supervisor: {}", crate::status::counters(s));
+            println!("  latched faults at the end: {}", crate::status::latches(s));
+        }
         None => println!("  supervisor: no status received"),
     }
     println!(

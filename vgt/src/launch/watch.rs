@@ -10,11 +10,11 @@ use controller::rig::Rig;
 use controller::scenario::Scenario;
 use nalgebra::Vector3;
 use shared_types::{
-    ActuatorState, GroundTruth, JointRates, ScenarioStage, SupervisorStatus, Verdict, VerdictKind,
+    ActuatorState, GroundTruth, JointRates, ScenarioStage, SupervisorStatus, Verdict,
 };
 
 /// Verdicts and commands are kept for the last few steps, by step modulo this.
-const SLOTS: usize = 4;
+const SLOTS: usize = 64;
 
 /// Rows written, by their verdict (index: the contract's code, 0 none).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -171,10 +171,10 @@ impl Watch {
                 .min((l - lo).min(hi - l));
         }
         let verdict = Self::of_step(&self.verdicts, k);
-        let executing =
-            verdict.filter(|v| matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)));
-        for (i, r) in self.rates_now.iter_mut().enumerate() {
-            *r = executing.map_or(0.0, |v| v.rates()[i]);
+        // The rates the proxy says it released in this step (zero when it held): what ran,
+        // whatever verdicts were published (command authority, docs/ipc.md).
+        for (r, e) in self.rates_now.iter_mut().zip(s.executed_rates()) {
+            *r = *e;
             self.summary.fastest_rate_m_per_s = self.summary.fastest_rate_m_per_s.max(r.abs());
         }
         self.summary.steps = k;
