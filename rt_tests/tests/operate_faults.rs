@@ -5,6 +5,7 @@
 //! simulator restarted (it resumes from its checkpoint: the run docks).
 
 use controller::record::Log;
+use controller::rig::{Rig, PAPER_RIG_TOML};
 use rt_tests::operate::{alive, one_at_a_time, short_scenario, Launched};
 use rt_tests::process::ChildGuard;
 use rt_tests::workspace::binary;
@@ -429,4 +430,154 @@ fn a_paused_launcher_is_not_a_stopped_one_and_the_run_docks() {
     let err = run.launcher.stderr();
     assert!(!err.contains("panicked"), "{err}");
     let _ = std::fs::remove_file(record);
+}
+
+/// The paper's rig with `supervisor.latch_timeout_s` = `timeout_s`, in a file of its own.
+fn rig_with_latch_timeout(timeout_s: f64) -> std::path::PathBuf {
+    let from = "latch_timeout_s = 60.0";
+    assert!(PAPER_RIG_TOML.contains(from));
+    let path = std::env::temp_dir().join(format!(
+        "vgt-latch-rig-{}-{timeout_s}.toml",
+        std::process::id()
+    ));
+    std::fs::write(
+        &path,
+        PAPER_RIG_TOML.replacen(from, &format!("latch_timeout_s = {timeout_s}"), 1),
+    )
+    .unwrap();
+    Rig::load(&path).unwrap();
+    path
+}
+
+#[test]
+fn a_bus_latch_nobody_resets_ends_the_launched_run_with_its_reason_in_time() {
+    let _serial = one_at_a_time();
+    let timeout_s = 20.0;
+    let scale = 3.5;
+    let rig = rig_with_latch_timeout(timeout_s);
+    let rig_text = rig.display().to_string();
+    let sc = short_scenario().display().to_string();
+    let mut run = Launched::start(
+        "latchend",
+        &[
+            "--scenario",
+            &sc,
+            "--rig",
+            &rig_text,
+            "--time-scale",
+            &scale.to_string(),
+        ],
+        &[],
+    );
+    run.status_until(Duration::from_secs(30), |s| {
+        s["supervisor"]["mode"] == "running" && s["actuators"]["step"].as_u64() > Some(4)
+    });
+    let injected = run.tool("inject", &["crc", "--rate", "0.3"]);
+    assert!(injected.status.success(), "{}", text(&injected));
+    let start = Instant::now();
+    // The proxy's latch shows in the status, as the proxy's.
+    let s = run.status_until(Duration::from_secs(30), |s| {
+        s["supervisor"]["proxy_latched"]
+            .as_str()
+            .is_some_and(|r| r.contains("bus_fault"))
+    });
+    let seen = start.elapsed();
+    assert!(
+        s["supervisor"]["latched_faults"]
+            .as_str()
+            .is_some_and(|r| r.contains("bus_fault")),
+        "{s}"
+    );
+    let plain = run.tool("status", &[]);
+    let plain = String::from_utf8_lossy(&plain.stdout).to_string();
+    assert!(
+        plain.contains("latched faults [") && plain.contains("the proxy's: [bus_fault"),
+        "{plain}"
+    );
+    let latched = Instant::now();
+    let (code, out) = run.finish(Duration::from_secs(120));
+    let took = latched.elapsed();
+    let _ = std::fs::remove_file(&rig);
+    assert_eq!(code, Some(1), "ended with the latch's reason: {out}");
+    let ending = out
+        .lines()
+        .find(|l| l.contains("stopped: latched ["))
+        .unwrap_or_else(|| panic!("the summary names the latch: {out}"));
+    assert!(
+        ending.contains("bus_fault") && ending.contains("latch_timeout"),
+        "{ending}"
+    );
+    assert!(
+        out.contains("latched faults at the end: [") && !out.contains("stopped: supervisor"),
+        "{out}"
+    );
+    // Within the configured time (rig seconds over the time scale), give or take the
+    // host's scheduling and the orderly stop.
+    let wall = Duration::from_secs_f64(timeout_s / scale);
+    assert!(
+        took + seen >= wall && took <= wall + Duration::from_secs(20),
+        "ended {:.2} s after the latch showed, configured {:.2} s",
+        took.as_secs_f64(),
+        wall.as_secs_f64()
+    );
+    let err = run.launcher.stderr();
+    assert!(!err.contains("panicked"), "{err}");
+    eprintln!(
+        "launched, crc 30 % never reset: latch in the status {:.2} s after the errors began; the run ended {:.2} s later (configured {:.2} s wall): {ending}",
+        seen.as_secs_f64(),
+        took.as_secs_f64(),
+        wall.as_secs_f64()
+    );
+}
+
+#[test]
+fn bus_faults_at_one_percent_throughout_a_launched_run_dock_with_the_retries_in_the_summary() {
+    let _serial = one_at_a_time();
+    let sc = short_scenario().display().to_string();
+    let mut run = Launched::start("trickle", &["--scenario", &sc], &[]);
+    for args in [
+        &["crc", "--rate", "0.01"][..],
+        &["drop", "--rate", "0.01"],
+        &["late", "--rate", "0.01", "--delay-s", "0.04"],
+    ] {
+        let o = run.tool("inject", args);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    // Garbage on the line every second until the run ends.
+    let mut garbage = 0;
+    let status = loop {
+        if let Some(s) = run.launcher.wait_timeout(Duration::from_secs(1)) {
+            break s;
+        }
+        let o = run.tool("inject", &["garbage", "--bytes", "16"]);
+        garbage += u32::from(o.status.success());
+    };
+    std::thread::sleep(Duration::from_millis(100));
+    let out = run.launcher.stdout_lines().join("\n");
+    assert_eq!(status.code(), Some(0), "docked through the faults: {out}");
+    assert!(garbage >= 2, "garbage sent {garbage} times: {out}");
+    let proxy = out
+        .lines()
+        .find(|l| l.contains("actuator_proxy: stopped after"))
+        .unwrap_or_else(|| panic!("the proxy's summary: {out}"));
+    let count = |word: &str| -> u64 {
+        proxy
+            .split(word)
+            .nth(1)
+            .and_then(|r| r.split([',', ';']).next())
+            .and_then(|n| n.trim().parse().ok())
+            .unwrap_or_else(|| panic!("`{word}` in {proxy}"))
+    };
+    let (retries, crc, timeouts) = (
+        count("bus retries "),
+        count("CRC errors "),
+        count("timeouts "),
+    );
+    assert!(
+        retries > 0 && crc + timeouts > 0 && retries >= crc.min(timeouts),
+        "{proxy}"
+    );
+    let err = run.launcher.stderr();
+    assert!(!err.contains("panicked"), "{err}");
+    eprintln!("launched, bus faults at 1 % and garbage every second: docked; {proxy}");
 }

@@ -302,24 +302,30 @@ fn vgt_reset(trio: &Trio) {
     let out = Command::new(binary("vgt"))
         .args(["reset", "--prefix", trio.config.prefix().as_str()])
         .args(["--domain", trio.config.domain().unwrap()])
-        .args(["--time-scale", &SCALE.to_string()])
         .output()
         .unwrap();
     assert!(
         out.status.success(),
-        "vgt reset: {}",
-        String::from_utf8_lossy(&out.stdout)
+        "vgt reset: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
     );
 }
 
-/// `vgt status` of the trio's run.
+/// `vgt status` of the trio's run (no flag must match the run: it reads its period from the
+/// services, and shows what a run without a launcher has).
 fn vgt_status(trio: &Trio) -> String {
     let out = Command::new(binary("vgt"))
         .args(["status", "--prefix", trio.config.prefix().as_str()])
         .args(["--domain", trio.config.domain().unwrap()])
-        .args(["--time-scale", &SCALE.to_string()])
         .output()
         .unwrap();
+    assert!(
+        out.status.success(),
+        "vgt status: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8_lossy(&out.stdout).to_string()
 }
 

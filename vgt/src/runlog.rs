@@ -234,7 +234,8 @@ mod tests {
             "1 idle, 2 approach, 3 docking, 4 docked, 5 aborted"
         );
         assert!(get("verdict_codes").starts_with("0 none, 1 approved, 2 scaled, 3 held"));
-        assert!(get("reason_bits").ends_with("16 operator_estop, 17 latched"));
+        assert!(get("reason_bits")
+            .ends_with("17 latched, 18 foreign_publisher, 19 latch_timeout, 20 restarted"));
         assert_eq!(get("rig_sha256").len(), 64);
     }
 }

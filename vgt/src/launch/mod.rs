@@ -43,7 +43,7 @@ use shared_types::transport::iceoryx2::waitset::WaitSetRunResult;
 use shared_types::transport::{monotonic_ns, ContractSubscriber, IpcConfig, IpcNode};
 use shared_types::{
     write_text, ActuatorState, Control, ControlCommand, FaultRequest, GroundTruth, JointRates,
-    Payload, RunState, SupervisorStatus, Verdict,
+    Payload, Reasons, RunState, SupervisorStatus, Verdict,
 };
 use std::fs::File;
 use std::path::PathBuf;
@@ -584,6 +584,30 @@ impl Run<'_> {
         let last = self.children[i].remaining_lines(Duration::from_millis(300));
         for line in last {
             self.on_line(name, line);
+        }
+        let clean = self.children[i].exited().is_some_and(|s| s.success());
+        if self.run_ended.is_none() && clean && name != "supervisor" {
+            // A clean exit is a requested stop: the supervisor's shutdown of the trio on a
+            // latch that outlived its timeout says why as it exits (the proxy may be first).
+            if let Some(sup) = self.child("supervisor") {
+                let lines = sup.remaining_lines(Duration::from_secs(3));
+                for line in lines {
+                    self.on_line("supervisor", line);
+                }
+            }
+        }
+        self.take_samples();
+        if self.run_ended.is_none() {
+            // Or its last status: the run's end, with the latch's reasons.
+            self.run_ended = self
+                .watch
+                .status
+                .filter(|s| {
+                    s.last_reasons()
+                        .is_ok_and(|r| r.contains(Reasons::LATCH_TIMEOUT))
+                })
+                .and_then(|s| s.latched_faults().ok())
+                .map(|r| (r | Reasons::LATCH_TIMEOUT).to_string());
         }
         if let Some(reasons) = &self.run_ended {
             return Some(Ending::Ended(reasons.clone()));
