@@ -396,6 +396,57 @@ fn the_monitor_follows_a_live_trio() {
 }
 
 #[test]
+fn after_a_run_ended_the_monitor_and_status_say_how_it_ended() {
+    let (mut launch, prefix, domain) = launch_vgt("monitor-after", &["--timeout-s", "6"]);
+    let ended = launch
+        .wait_timeout(Duration::from_secs(180))
+        .expect("the launcher stops at its time limit");
+    assert_eq!(ended.code(), Some(1), "{}", launch.stderr());
+    let ending = "did not finish within 6 s";
+
+    // Wide enough that the ending is on one line of the dashboard's top box.
+    let tmux = Tmux::start("after", &monitor_command(&prefix, &domain), 300, 50).unwrap();
+    let screen = tmux
+        .wait_for(Duration::from_secs(30), |s| {
+            s.contains("its last run ended").then(|| s.to_string())
+        })
+        .unwrap();
+    assert!(screen.contains(ending), "{screen}");
+    quit(&tmux, "q");
+
+    let status = |json: bool| {
+        let mut cmd = Command::new(binary("vgt"));
+        cmd.args(["status", "--prefix", &prefix, "--domain", &domain]);
+        if json {
+            cmd.arg("--json");
+        }
+        let out = cmd.output().unwrap();
+        assert_eq!(out.status.code(), Some(1), "no live process: exit 1");
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let text = status(false);
+    assert!(
+        text.contains("last run ended") && text.contains(ending),
+        "{text}"
+    );
+    let json: serde_json::Value = serde_json::from_str(status(true).trim()).unwrap();
+    let last = json["last_run"].as_str().unwrap_or_default();
+    assert!(
+        last.starts_with("ended ") && last.contains(ending),
+        "{json}"
+    );
+
+    // A prefix never launched is told apart: no last run.
+    let never = unique_prefix("never-launched").to_string();
+    let out = Command::new(binary("vgt"))
+        .args(["status", "--json", "--prefix", &never, "--domain", &domain])
+        .output()
+        .unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(json["last_run"].is_null(), "{json}");
+}
+
+#[test]
 fn the_python_subscriber_reads_a_replay_as_a_live_run() {
     use rt_tests::python;
     python::check_bindings().expect("iceoryx2's Python bindings (scripts/test.sh installs them)");

@@ -17,7 +17,7 @@ use crate::RigLimits;
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Block, Borders, Paragraph, Sparkline};
+use ratatui::widgets::{Block, Borders, Paragraph, Sparkline, Wrap};
 use ratatui::Frame;
 use shared_types::transport::{
     iceoryx2, CleanupScope, Ipc, IpcConfig, IpcNode, Liveness, TransportError,
@@ -26,6 +26,7 @@ use shared_types::{
     ActuatorState, JointRates, Payload, SupervisorMode, SupervisorStatus, Verdict, VerdictKind,
 };
 use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// Why the monitor stopped with an error.
@@ -60,6 +61,10 @@ pub struct MonitorOptions {
     pub limits: RigLimits,
     /// How often the screen is refreshed.
     pub refresh: Duration,
+    /// The file where the run's launcher leaves one line on how the run ended (`vgt launch`
+    /// writes it), read while no process of the run is alive: a run that ended is told from
+    /// one not started yet.
+    pub last_run_file: Option<PathBuf>,
 }
 
 /// Where the run is.
@@ -103,6 +108,9 @@ pub struct Dashboard {
     pub rejected: u64,
     /// Wall time between the last two actuator states, ns.
     pub wall_period_ns: Option<u64>,
+    /// How the last run of the prefix ended, as its launcher recorded it (read while no
+    /// process of the run is alive).
+    pub last_run: Option<String>,
     state_stamps: VecDeque<(u64, u64)>,
     rates_stamps: VecDeque<(u64, u64)>,
     sim_latency_ns: VecDeque<u64>,
@@ -142,6 +150,7 @@ impl Dashboard {
             angle_trend: VecDeque::new(),
             rejected: 0,
             wall_period_ns: None,
+            last_run: None,
             state_stamps: VecDeque::new(),
             rates_stamps: VecDeque::new(),
             sim_latency_ns: VecDeque::new(),
@@ -292,7 +301,8 @@ pub fn render(frame: &mut Frame<'_>, d: &Dashboard) {
         .map_or(0, |s| s.lengths().len())
         .max(d.rates.map_or(0, |r| r.rates().len()));
     let [top, sup, dock, act, sig, bottom] = Layout::vertical([
-        Constraint::Length(3),
+        // Two lines: the last run's ending is long.
+        Constraint::Length(4),
         Constraint::Length(5),
         Constraint::Length(5),
         Constraint::Length(axes.max(1) as u16 + 2),
@@ -303,16 +313,24 @@ pub fn render(frame: &mut Frame<'_>, d: &Dashboard) {
 
     let (run_text, run_color) = match &d.run {
         RunState::Waiting => (
-            "waiting: no process of this run is alive (not started yet, or already ended)"
-                .to_string(),
+            match &d.last_run {
+                Some(last) => format!(
+                    "no process of this run is alive: its last run {last}; waiting for the next"
+                ),
+                None => "waiting: no process of this run is alive (not launched yet)".into(),
+            },
             Color::Yellow,
         ),
         RunState::Live(names) => (format!("live: {}", names.join(", ")), Color::Green),
         RunState::Ended => (
             format!(
-                "run ended{}: its processes are gone; last values shown",
+                "run ended{}: its processes are gone; last values shown{}",
                 d.step()
                     .map(|s| format!(" at step {s}"))
+                    .unwrap_or_default(),
+                d.last_run
+                    .as_ref()
+                    .map(|l| format!(" ({l})"))
                     .unwrap_or_default()
             ),
             Color::Magenta,
@@ -327,6 +345,7 @@ pub fn render(frame: &mut Frame<'_>, d: &Dashboard) {
             ),
             Span::styled(run_text, Style::default().fg(run_color)),
         ]))
+        .wrap(Wrap { trim: true })
         .block(Block::default().borders(Borders::ALL).title(" q quits ")),
         top,
     );
@@ -650,7 +669,11 @@ fn is_run_process(name: &str) -> bool {
     !(role.starts_with("monitor-") || role.starts_with("status-"))
 }
 
-fn list(node: &IpcNode, d: &mut Dashboard) -> Result<(), TransportError> {
+fn list(
+    node: &IpcNode,
+    last_run_file: Option<&Path>,
+    d: &mut Dashboard,
+) -> Result<(), TransportError> {
     let mut alive = Vec::new();
     let mut dead = Vec::new();
     for n in node.list_nodes(CleanupScope::Prefix(node.config().prefix()))? {
@@ -667,6 +690,11 @@ fn list(node: &IpcNode, d: &mut Dashboard) -> Result<(), TransportError> {
     }
     alive.sort();
     dead.sort();
+    if alive.is_empty() {
+        d.last_run = last_run_file
+            .and_then(|p| std::fs::read_to_string(p).ok())
+            .map(|l| l.trim_end().to_string());
+    }
     d.on_nodes(alive, dead);
     Ok(())
 }
@@ -688,7 +716,7 @@ pub fn run(opts: &MonitorOptions) -> Result<(), MonitorError> {
         let mut last_list = None::<Instant>;
         loop {
             if last_list.is_none_or(|t| t.elapsed() >= Duration::from_millis(500)) {
-                list(&node, &mut d)?;
+                list(&node, opts.last_run_file.as_deref(), &mut d)?;
                 last_list = Some(Instant::now());
             }
             feeds.poll(&mut d)?;

@@ -6,7 +6,7 @@
 //! period comes from the services' own deadline, the rest from the launcher's `RunInfo`.
 
 use crate::inject::poll;
-use crate::launch::lock::TOOL_ROLE;
+use crate::launch::lock::{last_run, TOOL_ROLE};
 use crate::runlog::{hex, utc};
 use serde_json::{json, Value};
 use shared_types::transport::{
@@ -428,14 +428,24 @@ pub fn status(run: &startup::RunId, json_out: bool, watch: bool) -> Result<ExitC
     let obs = Observer::open(run, "status")?;
     loop {
         let snap = Snapshot::take(&obs)?;
+        // A run whose processes are gone is told from one that never started by what its
+        // launcher left on ending.
+        let last = (snap.alive() == 0)
+            .then(|| last_run(obs.node().config()))
+            .flatten();
         if json_out {
-            println!("{}", snap.json(&obs));
+            let mut v = snap.json(&obs);
+            v["last_run"] = last.as_ref().map_or(Value::Null, |line| json!(line));
+            println!("{v}");
         } else {
             snap.print(&obs);
         }
         if snap.alive() == 0 {
             if !json_out {
                 println!("  no live process");
+                if let Some(line) = &last {
+                    println!("  last run {line}");
+                }
             }
             return Ok(ExitCode::from(1));
         }

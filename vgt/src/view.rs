@@ -120,11 +120,20 @@ pub fn monitor(
     rig: Option<&Path>,
 ) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let rig = controller::rig::Rig::load_or_default(rig)?;
+    // A bad prefix or domain is the monitor's to report, with its exit code.
+    let last_run_file = shared_types::transport::IpcConfig::from_args(
+        prefix.as_deref(),
+        domain.as_deref(),
+        std::time::Duration::from_secs(1),
+    )
+    .ok()
+    .map(|c| crate::launch::lock::last_run_file(&c));
     let opts = run_view::monitor::MonitorOptions {
         prefix,
         domain,
         limits: limits(&rig),
         refresh: std::time::Duration::from_millis(100),
+        last_run_file,
     };
     match run_view::monitor::run(&opts) {
         Ok(()) => Ok(ExitCode::SUCCESS),

@@ -7,6 +7,9 @@
 //! run's iceoryx2 nodes: any live process of the run (a launcher, or a process started by
 //! hand) refuses the launch too. Dead nodes do not count (the next start removes their
 //! resources), nor do the tools' nodes (`vgt status` and the like, named `vgt-...`).
+//!
+//! Beside the lock, `{domain}@{prefix}.last` keeps one line on how the last run ended (when,
+//! the outcome, the log), for the tools that look at a run after its processes are gone.
 
 use shared_types::transport::{list_nodes, CleanupScope, IpcConfig, Liveness};
 use std::fs::{File, OpenOptions};
@@ -59,20 +62,7 @@ fn describe(config: &IpcConfig) -> String {
 impl RunLock {
     /// Takes the run's lock, or says which run is live and how to stop it.
     pub fn acquire(config: &IpcConfig) -> Result<Self, String> {
-        // SAFETY: getuid has no precondition.
-        let uid = unsafe { libc::getuid() };
-        let dir = std::env::temp_dir().join(format!("vgt-{uid}"));
-        std::fs::DirBuilder::new()
-            .recursive(true)
-            .mode(0o700)
-            .create(&dir)
-            .map_err(|e| format!("cannot create the run lock folder {}: {e}", dir.display()))?;
-        let name = format!(
-            "{}@{}.lock",
-            config.domain().unwrap_or("default"),
-            config.prefix().as_str().replace('/', "+")
-        );
-        let path = dir.join(name);
+        let path = create_run_file(config, "lock")?;
         let lock = loop {
             let mut file = OpenOptions::new()
                 .read(true)
@@ -130,6 +120,61 @@ impl RunLock {
         }
         Ok(lock)
     }
+}
+
+impl RunLock {
+    /// Leaves the run's last words where `vgt status` and `vgt monitor` find them once its
+    /// processes are gone ([`last_run`]), so that a run that ended is told from one that
+    /// never started.
+    pub fn record_end(&self, config: &IpcConfig, line: &str) {
+        let written = create_run_file(config, "last").and_then(|p| {
+            // Written whole then renamed: a reader never sees half a line.
+            let tmp = p.with_extension("last.tmp");
+            std::fs::write(&tmp, format!("{line}\n"))
+                .and_then(|_| std::fs::rename(&tmp, &p))
+                .map_err(|e| format!("{}: {e}", p.display()))
+        });
+        if let Err(e) = written {
+            tracing::warn!("cannot record how the run ended: {e}");
+        }
+    }
+}
+
+/// Where the launcher of this prefix and domain leaves the line on how its last run ended.
+pub fn last_run_file(config: &IpcConfig) -> PathBuf {
+    run_file(config, "last")
+}
+
+/// How the last run of this prefix and domain ended, as its launcher recorded it; `None`
+/// when no launch of it ended on this host for this user.
+pub fn last_run(config: &IpcConfig) -> Option<String> {
+    let line = std::fs::read_to_string(last_run_file(config)).ok()?;
+    Some(line.trim_end().to_string())
+}
+
+/// The run's file `$TMPDIR/vgt-{uid}/{domain}@{prefix}.{ext}`.
+fn run_file(config: &IpcConfig, ext: &str) -> PathBuf {
+    // SAFETY: getuid has no precondition.
+    let uid = unsafe { libc::getuid() };
+    std::env::temp_dir()
+        .join(format!("vgt-{uid}"))
+        .join(format!(
+            "{}@{}.{ext}",
+            config.domain().unwrap_or("default"),
+            config.prefix().as_str().replace('/', "+")
+        ))
+}
+
+/// [`run_file`], its folder created if need be (mode 0700: the user's own).
+fn create_run_file(config: &IpcConfig, ext: &str) -> Result<PathBuf, String> {
+    let path = run_file(config, ext);
+    let dir = path.parent().unwrap_or(&path);
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o700)
+        .create(dir)
+        .map_err(|e| format!("cannot create the run folder {}: {e}", dir.display()))?;
+    Ok(path)
 }
 
 impl Drop for RunLock {

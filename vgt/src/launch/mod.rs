@@ -202,7 +202,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         .map_err(|e| format!("--prefix/--domain: {e}"))?;
 
     // 2. One run per prefix and domain.
-    let _lock = RunLock::acquire(&config)?;
+    let lock = RunLock::acquire(&config)?;
 
     // 3. The log, then the bus.
     let settings = info::Settings {
@@ -293,7 +293,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         && summary.outcome == Outcome::Docked
         && !(summary.position_error_m <= TRUTH_SLACK * scenario.tolerance.position_m
             && summary.angle_error_rad <= TRUTH_SLACK * scenario.tolerance.angle_rad);
-    print_report(&Report {
+    let report = Report {
         scenario: &scenario.name,
         ending: ending.clone(),
         summary,
@@ -305,7 +305,22 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         counts: run.watch.counts,
         record: record.as_deref(),
         simulator_restarts: run.info.info.simulator_restarts,
-    });
+    };
+    print_report(&report);
+    lock.record_end(
+        &config,
+        &format!(
+            "ended {}: {}, {}{}",
+            runlog::utc(runlog::unix_now_ns()),
+            scenario.name,
+            report::outcome_text(&report),
+            record.as_deref().map_or(String::new(), |p| format!(
+                "; run log {} ({} rows)",
+                p.display(),
+                report.counts.rows
+            ))
+        ),
+    );
     if truth_disagrees {
         println!(
             "  NOT DOCKED in truth: the simulator's model says docked, but the emulator's docking plane is {:.2} mm and {:.3} deg from the port (tolerance {:.2} mm, {:.3} deg, {TRUTH_SLACK} x accepted)",

@@ -108,9 +108,9 @@ pub struct Report<'a> {
     pub simulator_restarts: u32,
 }
 
-/// Prints the run's summary.
-pub fn print_report(r: &Report<'_>) {
-    let outcome = match &r.ending {
+/// The summary's outcome line: how the run ended.
+pub fn outcome_text(r: &Report<'_>) -> String {
+    match &r.ending {
         Ending::Scenario => r.summary.outcome.as_str().to_string(),
         Ending::Died(name, how) => {
             format!("stopped: {name} exited unexpectedly ({how}); the others were stopped")
@@ -121,8 +121,12 @@ pub fn print_report(r: &Report<'_>) {
         Ending::Timeout(limit) => {
             format!("did not finish within {limit:.0} s; the run was stopped")
         }
-    };
-    print_summary(r.scenario, &outcome, &r.summary, r.wall_s);
+    }
+}
+
+/// Prints the run's summary.
+pub fn print_report(r: &Report<'_>) {
+    print_summary(r.scenario, &outcome_text(r), &r.summary, r.wall_s);
     match r.model_truth_gap_m {
         Some(gap) => println!(
             "  simulator model vs emulator truth: docking plane {} mm apart at most",
