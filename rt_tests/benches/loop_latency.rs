@@ -4,13 +4,19 @@
 //! path of a control step across three processes. Side by side, the baseline: the same
 //! steps planned in this process by the same `SimulatorCore`, without IPC.
 //!
-//! `cargo bench -p rt_tests --bench loop_latency` (build the workspace's binaries first).
-//! Prints a histogram of each and the median ratio.
+//! The round trip is timed in four blocks, alternately without and with `vgt monitor`
+//! attached to the run (in a tmux pane, refreshing ten times a second): the monitor is a
+//! reader only and must not slow the trio (issue 12), so the blocks with it are compared
+//! with those without, in the same run.
+//!
+//! `cargo bench -p rt_tests --bench loop_latency` (build the workspace's binaries first; needs
+//! tmux). Prints a histogram of each and the median ratios.
 
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use rt_tests::ipc::{unique_domain, unique_prefix};
 use rt_tests::process::ChildGuard;
+use rt_tests::terminal::Tmux;
 use rt_tests::trio::TrioOptions;
 use rt_tests::workspace::binary;
 use shared_types::transport::{monotonic_ns, IpcConfig, IpcNode};
@@ -19,7 +25,8 @@ use simulator::SimulatorCore;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-const STEPS: u64 = 600;
+/// Steps of each block; four blocks are timed, two with the monitor.
+const STEPS: u64 = 400;
 const TIME_SCALE: f64 = 10.0;
 
 fn pin_self(core: usize) {
@@ -139,52 +146,98 @@ fn main() {
 
     let mut lengths = vec![scenario.start_length_m; n];
     let mut executing = [0.0; 48];
-    let mut round_trip = Vec::new();
-    for k in 0..STEPS {
-        let mut state = ActuatorState::new(k, monotonic_ns().unwrap(), n as u32);
-        state.lengths_m[..n].copy_from_slice(&lengths);
-        let sent = Instant::now();
-        states.publish(&state).unwrap();
-        let mut got = None;
-        while got.is_none() && sent.elapsed() < Duration::from_secs(2) {
-            let _ = waitset.wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&guard) {
-                        let _ = verdicts.take_events();
+    let mut without = Vec::new();
+    let mut with = Vec::new();
+    let mut k = 0;
+    for block in 0..4 {
+        let monitor = (block % 2 == 1).then(|| attach_monitor(&prefix, &domain));
+        let times = if monitor.is_some() {
+            &mut with
+        } else {
+            &mut without
+        };
+        for _ in 0..STEPS {
+            let mut state = ActuatorState::new(k, monotonic_ns().unwrap(), n as u32);
+            state.lengths_m[..n].copy_from_slice(&lengths);
+            let sent = Instant::now();
+            states.publish(&state).unwrap();
+            let mut got = None;
+            while got.is_none() && sent.elapsed() < Duration::from_secs(2) {
+                let _ = waitset.wait_and_process_once_with_timeout(
+                    |id| {
+                        if id.has_event_from(&guard) {
+                            let _ = verdicts.take_events();
+                        }
+                        shared_types::transport::iceoryx2::prelude::CallbackProgression::Stop
+                    },
+                    Duration::from_millis(100),
+                );
+                while let Ok(Some(v)) = verdicts.receive() {
+                    if v.header.step == k + 1 {
+                        got = Some(*v.payload());
                     }
-                    shared_types::transport::iceoryx2::prelude::CallbackProgression::Stop
-                },
-                Duration::from_millis(100),
-            );
-            while let Ok(Some(v)) = verdicts.receive() {
-                if v.header.step == k + 1 {
-                    got = Some(*v.payload());
                 }
             }
+            let v = got.unwrap_or_else(|| panic!("no verdict for step {}", k + 1));
+            times.push(sent.elapsed().as_secs_f64() * 1e6);
+            for (l, r) in lengths.iter_mut().zip(&executing) {
+                *l += r * rig.control.period_s;
+            }
+            executing = [0.0; 48];
+            if matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)) {
+                executing[..n].copy_from_slice(&v.rates()[..n]);
+            }
+            k += 1;
+            // Keep the period: the supervisor judges staleness against it.
+            if let Some(left) = period.checked_sub(sent.elapsed()) {
+                std::thread::sleep(left);
+            }
         }
-        let v = got.unwrap_or_else(|| panic!("no verdict for step {}", k + 1));
-        round_trip.push(sent.elapsed().as_secs_f64() * 1e6);
-        for (l, r) in lengths.iter_mut().zip(&executing) {
-            *l += r * rig.control.period_s;
-        }
-        executing = [0.0; 48];
-        if matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)) {
-            executing[..n].copy_from_slice(&v.rates()[..n]);
-        }
-        // Keep the period: the supervisor judges staleness against it.
-        if let Some(left) = period.checked_sub(sent.elapsed()) {
-            std::thread::sleep(left);
+        if let Some(m) = monitor {
+            // Still following the run at the block's end, or the block proves nothing.
+            let shown = m
+                .wait_for(Duration::from_secs(5), |s| {
+                    s.contains("live:").then_some(())
+                })
+                .is_ok();
+            assert!(shown, "the monitor lost the run:\n{:?}", m.screen());
+            m.keys("q").unwrap();
         }
     }
     drop((simulator, supervisor));
-    println!("control-loop latency, {STEPS} steps of the docking scenario, 2 cores");
+    println!(
+        "control-loop latency, {} steps of the docking scenario, 2 cores",
+        4 * STEPS
+    );
     let base = histogram("baseline: SimulatorCore::on_state in process", baseline);
     let trip = histogram(
-        "state -> simulator -> supervisor -> verdict (3 processes)",
-        round_trip,
+        "state -> simulator -> supervisor -> verdict (3 processes), no monitor",
+        without,
+    );
+    let watched = histogram(
+        "the same with vgt monitor attached (refreshing every 100 ms)",
+        with,
     );
     println!(
         "median ratio round trip / in-process planning: {:.2}",
         trip / base
     );
+    println!(
+        "median ratio with / without the monitor: {:.3}",
+        watched / trip
+    );
+}
+
+/// `vgt monitor` on the run in a tmux pane, once it shows the run live.
+fn attach_monitor(prefix: &str, domain: &str) -> Tmux {
+    let command = format!(
+        "{} monitor --prefix {prefix} --domain {domain}; exec sleep 600",
+        binary("vgt").display()
+    );
+    let tmux = Tmux::start("bench-monitor", &command, 150, 50).expect("tmux starts");
+    tmux.wait_for(Duration::from_secs(30), |s| {
+        s.contains("live:").then_some(())
+    })
+    .expect("the monitor attaches to the run");
+    tmux
 }

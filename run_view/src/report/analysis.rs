@@ -128,7 +128,7 @@ fn unit(a: [f64; 3]) -> Option<[f64; 3]> {
     (n > 1e-12 && n.is_finite()).then(|| [a[0] / n, a[1] / n, a[2] / n])
 }
 
-/// A plane's frame (MODEL.md): x toward node 0 from the centroid, z along the normal
+/// A plane's frame (docs/model.md): x toward node 0 from the centroid, z along the normal
 /// (node order 0, 1, 2 counter-clockwise about it), y = z × x. Columns x, y, z.
 pub fn plane_frame(nodes: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     let c = centroid(nodes);

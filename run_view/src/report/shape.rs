@@ -71,7 +71,7 @@ pub struct Members {
     pub diagonal: Vec<(usize, usize)>,
 }
 
-/// The members of an N-bay truss (MODEL.md): actuator j of bay k joins active nodes j and
+/// The members of an N-bay truss (docs/model.md): actuator j of bay k joins active nodes j and
 /// j+1; active node j joins nodes j and j+1 of the passive planes below and above it.
 pub fn members(bays: usize) -> Members {
     let node = |p: usize, j: usize| 3 * p + j % 3;
