@@ -17,10 +17,12 @@ fn emulator() -> PathBuf {
     binary("rig_emulator")
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("actuator_proxy-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+/// A test's scratch folder, removed when the test ends, pass or fail.
+fn scratch() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("actuator_proxy-cli-")
+        .tempdir()
+        .unwrap()
 }
 
 fn run(args: &[&str]) -> (i32, String, String) {
@@ -59,8 +61,8 @@ impl Emu {
     }
 }
 
-fn profile(name: &str, duration_s: f64) -> PathBuf {
-    let p = tmp(name);
+fn profile(dir: &tempfile::TempDir, name: &str, duration_s: f64) -> PathBuf {
+    let p = dir.path().join(name);
     let mut times = Vec::new();
     let mut rows = Vec::new();
     let mut t = 0.0;
@@ -139,7 +141,8 @@ fn bad_input_gives_clear_errors() {
         err.contains("--identify") && err.contains("--profile"),
         "{err}"
     );
-    let cfg = tmp("bad.toml");
+    let dir = scratch();
+    let cfg = dir.path().join("bad.toml");
     std::fs::write(&cfg, "[master]\nretries = 3\ntimeout = 1\n").unwrap();
     let (code, _, err) = run(&["--bus", "/dev/null", "--config", cfg.to_str().unwrap()]);
     assert_eq!(code, 1);
@@ -148,7 +151,7 @@ fn bad_input_gives_clear_errors() {
     let (code, _, err) = run(&["--bus", "/dev/null", "--config", cfg.to_str().unwrap()]);
     assert_eq!(code, 1);
     assert!(err.contains("master.response_timeout_s"), "{err}");
-    let prof = tmp("bad.csv");
+    let prof = dir.path().join("bad.csv");
     std::fs::write(&prof, "t_s,l0_m\n0,0.5\n").unwrap();
     let (code, _, err) = run(&["--bus", "/dev/null", "--profile", prof.to_str().unwrap()]);
     assert_eq!(code, 1);
@@ -187,8 +190,9 @@ fn identify_prints_every_processor_and_axis() {
 #[test]
 fn binaries_drive_a_profile_over_the_pty() {
     let mut emu = Emu::start(&["--baud", "1000000"]);
-    let prof = profile("sine.csv", 1.5);
-    let rec = tmp("record.csv");
+    let dir = scratch();
+    let prof = profile(&dir, "sine.csv", 1.5);
+    let rec = dir.path().join("record.csv");
     let (code, out, err) = run(&[
         "--bus",
         &emu.path,
@@ -232,7 +236,8 @@ fn fault_commands_on_the_emulator_stop_the_proxy() {
     emu.send("nonsense 3");
     std::thread::sleep(Duration::from_millis(300));
     // A drive alarm in the middle of a profile: the proxy stops, says which axis, exit 2.
-    let prof = profile("long.csv", 20.0);
+    let dir = scratch();
+    let prof = profile(&dir, "long.csv", 20.0);
     let mut cmd = Command::new(PROXY);
     cmd.args(["--bus", &emu.path, "--baud", "1000000", "--profile"])
         .arg(&prof)
