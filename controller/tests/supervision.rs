@@ -1282,6 +1282,13 @@ fn supervisor_shows_the_proxys_latch_holds_meanwhile_and_adds_no_latch_of_its_ow
     assert_eq!(s.proxy_latched, Reasons::BUS_FAULT.bits());
     assert_eq!(s.latched_faults, Reasons::BUS_FAULT.bits());
     assert_eq!(run.sup.latched(), Reasons::EMPTY);
+    // A reset of the proxy's latch alone is taken (counted: `vgt reset` sees it was); the
+    // proxy clears its latch on the same request.
+    let e = run
+        .sup
+        .on_control(&Control::new(run.step, 1, ControlCommand::Reset, 1));
+    assert!(e.reset);
+    assert_eq!(run.status().resets, 1);
     // Its latch clears (a reset, or by itself): running again at the next command.
     run.step += 1;
     run.sup.on_state(&run.state());

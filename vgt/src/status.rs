@@ -571,12 +571,26 @@ pub fn reset(run: &startup::RunId) -> Result<ExitCode, String> {
         );
         return Ok(ExitCode::from(1));
     };
-    // A fault that is still there latches again at once: watch a few periods more.
-    let mut last = taken;
-    let relatched = sup.wait(4, |s| {
-        last = *s;
-        latched(s)
-    });
+    // A fault that is still there latches again at once: watch a few periods more, from
+    // the first status that rests on a proxy state after the reset (the proxy takes the same
+    // request for its own latch within a step: the status of the step the reset came in
+    // may still show the proxy's latch from before it).
+    let Some(settled) = sup.wait(10, |s| s.header.step >= taken.header.step + 2) else {
+        println!(
+            "run {}: the supervisor took the reset, then gave no verdict for two steps",
+            sup.obs.describe()
+        );
+        return Ok(ExitCode::from(1));
+    };
+    let mut last = settled;
+    let relatched = if latched(&settled) {
+        Some(settled)
+    } else {
+        sup.wait(4, |s| {
+            last = *s;
+            latched(s)
+        })
+    };
     if let Some(s) = relatched.or(latched(&last).then_some(last)) {
         println!(
             "run {}: still latched at step {}: [{}] (the fault is still there?)",

@@ -498,8 +498,8 @@ impl Supervisor {
         self.last_executed = if executes { Some(step) } else { None };
     }
 
-    /// A `Control` request: reset (clears the latched faults; ignored when none are
-    /// latched), operator emergency stop (latches `operator_estop`), shutdown.
+    /// A `Control` request: reset (clears the latched faults; ignored when neither this
+    /// supervisor nor the proxy has any latched), operator emergency stop (latches `operator_estop`), shutdown.
     pub fn on_control(&mut self, control: &Control) -> Effects {
         let command = match control.validate().and_then(|_| control.command()) {
             Ok(c) => c,
@@ -507,7 +507,9 @@ impl Supervisor {
         };
         match command {
             ControlCommand::Reset => {
-                if self.latched.is_empty() {
+                // The proxy takes the same request for its own latch; counted here too, so
+                // that a reset of the proxy's latch alone is seen to be taken.
+                if (self.latched | self.proxy_latched).is_empty() {
                     return Effects::NONE;
                 }
                 self.latched = Reasons::EMPTY;
