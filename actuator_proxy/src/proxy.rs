@@ -147,10 +147,13 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 second_axis: first_axis + 1,
                 cause,
             };
-            let id = p.master.identify(unit).map_err(missing)?;
+            // A start on a noisy line (a burst of garbage, a run of bad replies): each
+            // start-up transaction is tried again a few times beyond its own retries.
+            let id = at_start(unit, || p.master.identify(unit)).map_err(missing)?;
             check_identity(unit, &id)?;
-            p.master.configure(unit, p.watchdog_ms).map_err(missing)?;
-            let st = p.master.read_status(unit).map_err(missing)?;
+            let watchdog_ms = p.watchdog_ms;
+            at_start(unit, || p.master.configure(unit, watchdog_ms)).map_err(missing)?;
+            let st = at_start(unit, || p.master.read_status(unit)).map_err(missing)?;
             p.boot_counts[u] = st.boot_count;
             p.processors[u] = Some(ProcessorInfo {
                 unit,
@@ -809,6 +812,31 @@ fn check_identity(unit: u8, id: &Identity) -> Result<(), StartError> {
         });
     }
     Ok(())
+}
+
+/// Start-up transactions are tried this many times (each with the bus master's own retries).
+const START_ATTEMPTS: u32 = 3;
+
+/// `transaction` tried up to [`START_ATTEMPTS`] times; the last error if none succeeds.
+fn at_start<T>(
+    unit: u8,
+    mut transaction: impl FnMut() -> Result<T, BusError>,
+) -> Result<T, BusError> {
+    let mut attempt = 1;
+    loop {
+        match transaction() {
+            Ok(v) => return Ok(v),
+            Err(e) if attempt >= START_ATTEMPTS => return Err(e),
+            Err(e) => {
+                tracing::warn!(
+                    unit,
+                    attempt,
+                    "processor {unit} at start-up: {e}; trying again"
+                );
+                attempt += 1;
+            }
+        }
+    }
 }
 
 #[cfg(test)]

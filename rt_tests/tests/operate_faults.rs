@@ -581,3 +581,90 @@ fn bus_faults_at_one_percent_throughout_a_launched_run_dock_with_the_retries_in_
     assert!(!err.contains("panicked"), "{err}");
     eprintln!("launched, bus faults at 1 % and garbage every second: docked; {proxy}");
 }
+
+/// SIGKILL of the run's `role` (its pid from the run's own info) once the run moves; the
+/// launcher restarts it (a new pid); returns the status then.
+fn kill_and_await_restart(run: &Launched, role: &str) -> serde_json::Value {
+    let s = run.status_until(Duration::from_secs(30), |s| {
+        s["supervisor"]["mode"] == "running" && s["actuators"]["step"].as_u64() > Some(8)
+    });
+    let pid = s["run"]["pids"][role].as_i64().unwrap() as i32;
+    // SAFETY: kill(2) of one of the run's processes, its pid from the run's own info.
+    unsafe {
+        libc::kill(pid, libc::SIGKILL);
+    }
+    run.status_until(Duration::from_secs(30), |s| {
+        s["run"]["pids"][role]
+            .as_i64()
+            .is_some_and(|p| p != 0 && p as i32 != pid && alive(p as i32))
+    })
+}
+
+#[test]
+fn a_dead_supervisor_is_restarted_latched_and_after_a_reset_the_run_docks() {
+    let _serial = one_at_a_time();
+    let sc = short_scenario().display().to_string();
+    let mut run = Launched::start("supdead", &["--scenario", &sc, "--time-scale", "2"], &[]);
+    kill_and_await_restart(&run, "supervisor");
+    // The restarted supervisor comes up latched: nothing moves until an operator's reset.
+    let s = run.status_until(Duration::from_secs(30), |s| {
+        s["supervisor"]["latched_faults"]
+            .as_str()
+            .is_some_and(|r| r.contains("restarted"))
+    });
+    assert_eq!(s["supervisor"]["mode"], "emergency_stop", "{s}");
+    let (_node, states) = run.watch_states();
+    let held = states_for(&states, Duration::from_secs(1));
+    assert!(
+        held.len() >= 3 && held.iter().all(|s| s.executed_verdict == 0),
+        "the axes hold while the restarted supervisor is latched"
+    );
+    let out = run.tool("reset", &[]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let (code, out) = run.finish(Duration::from_secs(240));
+    assert_eq!(code, Some(0), "docked after the reset: {out}");
+    assert!(out.contains("supervisor restarts 1"), "{out}");
+    let err = run.launcher.stderr();
+    assert!(
+        err.contains("restarted it") && !err.contains("panicked"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_dead_proxy_is_restarted_reads_back_and_the_run_docks_with_its_log_going_on() {
+    let _serial = one_at_a_time();
+    let sc = short_scenario().display().to_string();
+    let record = std::env::temp_dir().join(format!("vgt-proxydead-{}.csv", std::process::id()));
+    let record_text = record.display().to_string();
+    let mut run = Launched::start(
+        "proxydead",
+        &[
+            "--scenario",
+            &sc,
+            "--time-scale",
+            "2",
+            "--record",
+            &record_text,
+        ],
+        &[],
+    );
+    kill_and_await_restart(&run, "actuator_proxy");
+    let (code, out) = run.finish(Duration::from_secs(240));
+    assert_eq!(code, Some(0), "docked after the proxy's restart: {out}");
+    assert!(out.contains("proxy restarts 1"), "{out}");
+    // The log's time goes on across the restart (the new proxy counts its steps from 0).
+    let text = std::fs::read_to_string(&record).unwrap();
+    let log = Log::parse(&text).expect("the log parses");
+    let t = log.values("t_s").unwrap();
+    assert!(
+        t.windows(2).all(|w| w[1] > w[0]),
+        "the log's time goes forward across the restart"
+    );
+    let err = run.launcher.stderr();
+    assert!(
+        err.contains("restarted it") && !err.contains("panicked"),
+        "{err}"
+    );
+    let _ = std::fs::remove_file(record);
+}

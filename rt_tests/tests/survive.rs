@@ -61,7 +61,10 @@ fn logs(trio: &Trio) -> String {
         let lines: Vec<String> = child
             .stderr()
             .lines()
-            .filter(|l| l.contains("WARN") || l.contains("ERROR"))
+            .filter(|l| {
+                // Its warnings and errors, and what it said last when it failed ("name: ...").
+                l.contains("WARN") || l.contains("ERROR") || l.starts_with(child.name())
+            })
             .map(|l| l.chars().take(240).collect())
             .collect();
         let tail = &lines[lines.len().saturating_sub(30)..];

@@ -12,9 +12,9 @@
 //! 4. the processes start: the emulator, the supervisor and the simulator, then (once those
 //!    two listen) the proxy; the run publishes its own settings ([`info`]);
 //! 5. the run is watched ([`watch`]): one log row per step, written as it comes; a progress
-//!    line ([`report`]); `vgt inject` requests forwarded to the emulator; a dead simulator
-//!    restarted (at most [`RESTARTS`] times in [`RESTART_WINDOW`]), any other death ends the
-//!    run;
+//!    line ([`report`]); `vgt inject` requests forwarded to the emulator; a dead simulator,
+//!    supervisor or proxy restarted (at most [`RESTARTS`] restarts in [`RESTART_WINDOW`]
+//!    between them), a dead emulator or a spent budget ends the run;
 //! 6. it ends in order: the proxy first (it decelerates every axis to a stop), then the
 //!    simulator and the supervisor, then the emulator (once the axes stand still);
 //! 7. the summary, and the exit code: [`EXIT_DOCKED`], [`EXIT_STOPPED`], [`EXIT_BAD_INPUT`],
@@ -65,9 +65,14 @@ pub const EXIT_DIED: u8 = 3;
 /// Exit status: interrupted by Ctrl-C, SIGINT or SIGTERM; the run was stopped in order.
 pub const EXIT_INTERRUPTED: u8 = 130;
 
-/// A dead simulator is restarted at most this many times within [`RESTART_WINDOW`]: it
-/// holds no state the run cannot rebuild (the axes hold while it is away); a dead
-/// supervisor or proxy ends the run (without them nothing may move).
+/// A dead simulator, supervisor or actuator proxy is restarted, at most this many times
+/// (between them) within [`RESTART_WINDOW`], then the run ends. Each is safe to restart
+/// (docs/faults.md): while one is away the axes hold (no verdict: the proxy decelerates;
+/// no proxy: the drives' watchdog stops every axis); a restarted simulator resumes from the
+/// checkpoint the dead one left; a restarted supervisor comes up latched (`restarted`) and
+/// the run goes on after `vgt reset`; a restarted proxy identifies every processor and reads
+/// every axis back before it moves one, and moves only on a verdict for one of its steps. A
+/// dead emulator (the rig itself) ends the run.
 pub const RESTARTS: usize = 3;
 /// See [`RESTARTS`].
 pub const RESTART_WINDOW: Duration = Duration::from_secs(60);
@@ -171,6 +176,8 @@ struct Run<'a> {
     children: Vec<Process>,
     specs: Vec<Spec>,
     restarts: Vec<Instant>,
+    /// Restarts by process: simulator, supervisor, actuator proxy.
+    restarted: [u32; 3],
     progress: Progress,
     proxy_summary: Option<String>,
     emulator_summary: Option<String>,
@@ -256,6 +263,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         children: Vec::new(),
         specs: Vec::new(),
         restarts: Vec::new(),
+        restarted: [0; 3],
         progress: Progress::new(),
         proxy_summary: None,
         emulator_summary: None,
@@ -309,6 +317,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         counts: run.watch.counts,
         record: record.as_deref(),
         simulator_restarts: run.info.info.simulator_restarts,
+        other_restarts: [run.restarted[1], run.restarted[2]],
     };
     print_report(&report);
     lock.record_end(
@@ -583,8 +592,9 @@ impl Run<'_> {
         }
     }
 
-    /// A dead simulator is restarted within the budget; the supervisor's end of the run on
-    /// a latch that nobody reset is that ending; any other death ends the run.
+    /// A dead simulator, supervisor or proxy is restarted within the budget ([`RESTARTS`]);
+    /// the supervisor's end of the run on a latch that nobody reset is that ending; any other
+    /// death ends the run.
     fn check_children(&mut self) -> Option<Ending> {
         let i = self
             .children
@@ -627,14 +637,16 @@ impl Run<'_> {
         if let Some(reasons) = &self.run_ended {
             return Some(Ending::Ended(reasons.clone()));
         }
-        if name != "simulator" {
+        let Some(role) = ["simulator", "supervisor", "actuator_proxy"]
+            .iter()
+            .position(|n| *n == name)
+        else {
             return Some(Ending::Died(name, status));
-        }
+        };
         self.restarts.retain(|t| t.elapsed() < RESTART_WINDOW);
         if self.restarts.len() >= RESTARTS {
             tracing::error!(
-                "the simulator exited ({status}) for the {}th time within {} s: stopping the run",
-                RESTARTS + 1,
+                "the {name} exited ({status}); {RESTARTS} restarts within {} s already: stopping the run",
                 RESTART_WINDOW.as_secs()
             );
             return Some(Ending::Died(name, status));
@@ -643,10 +655,18 @@ impl Run<'_> {
         match respawned {
             Ok(p) => {
                 self.restarts.push(Instant::now());
-                self.info.info.simulator_restarts += 1;
+                self.restarted[role] += 1;
+                if role == 0 {
+                    self.info.info.simulator_restarts += 1;
+                }
                 self.info.set_pid(name, p.pid());
+                let after = match role {
+                    0 => "it resumes from the checkpoint",
+                    1 => "it comes up latched: `vgt reset` to go on",
+                    _ => "it reads every axis back before it moves one",
+                };
                 tracing::warn!(
-                    "the simulator exited ({status}); restarted it (pid {}, {} of {} restarts within {} s)",
+                    "the {name} exited ({status}); restarted it (pid {}, {} of {} restarts within {} s): {after}",
                     p.pid(),
                     self.restarts.len(),
                     RESTARTS,

@@ -109,6 +109,8 @@ pub struct Report<'a> {
     pub counts: RowCounts,
     pub record: Option<&'a Path>,
     pub simulator_restarts: u32,
+    /// Restarts of the supervisor and of the actuator proxy.
+    pub other_restarts: [u32; 2],
 }
 
 /// The summary's outcome line: how the run ended.
@@ -158,14 +160,16 @@ pub fn print_report(r: &Report<'_>) {
     }
     let c = &r.counts;
     println!(
-        "  steps seen by the launcher: {}: {} approved, {} scaled, {} held, {} emergency stop, {} without a verdict; simulator restarts {}",
+        "  steps seen by the launcher: {}: {} approved, {} scaled, {} held, {} emergency stop, {} without a verdict; simulator restarts {}, supervisor restarts {}, proxy restarts {}",
         c.rows,
         c.by_verdict[1],
         c.by_verdict[2],
         c.by_verdict[3],
         c.by_verdict[4],
         c.by_verdict[0],
-        r.simulator_restarts
+        r.simulator_restarts,
+        r.other_restarts[0],
+        r.other_restarts[1]
     );
     if let Some(p) = r.record {
         println!("  run log: {} ({} rows)", p.display(), c.rows);

@@ -47,6 +47,9 @@ pub struct Watch {
     pub model_truth_gap_m: f64,
     /// The newest actuator state's step.
     pub last_step: Option<u64>,
+    /// Steps the run had made before the proxy last restarted (a restarted proxy counts
+    /// from 0 again; the log's time goes on).
+    step_offset: u64,
     /// Rows written so far.
     pub counts: RowCounts,
 }
@@ -119,6 +122,7 @@ impl Watch {
             finished: None,
             model_truth_gap_m: 0.0,
             last_step: None,
+            step_offset: 0,
             counts: RowCounts::default(),
         }
     }
@@ -156,8 +160,12 @@ impl Watch {
     /// A new actuator state: the step's row, with the newest truth.
     pub fn state(&mut self, s: &ActuatorState) -> StepRow {
         let k = s.header.step;
+        if let Some(last) = self.last_step.filter(|last| k < *last) {
+            // A restarted proxy: its steps start again; the run's time does not.
+            self.step_offset += last + 1;
+        }
         self.last_step = Some(k);
-        let t_s = k as f64 * self.rig.control.period_s;
+        let t_s = (k + self.step_offset) as f64 * self.rig.control.period_s;
         let n = self.lengths.len();
         self.lengths.copy_from_slice(&s.lengths()[..n]);
         let (lo, hi) = (
@@ -177,7 +185,7 @@ impl Watch {
             *r = *e;
             self.summary.fastest_rate_m_per_s = self.summary.fastest_rate_m_per_s.max(r.abs());
         }
-        self.summary.steps = k;
+        self.summary.steps = k + self.step_offset;
         self.summary.simulated_s = t_s;
         let rates = Self::of_step(&self.rates, k).or(self.last_rates);
         let model = rates.map(|r| {
