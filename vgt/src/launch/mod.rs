@@ -407,6 +407,10 @@ impl Run<'_> {
             tie: Tie::ParentDeath,
             nice: self.args.nice,
         })?;
+        // One process joins at a time: each removes the stale nodes of the run as it starts,
+        // and iceoryx2 takes a node still being created for a dead one whose details it
+        // cannot read (it then logs that it found no config file).
+        self.await_listeners(2, Duration::from_secs(30))?;
         // Core 1 for the simulator's computation; the bus and the checks share core 0.
         self.spawn(Spec {
             name: "simulator",
@@ -415,7 +419,7 @@ impl Run<'_> {
             tie: Tie::ParentDeath,
             nice: self.args.nice,
         })?;
-        self.await_listeners(Duration::from_secs(30))?;
+        self.await_listeners(3, Duration::from_secs(30))?;
         self.spawn(Spec {
             name: "actuator_proxy",
             args: with(&["--bus", &bus, "--baud", &baud_text]),
@@ -442,16 +446,16 @@ impl Run<'_> {
         Ok(())
     }
 
-    /// Waits until the supervisor and the simulator listen to the actuator states, so the
-    /// proxy's first state reaches them (no step is lost to a start-up race).
-    fn await_listeners(&mut self, timeout: Duration) -> Result<(), Ending> {
+    /// Waits until `count` subscribers (the launcher, then the supervisor, then the
+    /// simulator) listen to the actuator states, so the proxy's first state reaches them (no
+    /// step is lost to a start-up race).
+    fn await_listeners(&mut self, count: usize, timeout: Duration) -> Result<(), Ending> {
         let factory = self.ports.node.pubsub::<ActuatorState>().ok();
         let end = Instant::now() + timeout;
         loop {
-            // The launcher, the supervisor and the simulator.
             if factory
                 .as_ref()
-                .is_none_or(|f| f.dynamic_config().number_of_subscribers() >= 3)
+                .is_none_or(|f| f.dynamic_config().number_of_subscribers() >= count)
             {
                 return Ok(());
             }
@@ -462,12 +466,12 @@ impl Run<'_> {
                 return Err(Ending::Interrupted);
             }
             if Instant::now() >= end {
-                return Err(Ending::Died(
-                    "simulator",
-                    format!(
-                        "the supervisor and the simulator did not subscribe within {timeout:?}"
-                    ),
-                ));
+                let (name, what) = if count <= 2 {
+                    ("supervisor", "the supervisor did not subscribe")
+                } else {
+                    ("simulator", "the simulator did not subscribe")
+                };
+                return Err(Ending::Died(name, format!("{what} within {timeout:?}")));
             }
             std::thread::sleep(Duration::from_millis(10));
         }
