@@ -19,7 +19,7 @@
 //!
 //! Run with `cargo run -p controller --example ik_step`.
 
-use controller::control::tasks::port_rates;
+use controller::control::tasks::{port_rates, Pace};
 use controller::ik::pinv::solve_eq9;
 use controller::ik::priority::{solve_priority, PriorityConfig, Task};
 use controller::linalg::{JointVector, TaskMatrix, TaskVector, Tolerance};
@@ -73,7 +73,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut j = TaskMatrix::zeros(5, joints);
     let state = port.task_jacobian(&chain, &free, n, Reference::FreeFloating, &mut j, 0);
     free.columns_to_actuator_rates(&mut j);
-    let x_dot = TaskVector::from_slice(&port_rates(&state, &port, &scenario.ik));
+    let x_dot = TaskVector::from_slice(&port_rates(&state, &port, &Pace::of(&scenario.ik)));
     println!(
         "docking plane {:.1} mm from the port, {:.2}° off its axis",
         state.position_error_m * 1e3,

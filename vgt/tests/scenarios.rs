@@ -137,8 +137,10 @@ fn scenario(name: &str) -> Scenario {
     Scenario::load(name, &Rig::paper_default()).unwrap()
 }
 
-/// Docked as the log itself shows it: the plane's centroid and outward normal from its
-/// nodes against the port.
+/// Docked as the log itself shows it, with margin: the plane's centroid and outward normal
+/// from its nodes (the plant's truth) against the port, inside half of `[tolerance]`
+/// (0.5 mm and 0.05 degree for the shipped scenarios), the margin the final docking
+/// treatment exists for.
 fn assert_docked(
     name: &str,
     nodes: &[Vector3<f64>],
@@ -155,11 +157,11 @@ fn assert_docked(
     let pos = (c - Vector3::from(port.centre_m)).norm();
     let ang = n.angle(&axis);
     assert!(
-        pos <= tol.position_m,
+        pos <= tol.position_m / 2.0,
         "{name}: plane {plane} {pos} m from its port"
     );
     assert!(
-        ang <= tol.angle_rad,
+        ang <= tol.angle_rad / 2.0,
         "{name}: plane {plane} {ang} rad off its port's axis"
     );
 }
@@ -329,7 +331,9 @@ fn pseudokinematic_docking_turns_the_free_endplane_as_prescribed() {
     let rot = s.free_endplane_rotation.unwrap();
     let axis = Vector3::from(rot.axis).normalize();
     let mut worst: f64 = 0.0;
-    let mut turned = 0.0;
+    // The turn about the axis so far, and its largest excursion (the sine's cycles cancel
+    // in the net turn, depending on when the run ends).
+    let (mut turned, mut widest) = (0.0f64, 0.0f64);
     for i in first_ik..nodes.len() - 2 {
         let h = times[i + 1] - times[i];
         let dr = frame(&nodes[i + 1], 0) * frame(&nodes[i], 0).transpose();
@@ -339,14 +343,15 @@ fn pseudokinematic_docking_turns_the_free_endplane_as_prescribed() {
             * (std::f64::consts::TAU * times[i] / rot.period_s).sin();
         worst = worst.max((w - want).norm());
         turned += w.dot(&axis) * h;
+        widest = widest.max(turned.abs());
     }
     assert!(
         worst < 0.1 * rot.amplitude_rad_per_s,
         "free endplane ω off by {worst} rad/s"
     );
     assert!(
-        turned.abs() > 1e-3,
-        "the free endplane barely turned: {turned} rad"
+        widest > 1e-3,
+        "the free endplane barely turned: at most {widest} rad"
     );
 }
 

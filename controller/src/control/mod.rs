@@ -22,6 +22,7 @@ use crate::scenario::{Kind, Scenario};
 use crate::MAX_JOINTS;
 use approach::{ApproachGoal, ApproachLimits, ApproachPlan};
 use solve::{Holds, Workspace};
+use tasks::Pace;
 
 pub use crate::capacity::MAX_OBSTACLES;
 /// The run stops as singular after this many consecutive steps below `ik.singular_sigma`.
@@ -183,6 +184,9 @@ pub struct Controller {
     /// Error metric's best value and when it was last improved by 1%.
     progress: (f64, f64),
     singular_steps: usize,
+    /// Inside the final docking treatment's capture zone (latched: the treatment, once
+    /// begun, runs to the end).
+    captured: bool,
     finished: Option<Outcome>,
 }
 
@@ -242,6 +246,7 @@ impl Controller {
             workspace: Box::default(),
             progress: (f64::INFINITY, 0.0),
             singular_steps: 0,
+            captured: false,
             finished: None,
         })
     }
@@ -289,6 +294,18 @@ impl Controller {
             self.stage = Stage::InverseKinematics;
             cmd.stage = Stage::InverseKinematics;
         }
+        let pace = match &self.scenario.final_docking {
+            Some(f) => {
+                self.captured |= cmd.position_error_m <= f.capture_position_m
+                    && cmd.angle_error_rad <= f.capture_angle_rad;
+                if self.captured {
+                    Pace::final_docking(&self.scenario.ik, f)
+                } else {
+                    Pace::of(&self.scenario.ik)
+                }
+            }
+            None => Pace::of(&self.scenario.ik),
+        };
         solve::inverse_kinematics(
             &self.scenario,
             &self.limits,
@@ -296,6 +313,7 @@ impl Controller {
             free,
             self.model.lengths(),
             &self.held,
+            &pace,
             t,
             &mut cmd,
             &mut self.workspace,

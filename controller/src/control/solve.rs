@@ -5,7 +5,7 @@
 //!   and the levels solved again,
 //! - the whole step scaled so that no actuator exceeds its rated speed (direction kept).
 
-use super::tasks::{self, Level};
+use super::tasks::{self, Level, Pace};
 use super::{Command, ControlError, Limits, Outcome, Stage};
 use crate::ik::limits::{scale_to_rated_speed, stroke_limit_rate, StrokeAvoidance, StrokeRange};
 use crate::ik::pinv::DampingConfig;
@@ -93,8 +93,13 @@ pub fn assess(scenario: &Scenario, chain: &ChainPose, holds: &Holds, t: f64) -> 
                 .min((chain.plane_origin(i) - c).norm() - o.radius_m);
         }
     }
-    let within = cmd.position_error_m <= scenario.tolerance.position_m
-        && cmd.angle_error_rad <= scenario.tolerance.angle_rad;
+    // Docked by the estimate: inside the final docking treatment's tolerance where the
+    // scenario has one, else inside [tolerance].
+    let (pos_tol, angle_tol) = scenario.final_docking.map_or(
+        (scenario.tolerance.position_m, scenario.tolerance.angle_rad),
+        |f| (f.position_m, f.angle_rad),
+    );
+    let within = cmd.position_error_m <= pos_tol && cmd.angle_error_rad <= angle_tol;
     cmd.finished = match (scenario.kind, &scenario.pattern) {
         (Kind::SelfMotion, Some(p)) if t >= p.duration_s => Some(Outcome::PatternCompleted),
         (Kind::SelfMotion, _) => None,
@@ -110,6 +115,7 @@ fn build_levels(
     chain: &ChainPose,
     free: &FreeFloating,
     holds: &Holds,
+    pace: &Pace,
     t: f64,
     levels: &mut [Level; 3],
 ) -> Result<heapless::Vec<usize, 3>, ControlError> {
@@ -124,12 +130,12 @@ fn build_levels(
     match scenario.kind {
         Kind::Docking | Kind::Pseudokinematic => {
             let port = docking.ok_or(ControlError::MissingPort)?;
-            tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
+            tasks::push_docking(&mut levels[0], chain, free, n, &port, pace).ok_or(rows)?;
             Ok(all(1))
         }
         Kind::DockingObstacle => {
             let port = docking.ok_or(ControlError::MissingPort)?;
-            tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
+            tasks::push_docking(&mut levels[0], chain, free, n, &port, pace).ok_or(rows)?;
             tasks::push_obstacles(&mut levels[1], chain, free, &scenario.obstacles, ik)
                 .ok_or(rows)?;
             if let Some(plane) = holds.still {
@@ -144,14 +150,15 @@ fn build_levels(
                 .free_endplane_port
                 .ok_or(ControlError::MissingPort)?
                 .port();
-            tasks::push_docking(&mut levels[0], chain, free, n, &port, ik).ok_or(rows)?;
-            tasks::push_docking(&mut levels[1], chain, free, 0, &other, ik).ok_or(rows)?;
+            tasks::push_docking(&mut levels[0], chain, free, n, &port, pace).ok_or(rows)?;
+            tasks::push_docking(&mut levels[1], chain, free, 0, &other, pace).ok_or(rows)?;
             Ok(all(2))
         }
         Kind::SelfMotion => {
             let pattern = scenario.pattern.as_ref().ok_or(ControlError::MissingPort)?;
             for (level, (plane, port)) in levels.iter_mut().zip(holds.ports.iter().flatten()) {
-                tasks::push_docking(level, chain, free, *plane, port, ik).ok_or(rows)?;
+                // Holding still: stage 2's pace (the final treatment is for ports).
+                tasks::push_docking(level, chain, free, *plane, port, &Pace::of(ik)).ok_or(rows)?;
             }
             let speed =
                 pattern.amplitude_m_per_s * (core::f64::consts::TAU * t / pattern.period_s).sin();
@@ -196,13 +203,14 @@ pub fn inverse_kinematics(
     free: &FreeFloating,
     lengths: &[f64],
     holds: &Holds,
+    pace: &Pace,
     t: f64,
     cmd: &mut Command,
     ws: &mut Workspace,
 ) -> Result<(), ControlError> {
     let joints = lengths.len();
     let ik = &scenario.ik;
-    let order = build_levels(scenario, chain, free, holds, t, &mut ws.levels)?;
+    let order = build_levels(scenario, chain, free, holds, pace, t, &mut ws.levels)?;
     for &i in &order {
         free.columns_to_actuator_rates(&mut ws.levels[i].jacobian);
     }

@@ -7,7 +7,7 @@ use crate::linalg::{TaskMatrix, TaskVector, MAX_TASK_ROWS};
 use crate::model::chain::ChainPose;
 use crate::model::jacobian::FreeFloating;
 use crate::model::port::{DockingState, Port, Reference};
-use crate::scenario::{IkSettings, Obstacle};
+use crate::scenario::{FinalDocking, IkSettings, Obstacle};
 use nalgebra::Vector3;
 
 /// One level under construction: `rows × 3N` Jacobian and its task rate.
@@ -50,16 +50,49 @@ impl Level {
     }
 }
 
+/// How fast a port-bound plane is brought in: stage 2's pace (`[ik]`), or the slower one
+/// of the final docking treatment inside its capture zone (`[final_docking]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pace {
+    /// Errors shrink at this rate once close, 1/s: the time to go is at least 1/gain.
+    pub gain_per_s: f64,
+    /// Largest commanded centroid speed, m/s.
+    pub max_speed_m_per_s: f64,
+    /// Largest commanded rate of the normal's angles, rad/s.
+    pub max_angular_speed_rad_per_s: f64,
+}
+
+impl Pace {
+    /// Stage 2's pace.
+    pub fn of(ik: &IkSettings) -> Self {
+        Self {
+            gain_per_s: ik.gain_per_s,
+            max_speed_m_per_s: ik.max_speed_m_per_s,
+            max_angular_speed_rad_per_s: ik.max_angular_speed_rad_per_s,
+        }
+    }
+
+    /// The pace inside the final docking treatment's capture zone: the same gain, the final
+    /// speed limits.
+    pub fn final_docking(ik: &IkSettings, f: &FinalDocking) -> Self {
+        Self {
+            gain_per_s: ik.gain_per_s,
+            max_speed_m_per_s: f.max_speed_m_per_s,
+            max_angular_speed_rad_per_s: f.max_angular_speed_rad_per_s,
+        }
+    }
+}
+
 /// The commanded rate of a port-bound control vector: the centroid heads straight for the
 /// port's centre and the angles shrink in proportion, so position and angle arrive together;
 /// the time to go is at least 1/gain, which turns the end into an exponential approach.
-pub fn port_rates(state: &DockingState, port: &Port, ik: &IkSettings) -> [f64; 5] {
+pub fn port_rates(state: &DockingState, port: &Port, pace: &Pace) -> [f64; 5] {
     let to_port = port.centre - Vector3::new(state.control[0], state.control[1], state.control[2]);
     let (phi, theta) = (state.control[3], state.control[4]);
     let angle = phi.hypot(theta);
-    let time_to_go = (to_port.norm() / ik.max_speed_m_per_s)
-        .max(angle / ik.max_angular_speed_rad_per_s)
-        .max(1.0 / ik.gain_per_s);
+    let time_to_go = (to_port.norm() / pace.max_speed_m_per_s)
+        .max(angle / pace.max_angular_speed_rad_per_s)
+        .max(1.0 / pace.gain_per_s);
     let v = to_port / time_to_go;
     [v.x, v.y, v.z, -phi / time_to_go, -theta / time_to_go]
 }
@@ -71,7 +104,7 @@ pub fn push_docking(
     free: &FreeFloating,
     plane: usize,
     port: &Port,
-    ik: &IkSettings,
+    pace: &Pace,
 ) -> Option<DockingState> {
     let row0 = level.grow(5)?;
     let state = port.task_jacobian(
@@ -82,7 +115,7 @@ pub fn push_docking(
         &mut level.jacobian,
         row0,
     );
-    for (i, r) in port_rates(&state, port, ik).into_iter().enumerate() {
+    for (i, r) in port_rates(&state, port, pace).into_iter().enumerate() {
         level.rate[(row0 + i, 0)] = r;
     }
     Some(state)

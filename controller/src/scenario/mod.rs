@@ -65,8 +65,12 @@ pub struct Scenario {
     pub start_length_m: f64,
     /// The run stops with outcome "timeout" after this much simulated time, s.
     pub time_limit_s: f64,
-    /// `[tolerance]`: when a plane counts as docked.
+    /// `[tolerance]`: when a plane counts as docked (judged by the truth where there is
+    /// one: the plant offline, the emulator's ground truth on the trio).
     pub tolerance: Tolerance,
+    /// `[final_docking]`: the final docking treatment inside a capture zone (every kind with
+    /// a port).
+    pub final_docking: Option<FinalDocking>,
     /// `[ik]`: stage 2's task rates, damping, stroke avoidance and stop rules.
     pub ik: IkSettings,
     /// The docking plane's port (all kinds but self-motion).
@@ -114,6 +118,34 @@ pub struct Tolerance {
     /// Largest angle between the outward normal and the port's axis that counts as
     /// docked, rad.
     pub angle_rad: f64,
+}
+
+/// The final docking treatment (paper §VI: a precisely defined trajectory matters only in
+/// the final docking). Once every port's error is inside the capture zone, the centroid and
+/// the normal are commanded no faster than the final speeds, and the run counts as docked
+/// (by the controller's estimate) only when the errors are inside the final tolerance, a
+/// fraction of `[tolerance]`: the margin that keeps the truth inside `[tolerance]` when
+/// the model is slightly off.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FinalDocking {
+    /// The treatment starts once every port's centroid error is at most this, m
+    /// (at least `tolerance.position_m`).
+    pub capture_position_m: f64,
+    /// ... and every normal's angle error at most this, rad (at least
+    /// `tolerance.angle_rad`).
+    pub capture_angle_rad: f64,
+    /// Inside the zone the estimate must reach this centroid error before "docked", m
+    /// (at most `tolerance.position_m`).
+    pub position_m: f64,
+    /// ... and this angle error, rad (at most `tolerance.angle_rad`).
+    pub angle_rad: f64,
+    /// Largest commanded centroid speed inside the zone, m/s (at most
+    /// `ik.max_speed_m_per_s`).
+    pub max_speed_m_per_s: f64,
+    /// Largest commanded rate of the normal's angles inside the zone, rad/s (at most
+    /// `ik.max_angular_speed_rad_per_s`).
+    pub max_angular_speed_rad_per_s: f64,
 }
 
 /// Stage 2 (inverse kinematics) settings.

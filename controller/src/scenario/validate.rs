@@ -1,6 +1,6 @@
 //! Validation of a scenario: every rule names the key it checks.
 
-use super::{Kind, Scenario};
+use super::{FinalDocking, Kind, Scenario};
 use crate::keys::{self, positive, InvalidKey};
 use crate::rig::Rig;
 
@@ -75,7 +75,76 @@ fn required<T>(key: &'static str, kind: Kind, v: &Option<T>) -> Result<(), Scena
     }
 }
 
+/// `value` (named `key`) must not exceed `bound` (named `bound_key`).
+fn at_most(
+    key: &'static str,
+    value: f64,
+    bound_key: &str,
+    bound: f64,
+) -> Result<(), ScenarioError> {
+    if value <= bound {
+        Ok(())
+    } else {
+        Err(invalid(
+            key,
+            format!("{value} must not exceed {bound_key} ({bound})"),
+        ))
+    }
+}
+
 impl Scenario {
+    /// The final docking treatment's zone, tolerance and speeds against `[tolerance]` and
+    /// `[ik]`: the zone holds the docked tolerance, the final tolerance is inside it, and
+    /// the final speeds slow down, never up.
+    fn validate_final_docking(&self, f: &FinalDocking) -> Result<(), ScenarioError> {
+        let (tol, ik) = (&self.tolerance, &self.ik);
+        positive("final_docking.capture_position_m", f.capture_position_m)?;
+        positive("final_docking.capture_angle_rad", f.capture_angle_rad)?;
+        positive("final_docking.position_m", f.position_m)?;
+        positive("final_docking.angle_rad", f.angle_rad)?;
+        positive("final_docking.max_speed_m_per_s", f.max_speed_m_per_s)?;
+        positive(
+            "final_docking.max_angular_speed_rad_per_s",
+            f.max_angular_speed_rad_per_s,
+        )?;
+        at_most(
+            "final_docking.position_m",
+            f.position_m,
+            "tolerance.position_m",
+            tol.position_m,
+        )?;
+        at_most(
+            "final_docking.angle_rad",
+            f.angle_rad,
+            "tolerance.angle_rad",
+            tol.angle_rad,
+        )?;
+        at_most(
+            "tolerance.position_m",
+            tol.position_m,
+            "final_docking.capture_position_m",
+            f.capture_position_m,
+        )?;
+        at_most(
+            "tolerance.angle_rad",
+            tol.angle_rad,
+            "final_docking.capture_angle_rad",
+            f.capture_angle_rad,
+        )?;
+        at_most(
+            "final_docking.max_speed_m_per_s",
+            f.max_speed_m_per_s,
+            "ik.max_speed_m_per_s",
+            ik.max_speed_m_per_s,
+        )?;
+        at_most(
+            "final_docking.max_angular_speed_rad_per_s",
+            f.max_angular_speed_rad_per_s,
+            "ik.max_angular_speed_rad_per_s",
+            ik.max_angular_speed_rad_per_s,
+        )
+    }
+
     pub(super) fn validate(&self, rig: &Rig) -> Result<(), ScenarioError> {
         let bays = rig.bays;
         if self.name.trim().is_empty() {
@@ -116,6 +185,9 @@ impl Scenario {
                 "ik.singular_sigma",
                 "must be below ik.damping_sigma (damping acts before the run is stopped)",
             ));
+        }
+        if let Some(f) = &self.final_docking {
+            self.validate_final_docking(f)?;
         }
         for (key, port) in [
             ("docking_port", &self.docking_port),
@@ -169,6 +241,9 @@ impl Scenario {
                 r.amplitude_rad_per_s,
             )?;
             positive("free_endplane_rotation.period_s", r.period_s)?;
+        }
+        if self.kind != Kind::SelfMotion {
+            required("final_docking", self.kind, &self.final_docking)?;
         }
         match self.kind {
             Kind::Docking | Kind::Pseudokinematic => {
