@@ -47,10 +47,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("  steps planned in stage 1 (approach, no IK): {approach_rows}");
     println!("  steps planned in stage 2 (inverse kinematics): {ik_rows}, the last one finishing");
+    let truth = summary.truth.expect("the offline run's plant is its truth");
     println!(
-        "final error: {:.3} mm, {:.4} deg (tolerance {} mm, {:.2} deg)",
-        summary.position_error_m * 1e3,
-        summary.angle_error_rad.to_degrees(),
+        "final error: estimate {:.3} mm, {:.4} deg; truth (the plant) {:.3} mm, {:.4} deg \
+         (tolerance {} mm, {:.2} deg)",
+        summary.estimate.position_m * 1e3,
+        summary.estimate.angle_rad.to_degrees(),
+        truth.position_m * 1e3,
+        truth.angle_rad.to_degrees(),
         scenario.tolerance.position_m * 1e3,
         scenario.tolerance.angle_rad.to_degrees()
     );

@@ -53,7 +53,8 @@
 //! Read in this order: [`rig`] and [`scenario`] (the files), [`model`] (the structure, its
 //! momentum and Jacobians), [`linalg`] and [`ik`] (the solvers), [`control`] (the control law
 //! of a step), [`supervision`] (the supervisor's checks), [`record`] and [`audit`] (the run
-//! log and its momentum audit), [`offline`] (controller and plant in one loop). [`analysis`]
+//! log and its momentum audit), [`judge`] (a run judged by the truth where there is one),
+//! [`offline`] (controller and plant in one loop). [`analysis`]
 //! holds the offline studies that allocate by design (singularity search, reach map).
 
 #![deny(missing_docs)]
@@ -63,6 +64,7 @@ pub mod audit;
 pub mod capacity;
 pub mod control;
 pub mod ik;
+pub mod judge;
 pub mod keys;
 pub mod linalg;
 pub mod model;

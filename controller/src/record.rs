@@ -4,9 +4,11 @@
 //! **Metadata.** The file opens with comment lines, `# key: value`, one per line, before the
 //! column header: the log describes itself (a CSV reader skips them with its comment option,
 //! e.g. pandas' `comment="#"`). The writers put there (see `vgt`'s `runlog` module):
-//! `format` (`vgt-run-log 2`), `writer` (`vgt launch` or `vgt simulate`), `scenario` and
+//! `format` (`vgt-run-log 3`), `writer` (`vgt launch` or `vgt simulate`), `scenario` and
 //! `scenario_source` (the name and the `--scenario` given), `rig` (the rig file, or `embedded
 //! paper rig`) and `rig_sha256` (of its bytes), `period_s` (the rig's control period),
+//! `truth` (what the node and truth columns are: the offline plant, the rig emulator's
+//! ground truth, or none on real drives; with the truth's own rig file where it differs),
 //! `time_scale`, `wall_period_s`, `line_speed_baud` and `bus` (launched runs),
 //! `software_version`, `contract_version`, `started_utc` (RFC 3339), `prefix` and `domain`
 //! (launched runs), and the codes of the columns below: `stage_codes`, `verdict_codes`,
@@ -16,7 +18,11 @@
 //! actuator (K = bay 1..N, J = 0..2), `node_P_J_{x,y,z}_m` for every node (P = plane 0..2N in
 //! chain order), the docking plane's port (`port_{x,y,z}_m`, `port_axis_{x,y,z}`),
 //! `pos_err_m`, `angle_err_rad`, `sigma_min`. Then: `sigma_min_fixed`, `manipulability`,
-//! `speed_scale`, `locked_joints`, `clearance_m`, `verdict`, `reasons`.
+//! `speed_scale`, `locked_joints`, `clearance_m`, `verdict`, `reasons`, and the truth's
+//! columns (NaN where a run has no truth, [`crate::judge`]): `truth_t_s`, `true_pos_err_m`,
+//! `true_angle_err_rad`, `model_gap_m`. `pos_err_m` and `angle_err_rad` are the controller's
+//! estimate; the node columns are the truth where there is one (the plant offline, the
+//! emulator on the trio).
 //!
 //! `stage` is the IPC contract's `ScenarioStage` code ([`STAGE_IDLE`] 1 .. [`STAGE_ABORTED`]
 //! 5, `docs/ipc.md`); `verdict` the contract's `VerdictKind` code of the supervisor's verdict
@@ -72,9 +78,11 @@ pub struct Row<'a> {
     /// The docking plane's port (centre in m, unit approach axis), inertial; NaN columns
     /// when there is none.
     pub port: Option<(Vector3<f64>, Vector3<f64>)>,
-    /// `pos_err_m`: largest centroid-to-port distance over the scenario's ports, m.
+    /// `pos_err_m`: largest centroid-to-port distance over the scenario's ports, m, by the
+    /// controller's estimate.
     pub pos_err_m: f64,
-    /// `angle_err_rad`: largest angle between an outward normal and its port's axis, rad.
+    /// `angle_err_rad`: largest angle between an outward normal and its port's axis, rad, by
+    /// the controller's estimate.
     pub angle_err_rad: f64,
     /// `sigma_min`: smallest singular value of the main task's generalized Jacobian, in
     /// actuator rates (infinite in stage 1).
@@ -95,6 +103,16 @@ pub struct Row<'a> {
     pub verdict: u8,
     /// `reasons`: the verdict's `Reasons` bits (the contract's), 0 without a verdict.
     pub reasons: u32,
+    /// `truth_t_s`: when the truth of the node columns was sampled, s on the truth's own
+    /// clock (the step's start; NaN without a truth): true speeds are travel over its
+    /// differences.
+    pub truth_t_s: Option<f64>,
+    /// `true_pos_err_m`, `true_angle_err_rad`: the same errors by the truth, m and rad (NaN
+    /// without a truth).
+    pub truth: Option<crate::judge::Errors>,
+    /// `model_gap_m`: distance between the model's docking-plane centroid and the truth's,
+    /// m (NaN without a truth or a docking port).
+    pub model_gap_m: Option<f64>,
 }
 
 /// The header line (without newline) for N bays.
@@ -121,6 +139,7 @@ pub fn header(bays: usize) -> String {
     h.push_str(",pos_err_m,angle_err_rad,sigma_min");
     h.push_str(",sigma_min_fixed,manipulability,speed_scale,locked_joints,clearance_m");
     h.push_str(",verdict,reasons");
+    h.push_str(",truth_t_s,true_pos_err_m,true_angle_err_rad,model_gap_m");
     h
 }
 
@@ -181,6 +200,10 @@ impl<W: Write> Recorder<W> {
             row.verdict,
             row.reasons
         );
+        let t = row.truth.unwrap_or(crate::judge::Errors::UNKNOWN);
+        let gap = row.model_gap_m.unwrap_or(f64::NAN);
+        let truth_t = row.truth_t_s.unwrap_or(f64::NAN);
+        let _ = write!(l, ",{truth_t},{},{},{gap}", t.position_m, t.angle_rad);
         l.push('\n');
         self.out.write_all(l.as_bytes())
     }

@@ -51,15 +51,18 @@ fn first_step(rig: &Rig, s: &Scenario, lengths: &[f64]) -> (f64, Option<Outcome>
 #[test]
 fn inside_the_capture_zone_the_plane_slows_to_the_final_speed() {
     let rig = Rig::paper_default();
-    let (with, lengths) = near_port(&rig, 0.0045);
+    let (mut with, lengths) = near_port(&rig, 0.0045);
+    // Slower than the shipped 1 mm/s, so that the rated speed does not cap both runs.
+    with.final_docking.as_mut().unwrap().max_speed_m_per_s = 0.0005;
     let f = with.final_docking.unwrap();
     assert!(0.0045 < f.capture_position_m);
     let mut without = with.clone();
     without.final_docking = None;
     let (slow, _) = first_step(&rig, &with, &lengths);
     let (fast, _) = first_step(&rig, &without, &lengths);
-    // 4.5 mm to go: stage 2's pace asks for 4.5 mm × gain 0.3/s = 1.35 mm/s, the final
-    // treatment for at most its 1 mm/s.
+    // 4.5 mm to go: stage 2's pace asks for 4.5 mm × gain 0.3/s = 1.35 mm/s (the rated
+    // speed less the margin allows about 1 mm/s), the final treatment for at most its
+    // 0.5 mm/s.
     assert!(
         slow <= f.max_speed_m_per_s * 1.01,
         "inside the zone the plane moves at {slow} m/s"

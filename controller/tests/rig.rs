@@ -79,6 +79,29 @@ fn bad_values_are_named_with_the_reason() {
             "actuator.soft_min_length_m",
         ),
         ("stroke_m = 0.220", "stroke_m = 0.260", "actuator.stroke_m"),
+        (
+            "servo_lag_s = 0.02",
+            "servo_lag_s = 0.0",
+            "drive.servo_lag_s",
+        ),
+        // A margin that leaves a step's travel no time for its ramps and the servo's lag,
+        // and one that leaves no speed at all.
+        (
+            "speed_margin = 0.35",
+            "speed_margin = 0.2",
+            "drive.speed_margin",
+        ),
+        (
+            "speed_margin = 0.35",
+            "speed_margin = 1.0",
+            "drive.speed_margin",
+        ),
+        // Slower ramps need a larger margin than the file states.
+        (
+            "acceleration_m_per_s2 = 0.02",
+            "acceleration_m_per_s2 = 0.01",
+            "drive.speed_margin",
+        ),
         // Diagonals that cannot even span half a batten.
         (
             "diagonal_length_m = 0.400",
@@ -209,4 +232,19 @@ fn rig_supervisor_section_is_read_and_every_bad_key_is_named() {
         let e = refused(&edited(from, to));
         assert!(e.contains(&format!("`{key}`")), "{to}: {e}");
     }
+}
+
+#[test]
+fn the_speed_margin_leaves_a_step_time_for_its_ramps_and_the_servo() {
+    let rig = Rig::paper_default();
+    // 1.1 mm/s / 0.02 m/s² = 55 ms of ramps plus 1.6 × 20 ms of servo lag, of 250 ms.
+    assert!((rig.minimum_speed_margin() - 0.348).abs() < 1e-9);
+    assert!(rig.drive.speed_margin >= rig.minimum_speed_margin());
+    let limit = rig.commanded_speed_limit_m_per_s();
+    assert!((limit - 0.65 * rig.rated_actuator_speed_m_per_s()).abs() < 1e-15);
+    // The travel of one step at the limit, ramped from rest to rest at the rated speed,
+    // leaves the servo its settling time inside the period.
+    let v = rig.rated_actuator_speed_m_per_s();
+    let busy = limit * rig.control.period_s / v + v / rig.drive.acceleration_m_per_s2;
+    assert!(busy + 1.6 * rig.drive.servo_lag_s <= rig.control.period_s + 1e-12);
 }

@@ -17,8 +17,8 @@ pub struct EmulatorSettings {
     /// Time a processor needs between a request's end (plus the 3.5-character silence) and
     /// its reply's first byte.
     pub turnaround_s: f64,
-    /// Servo lag time constant of every axis.
-    pub servo_time_constant_s: f64,
+    /// Servo lag time constant of every axis; unset: the rig's `drive.servo_lag_s`.
+    pub servo_time_constant_s: Option<f64>,
     /// Length of every actuator at start (snapped to the encoder grid).
     pub initial_length_m: f64,
     /// Per-actuator start lengths (chain order); overrides `initial_length_m`.
@@ -37,7 +37,7 @@ impl Default for EmulatorSettings {
     fn default() -> Self {
         Self {
             turnaround_s: 0.0005,
-            servo_time_constant_s: 0.02,
+            servo_time_constant_s: None,
             initial_length_m: 0.51,
             initial_lengths_m: None,
             lower_end_stop_margin_m: 2.4e-5,
@@ -83,13 +83,9 @@ impl EmulatorConfig {
         check_line(origin, &self.bus)?;
         let e = &self.emulator;
         in_range(origin, "emulator.turnaround_s", e.turnaround_s, 0.0, 0.1)?;
-        in_range(
-            origin,
-            "emulator.servo_time_constant_s",
-            e.servo_time_constant_s,
-            1e-4,
-            1.0,
-        )?;
+        if let Some(tau) = e.servo_time_constant_s {
+            in_range(origin, "emulator.servo_time_constant_s", tau, 1e-4, 1.0)?;
+        }
         in_range(
             origin,
             "emulator.lower_end_stop_margin_m",

@@ -18,8 +18,11 @@
 //! time.
 //!
 //! Ground truth samples. With [`Emulator::set_truth_period`] the structure is also sampled
-//! once per period of emulated time (the structure is advanced to the sample's instant) and
-//! handed to [`EmulatorHooks::truth`] by [`Emulator::run_with`], e.g. to publish it.
+//! at every broadcast RELEASE, the instant a control step's motion starts (the structure is
+//! advanced to it), and once per period of emulated time while no release comes; each
+//! sample is handed to [`EmulatorHooks::truth`] by [`Emulator::run_with`], e.g. to publish
+//! it. A sample at the release comes before the step's read-back, so whoever pairs the
+//! truth with the actuator state of the step sees the truth at the step's start.
 
 use crate::config::EmulatorConfig;
 use crate::faults::{FaultCommand, FaultEvent, LineFaults};
@@ -297,7 +300,8 @@ impl Emulator {
         let n_axes = rig.actuator_count();
         let units = bus_protocol::registers::units_for(n_axes);
         let e = &cfg.emulator;
-        let params = AxisParams::from_rig(rig, e.servo_time_constant_s, e.lower_end_stop_margin_m);
+        let lag = e.servo_time_constant_s.unwrap_or(rig.drive.servo_lag_s);
+        let params = AxisParams::from_rig(rig, lag, e.lower_end_stop_margin_m);
         let initial: Vec<f64> = (0..n_axes).map(|i| cfg.initial_length(i)).collect();
         let watchdog_ms = (rig.drive.watchdog_s * 1000.0).round().clamp(0.0, 65_535.0) as u16;
         let mut procs = Vec::with_capacity(units);
@@ -404,8 +408,9 @@ impl Emulator {
         }
     }
 
-    /// Samples the structure's truth once per `period_s` of emulated time (the first sample
-    /// at time 0), for [`EmulatorHooks::truth`]. Needs the structure (`emulator.structure`).
+    /// Samples the structure's truth at every broadcast release and, while none comes, once
+    /// per `period_s` of emulated time (the first sample at time 0), for
+    /// [`EmulatorHooks::truth`]. Needs the structure (`emulator.structure`).
     pub fn set_truth_period(&mut self, period_s: f64) {
         if period_s.is_finite() && period_s > 0.0 {
             self.truth_period_s = Some(period_s);
@@ -604,6 +609,9 @@ impl Emulator {
                         }
                     }
                 }
+            }
+            if release.is_some() {
+                self.sample_truth_at_release(now);
             }
             let mut log = lock(&self.shared.log);
             log.broadcasts += 1;
@@ -821,6 +829,20 @@ impl Emulator {
             lock(&self.shared.log).watchdog_stops += stops as u64;
         }
         self.publish_truth(now);
+    }
+
+    /// A truth sample now, at a step's start; the periodic samples resume 1.5 periods
+    /// later if no other release comes (so they never fall between a release and its
+    /// read-back).
+    fn sample_truth_at_release(&mut self, now: f64) {
+        let Some(period) = self.truth_period_s else {
+            return;
+        };
+        self.next_truth_s = now;
+        self.publish_truth(now);
+        if self.next_truth_s > now {
+            self.next_truth_s = now + 1.5 * period;
+        }
     }
 
     fn publish_truth(&mut self, now: f64) {

@@ -17,7 +17,7 @@ import math
 
 import iceoryx2 as iox2
 
-CONTRACT_VERSION = 2
+CONTRACT_VERSION = 3
 CONTRACT_VERSION_ATTRIBUTE = "vgt.contract_version"
 
 MAX_BAYS = 16
@@ -306,8 +306,31 @@ class EmulatorFaults(ctypes.Structure):
         return "vgt::EmulatorFaults"
 
 
+class RunJudgement(ctypes.Structure):
+    """The run judged by the truth where there is one, part of RunInfo."""
+
+    _fields_ = [
+        ("known", u32),
+        ("_reserved", u32),
+        ("estimate_position_m", f64),
+        ("estimate_angle_rad", f64),
+        ("truth_position_m", f64),
+        ("truth_angle_rad", f64),
+        ("gap_position_m", f64),
+        ("gap_angle_rad", f64),
+        ("step_gap_m", f64),
+        ("fastest_true_m_per_s", f64),
+        ("gap_bound_m", f64),
+        ("outcome", u8 * 32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "vgt::RunJudgement"
+
+
 class RunInfo(ctypes.Structure):
-    """`{prefix}/run_info`, 952 bytes. Text fields: UTF-8, zero padded (`text()`)."""
+    """`{prefix}/run_info`, 1064 bytes. Text fields: UTF-8, zero padded (`text()`)."""
 
     SERVICE = "run_info"
     _fields_ = [
@@ -334,6 +357,7 @@ class RunInfo(ctypes.Structure):
         ("bus", u8 * 128),
         ("record", u8 * 256),
         ("software", u8 * 32),
+        ("judgement", RunJudgement),
     ]
 
     @staticmethod
@@ -377,7 +401,7 @@ PAYLOADS = [
     RunInfo,
     FaultRequest,
 ]
-STRUCTS = [Header, BusHealth, StepCounters, EmulatorFaults] + PAYLOADS
+STRUCTS = [Header, BusHealth, StepCounters, EmulatorFaults, RunJudgement] + PAYLOADS
 
 
 def _periodic(history_size, subscriber_max_buffer_size):

@@ -8,8 +8,11 @@
 //! - [`operate`]: what the tests of operating a launched run share (a short scenario, the
 //!   run's status, its `/dev/shm` files).
 //! - [`terminal`]: a program in a tmux pseudo-terminal, its screen read as text.
+//! - [`launched`]: a scenario run through `vgt launch` and judged from its log (the
+//!   emulator's true nodes).
 
 pub mod fixtures;
+pub mod launched;
 pub mod operate;
 pub mod python;
 pub mod terminal;

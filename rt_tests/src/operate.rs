@@ -133,7 +133,12 @@ impl Launched {
                 self.launcher.stderr()
             )
         });
-        std::thread::sleep(Duration::from_millis(100));
+        // The rest of its output: its stdout closed with it.
+        while self
+            .launcher
+            .next_line(Duration::from_millis(500))
+            .is_some()
+        {}
         (status.code(), self.launcher.stdout_lines().join("\n"))
     }
 }

@@ -13,7 +13,8 @@ use rt_tests::{fixtures, python};
 use serde_json::Value;
 use shared_types::{
     ActuatorState, BusHealth, Control, Deadline, EmulatorFaults, FaultRequest, GroundTruth, Header,
-    JointRates, RunInfo, ServiceId, StepCounters, SupervisorStatus, Verdict, MAX_AXES,
+    JointRates, RunInfo, RunJudgement, ServiceId, StepCounters, SupervisorStatus, Verdict,
+    MAX_AXES,
 };
 
 const PROBE: &str = env!("CARGO_BIN_EXE_ipc_probe");
@@ -254,7 +255,26 @@ fn check_layout(layout: &Value) {
                 rig_sha256,
                 bus,
                 record,
-                software
+                software,
+                judgement
+            ]
+        ),
+        rust_layout!(
+            RunJudgement,
+            "RunJudgement",
+            [
+                known,
+                _reserved,
+                estimate_position_m,
+                estimate_angle_rad,
+                truth_position_m,
+                truth_angle_rad,
+                gap_position_m,
+                gap_angle_rad,
+                step_gap_m,
+                fastest_true_m_per_s,
+                gap_bound_m,
+                outcome
             ]
         ),
         rust_layout!(

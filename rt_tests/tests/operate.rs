@@ -114,6 +114,25 @@ fn status_reads_the_runs_own_settings_at_time_scales_1_3_5_and_7() {
         assert_eq!(info["rig"].as_str(), rig, "{s}");
         assert_eq!(info["rig_sha256"].as_str().unwrap().len(), 64, "{s}");
         assert!(info["started_utc"].as_str().unwrap().ends_with('Z'), "{s}");
+        // The run judged by the emulator's truth as it goes: the estimate and the truth side
+        // by side, the model-vs-truth gap, the scenario's stated bound; no outcome yet.
+        let s = run.status_until(Duration::from_secs(30), |s| {
+            !s["run"]["judgement"]["model_gap"].is_null()
+        });
+        let j = &s["run"]["judgement"];
+        assert!(j["outcome"].is_null(), "{s}");
+        assert_eq!(j["model_gap_bound_m"].as_f64(), Some(1e-4), "{s}");
+        let estimate = j["estimate"]["position_m"].as_f64().expect("an estimate");
+        let truth = j["truth"]["position_m"].as_f64().expect("a truth");
+        // The port is 20 mm to the side: both see the plane centimetres away, never NaN.
+        for e in [estimate, truth] {
+            assert!((1e-3..0.05).contains(&e), "{s}");
+        }
+        let (now, largest) = (
+            j["model_gap"]["now_m"].as_f64().unwrap(),
+            j["model_gap"]["largest_position_m"].as_f64().unwrap(),
+        );
+        assert!(now <= largest && largest < 1e-3, "{s}");
         // The text form says the same.
         let text = run.tool("status", &[]);
         let text = String::from_utf8_lossy(&text.stdout);
@@ -123,6 +142,8 @@ fn status_reads_the_runs_own_settings_at_time_scales_1_3_5_and_7() {
             )),
             "{text}"
         );
+        assert!(text.contains("docking error: estimate "), "{text}");
+        assert!(text.contains("model vs truth: docking plane"), "{text}");
         for process in [
             "launcher",
             "simulator",

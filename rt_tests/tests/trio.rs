@@ -1,15 +1,15 @@
 //! The product end to end: `vgt launch` starts the rig emulator and the process trio, docks,
-//! and the recorded log is judged independently: docked within tolerance by the emulator's
-//! true nodes, every length inside the stroke range, every rate at or under the rated
-//! speed, momentum conserved by the true node trajectories, and the simulator's model
-//! agreeing with the emulator's truth. Then a Python program with iceoryx2's own bindings
-//! decodes a running trio's samples.
+//! and the recorded log is judged independently: docked within half the tolerance by the
+//! emulator's true nodes, every length inside the stroke range, every rate at or under the
+//! rated speed and every true actuator over every step too, momentum conserved by the
+//! true node trajectories, and the simulator's model within 0.1 mm of the emulator's
+//! truth at every step. Then a Python program with iceoryx2's own bindings decodes a
+//! running trio's samples.
 
 use controller::audit::audit;
-use controller::record::Log;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
-use nalgebra::Vector3;
+use rt_tests::launched::launch;
 use rt_tests::process::ChildGuard;
 use rt_tests::python;
 use rt_tests::trio::{launch_vgt, status_until_running};
@@ -17,39 +17,23 @@ use rt_tests::workspace::binary;
 use std::process::Command;
 use std::time::Duration;
 
-fn centroid(nodes: &[Vector3<f64>], plane: usize) -> Vector3<f64> {
-    (nodes[3 * plane] + nodes[3 * plane + 1] + nodes[3 * plane + 2]) / 3.0
-}
-
 #[test]
 fn launch_docks_and_its_log_passes_the_checks() {
-    let record = std::env::temp_dir().join(format!("vgt-trio-{}.csv", std::process::id()));
-    let (mut child, _, _) = launch_vgt("dock", &["--record", record.to_str().unwrap()]);
-    let mut out = Vec::new();
-    let status = loop {
-        if let Some(line) = child.next_line(Duration::from_millis(200)) {
-            out.push(line);
-        }
-        if let Some(s) = child.wait_timeout(Duration::from_millis(1)) {
-            while let Some(line) = child.next_line(Duration::from_millis(100)) {
-                out.push(line);
-            }
-            break s;
-        }
-    };
-    let stdout = out.join("\n");
+    // Time scale 2 (not the launcher's 3.5): the drives' watchdog and the one-step-ahead
+    // plan get twice the wall time per step, so a loaded host rarely cuts a step short.
+    let run = launch("dock", "docking", &["--time-scale", "2"]);
+    let stdout = &run.stdout;
     assert!(
-        status.success(),
-        "vgt launch failed: {status}\n{stdout}\n{}",
-        child.stderr()
+        run.code == Some(0),
+        "vgt launch failed: exit {:?}\n{stdout}\n{}",
+        run.code,
+        run.stderr
     );
     assert!(stdout.contains("scenario docking: docked"), "{stdout}");
 
     let rig = Rig::paper_default();
     let scenario = Scenario::load("docking", &rig).unwrap();
-    let text = std::fs::read_to_string(&record).expect("the log was written");
-    let _ = std::fs::remove_file(&record);
-    let log = Log::parse(&text).unwrap();
+    let log = &run.log;
     assert!(log.rows.len() > 100, "only {} rows", log.rows.len());
     let (lo, hi) = (
         rig.actuator.soft_min_length_m,
@@ -69,27 +53,28 @@ fn launch_docks_and_its_log_passes_the_checks() {
             }
         }
     }
-    // Docked, by the emulator's true nodes.
-    let nodes = log.nodes().unwrap();
-    let last = nodes.last().unwrap();
-    let plane = 2 * rig.bays;
-    let port = scenario.docking_port.unwrap();
-    let c = centroid(last, plane);
-    let n = (last[3 * plane + 1] - last[3 * plane])
-        .cross(&(last[3 * plane + 2] - last[3 * plane]))
-        .normalize();
-    let pos = (c - Vector3::from(port.centre_m)).norm();
-    let ang = n.angle(&Vector3::from(port.axis));
+    // Docked, by the emulator's true nodes, with margin: inside half the tolerance.
+    let truth = run.final_truth(&scenario);
     assert!(
-        pos < 1.5 * scenario.tolerance.position_m,
-        "true docking plane {pos} m from the port"
+        truth.position_m <= 0.5e-3 && truth.angle_rad <= 0.05f64.to_radians(),
+        "true docking plane {truth:?} from the port"
     );
+    // Rated speed in the truth: no actuator's true travel over a control step (from the
+    // node columns) exceeds the rated speed times the period, 1 % allowed for the encoder.
+    let (fastest, judged) = run.fastest_true_step(&rig);
+    assert!(judged > 100, "only {judged} steps judged");
     assert!(
-        ang < 1.5 * scenario.tolerance.angle_rad,
-        "true docking plane {ang} rad off the axis"
+        fastest <= 1.01 * rated,
+        "true actuator {fastest} m/s over a step"
+    );
+    let reported = run.summary_number("fastest actuator");
+    assert!(
+        (reported * 1e-3 - fastest).abs() < 2e-6,
+        "the summary's fastest actuator {reported} mm/s is not the truth's {fastest} m/s"
     );
     // Momentum, from the true node trajectories alone.
-    let times = log.values("t_s").unwrap();
+    let nodes = log.nodes().unwrap();
+    let times = log.values("truth_t_s").unwrap();
     let moving: Vec<usize> = (1..nodes.len())
         .filter(|&i| nodes[i] != nodes[i - 1])
         .collect();
@@ -102,25 +87,30 @@ fn launch_docks_and_its_log_passes_the_checks() {
         a.p_residual < 1e-4 && a.l_residual < 1e-4,
         "momentum audit {a:?}"
     );
-    // The simulator's model and the emulator's truth agree.
-    let gap_line = stdout
-        .lines()
-        .find(|l| l.contains("model vs emulator truth"))
-        .expect("gap reported");
-    let gap_mm: f64 = gap_line
-        .split_whitespace()
-        .find_map(|w| w.parse().ok())
-        .unwrap();
-    // The model integrates the free endplane's attitude along straight lines between the
-    // step samples, the truth along the drives' real ramps; a free-floating pose depends on
-    // that path, so they part by up to ~1 mm at the docking plane over a run (0.8-1.2 mm
-    // seen), against ~10 mm of motion per minute: a wrong model would be off by centimetres.
-    assert!(gap_mm < 2.0, "model and truth {gap_mm} mm apart");
+    // The simulator's model and the emulator's truth agree at every step's start to what
+    // the scenario states for runs without a truth (0.1 mm): printed, and in the log.
+    let gap_mm = run.summary_number("model vs truth: docking plane");
+    let bound = scenario.final_docking.unwrap().model_gap_m;
+    assert!(gap_mm * 1e-3 <= bound, "model and truth {gap_mm} mm apart");
+    assert!(
+        (run.largest_gap() - gap_mm * 1e-3).abs() < 1e-7,
+        "log {} m, summary {gap_mm} mm",
+        run.largest_gap()
+    );
+    // At the end, the drives at rest, estimate and truth are within a few micrometres.
+    let last = |c: &str| *log.values(c).unwrap().last().unwrap();
+    assert!(
+        (last("pos_err_m") - last("true_pos_err_m")).abs() < 0.02e-3,
+        "estimate {} m, truth {} m",
+        last("pos_err_m"),
+        last("true_pos_err_m")
+    );
 }
 
 #[test]
 fn python_decodes_a_running_trio() {
     python::check_bindings().expect("iceoryx2 Python bindings installed");
+    let _turn = rt_tests::operate::one_at_a_time();
     let (child, prefix, domain) = launch_vgt("python", &["--timeout-s", "60"]);
     let period_ns: u64 = child
         .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
@@ -216,6 +206,7 @@ fn pids_of_run(prefix: &str) -> Vec<(i32, String)> {
 
 #[test]
 fn status_shows_the_live_trio_and_a_crash_leaves_nothing_that_blocks_the_next_start() {
+    let _turn = rt_tests::operate::one_at_a_time();
     let (child, prefix, domain) = launch_vgt("status", &["--timeout-s", "60"]);
     child
         .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))

@@ -47,8 +47,8 @@ pub use header::Header;
 pub use names::{Prefix, PrefixError, ServiceId, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV};
 pub use payloads::{
     text_of, write_text, ActuatorState, BusHealth, Control, EmulatorFaults, FaultRequest,
-    GroundTruth, JointRates, Payload, RunInfo, StepCounters, SupervisorStatus, Verdict, MAX_UNITS,
-    TASK_DIM,
+    GroundTruth, JointRates, Payload, RunInfo, RunJudgement, StepCounters, SupervisorStatus,
+    Verdict, MAX_UNITS, TASK_DIM,
 };
 pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 
@@ -57,7 +57,7 @@ pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 /// version refuses the payloads (and fails to open the services).
 ///
 /// Bump it on any change of a payload's layout or meaning, of a service name or of a QoS value.
-pub const CONTRACT_VERSION: u32 = 2;
+pub const CONTRACT_VERSION: u32 = 3;
 
 /// The service attribute key that carries [`CONTRACT_VERSION`] (as decimal text).
 pub const CONTRACT_VERSION_ATTRIBUTE: &str = "vgt.contract_version";

@@ -837,4 +837,6 @@ assert_layout!(Control, size = 40, align = 8, {
 });
 
 mod run;
-pub use run::{text_of, write_text, EmulatorFaults, FaultRequest, RunInfo, MAX_UNITS};
+pub use run::{
+    text_of, write_text, EmulatorFaults, FaultRequest, RunInfo, RunJudgement, MAX_UNITS,
+};

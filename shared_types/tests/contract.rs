@@ -133,6 +133,11 @@ fn layout_matches_docs() {
             size_of::<EmulatorFaults>(),
             align_of::<EmulatorFaults>(),
         ),
+        (
+            "RunJudgement",
+            size_of::<RunJudgement>(),
+            align_of::<RunJudgement>(),
+        ),
         ("RunInfo", size_of::<RunInfo>(), align_of::<RunInfo>()),
         (
             "FaultRequest",
@@ -151,7 +156,8 @@ fn layout_matches_docs() {
         ("GroundTruth", 2424, 8),
         ("Control", 40, 8),
         ("EmulatorFaults", 56, 8),
-        ("RunInfo", 952, 8),
+        ("RunJudgement", 112, 8),
+        ("RunInfo", 1064, 8),
         ("FaultRequest", 72, 8),
     ];
     assert_eq!(table, expected);
@@ -172,6 +178,8 @@ fn layout_matches_docs() {
     assert_eq!(offset_of!(RunInfo, faults), 128);
     assert_eq!(offset_of!(RunInfo, scenario), 184);
     assert_eq!(offset_of!(RunInfo, software), 920);
+    assert_eq!(offset_of!(RunInfo, judgement), 952);
+    assert_eq!(offset_of!(RunJudgement, outcome), 80);
     assert_eq!(offset_of!(FaultRequest, amount), 64);
     // Every payload starts with the header.
     assert_eq!(offset_of!(ActuatorState, header), 0);
@@ -195,6 +203,7 @@ fn type_names_are_explicit_and_match_the_trait() {
     assert_eq!(type_name_of::<RunInfo>(), "vgt::RunInfo");
     assert_eq!(type_name_of::<FaultRequest>(), "vgt::FaultRequest");
     assert_eq!(type_name_of::<EmulatorFaults>(), "vgt::EmulatorFaults");
+    assert_eq!(type_name_of::<RunJudgement>(), "vgt::RunJudgement");
     fn check<T: Payload>() {
         assert_eq!(type_name_of::<T>(), T::TYPE_NAME);
         assert!(T::SERVICE.pubsub_qos().is_some());
@@ -311,6 +320,35 @@ fn run_info_and_fault_requests_are_checked() {
     assert!(i.validate().is_err());
     i.last_fault_outcome = FaultOutcome::Applied.raw();
     assert_eq!(i.last_fault_outcome(), Ok(Some(FaultOutcome::Applied)));
+    // The judgement: known bits, non-negative figures, its outcome text.
+    let mut i = run_info();
+    i.judgement.known = RunJudgement::TRUTH | RunJudgement::GAP;
+    i.judgement.truth_position_m = 2e-4;
+    i.judgement.gap_position_m = 5e-5;
+    assert!(write_text(&mut i.judgement.outcome, "not-docked"));
+    assert_eq!(i.validate(), Ok(()));
+    assert!(i.judgement.has(RunJudgement::TRUTH) && !i.judgement.has(RunJudgement::ESTIMATE));
+    assert_eq!(i.judgement.outcome(), Ok("not-docked"));
+    let mut j = i;
+    j.judgement.known = 32;
+    assert_eq!(
+        j.validate(),
+        Err(ContractError::UnknownBits {
+            field: "judgement.known",
+            bits: 32
+        })
+    );
+    for bad in [-1e-3, f64::NAN, f64::INFINITY] {
+        let mut j = i;
+        j.judgement.step_gap_m = bad;
+        assert!(j.validate().is_err(), "step_gap_m {bad}");
+    }
+    let mut j = i;
+    j.judgement._reserved = 1;
+    assert!(j.validate().is_err());
+    let mut j = i;
+    j.judgement.outcome[20] = b'x';
+    assert!(j.validate().is_err());
     // Fault requests: ranges, and the fields a kind does not use must be zero.
     let mut f = fault(FaultKind::Crc);
     f.rate = 1.5;

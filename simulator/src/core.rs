@@ -1,14 +1,17 @@
 //! One step ahead: while the actuators execute step k, plan step k+1.
 //!
-//! The lengths at the start of step k+1 are predicted as the measured lengths of step k
-//! plus what the approved command for step k does over the period; the controller plans
-//! step k+1 from them. Nothing here allocates after construction.
+//! The lengths at the start of step k+1 are predicted from the lengths read back during
+//! step k and what the approved command for step k does over the period, the read-back
+//! referred to the step's start ([`StepAhead`]); the controller plans step k+1 from them.
+//! The payload's `task_error` is the model's docking plane at the start of step k (the
+//! state it was planned from), so it can be compared with the truth of that instant.
+//! Nothing here allocates after construction.
 
+use controller::control::ahead::{Ahead, StepAhead};
 use controller::control::{ControlError, Controller, Outcome, Stage};
 use controller::rig::Rig;
 use controller::scenario::Scenario;
-use controller::MAX_JOINTS;
-use shared_types::{ActuatorState, JointRates, ScenarioStage, Verdict, VerdictKind};
+use shared_types::{ActuatorState, AxisStatus, JointRates, ScenarioStage, Verdict, VerdictKind};
 
 /// Why a step could not be planned.
 #[derive(Debug, thiserror::Error)]
@@ -27,6 +30,7 @@ pub struct SimulatorCore {
     rig: Rig,
     scenario: Scenario,
     controller: Option<Controller>,
+    ahead: StepAhead,
     last_step: Option<u64>,
     outcome: Option<Outcome>,
 }
@@ -38,6 +42,7 @@ impl SimulatorCore {
             rig: rig.clone(),
             scenario: scenario.clone(),
             controller: None,
+            ahead: StepAhead::new(rig),
             last_step: None,
             outcome: None,
         }
@@ -69,16 +74,25 @@ impl SimulatorCore {
         let period = self.rig.control.period_s;
         // What runs during step k: the approved (or scaled) rates of its verdict, else
         // nothing (the proxy holds).
-        let mut executing = [0.0; MAX_JOINTS];
-        if let Some(v) = verdict_for_this_step.filter(|v| v.header.step == k) {
-            if matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)) {
-                executing[..n].copy_from_slice(&v.rates()[..n]);
-            }
-        }
-        let mut predicted = [0.0; MAX_JOINTS];
-        for (p, (m, e)) in predicted.iter_mut().zip(measured.iter().zip(&executing)) {
-            *p = m + e * period;
-        }
+        // The proxy says in the state when it held instead (no approval reached it in time).
+        let held = state.axis_status[..n]
+            .iter()
+            .any(|b| b & AxisStatus::HOLDING.bits() != 0);
+        let executing = verdict_for_this_step
+            .filter(|v| {
+                !held
+                    && v.header.step == k
+                    && matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled))
+            })
+            .map(|v| &v.rates()[..n]);
+        let ahead = self
+            .ahead
+            .step(measured, executing)
+            .ok_or(SimulatorError::AxisCount {
+                expected: n,
+                got: measured.len(),
+            })?;
+        let predicted = ahead.next;
         let controller = match &mut self.controller {
             Some(c) => c,
             None => {
@@ -107,7 +121,7 @@ impl SimulatorCore {
         {
             *p = l + r * period;
         }
-        out.task_error = task_error(controller, &self.scenario);
+        out.task_error = task_error(controller, &self.scenario, &ahead);
         // Stage 1 has no Jacobian: report it as unconstrained rather than as infinite.
         let finite_or = |x: f64, v: f64| if x.is_finite() { x } else { v };
         out.sigma_min_task = finite_or(cmd.sigma_min, f64::MAX);
@@ -122,16 +136,20 @@ impl SimulatorCore {
     }
 }
 
-/// The docking plane's error in its port's frame: centroid offset (x, y, z) and the
-/// normal's angles (φ, θ) of Eq. 24; zero for scenarios without a docking port.
-fn task_error(controller: &Controller, scenario: &Scenario) -> [f64; 5] {
+/// The docking plane's error in its port's frame at the start of the running step (the
+/// model, a step ahead, taken back to it): centroid offset (x, y, z) and the normal's
+/// angles (φ, θ) of Eq. 24; zero for scenarios without a docking port.
+fn task_error(controller: &Controller, scenario: &Scenario, ahead: &Ahead) -> [f64; 5] {
     let Some(spec) = scenario.docking_port else {
         return [0.0; 5];
     };
     let port = spec.port();
-    let chain = controller.model().chain();
-    let n = chain.bays();
-    let offset = port.rotation.transpose() * (chain.plane_origin(n) - port.centre);
-    let (phi, theta) = port.normal_angles(&chain.outward_normal(n));
+    let model = controller.model();
+    let n = model.chain().bays();
+    let Some((centroid, normal)) = model.plane_near(n, &ahead.start[..ahead.joints]) else {
+        return [0.0; 5];
+    };
+    let offset = port.rotation.transpose() * (centroid - port.centre);
+    let (phi, theta) = port.normal_angles(&normal);
     [offset.x, offset.y, offset.z, phi, theta]
 }

@@ -31,13 +31,20 @@ fn approved(step: u64, rates: &[f64]) -> Verdict {
     v
 }
 
+/// A length on the encoder grid near `l`, as the drives read back.
+fn on_grid(rig: &Rig, l: f64) -> f64 {
+    let (o, p) = (rig.actuator.min_length_m, rig.metres_per_pulse());
+    o + ((l - o) / p).round() * p
+}
+
 #[test]
 fn the_next_step_starts_where_the_approved_command_of_this_one_ends() {
     let rig = Rig::paper_default();
     let scenario = Scenario::load("dual-docking", &rig).unwrap(); // straight to stage 2
     let t = rig.control.period_s;
+    let pulse = rig.metres_per_pulse();
     let mut core = SimulatorCore::new(&rig, &scenario);
-    let l0 = vec![0.51; 12];
+    let l0 = vec![on_grid(&rig, 0.51); 12];
     let first = core.on_state(&state(0, &l0), None, 1).unwrap();
     assert_eq!((first.header.step, first.source_step), (1, 0));
     // Nothing ran in step 0: step 1 starts at the measured lengths.
@@ -45,19 +52,34 @@ fn the_next_step_starts_where_the_approved_command_of_this_one_ends() {
         let expect = l0[i] + first.rates_mps[i] * t;
         assert!((first.predicted_lengths_m[i] - expect).abs() < 1e-15);
     }
-    // Step 1 runs the approved rates: step 2 starts after them.
+    // Step 1 runs the approved rates; its read-back comes a little into the step, the
+    // axes a pulse on their way (and the proxy's referral a little short of the start):
+    // step 1 started on the targets of step 0, step 2 starts on those of step 1, the
+    // commanded lengths on the encoder grid.
     let v = approved(1, &first.rates_mps[..12]);
-    let l1: Vec<f64> = (0..12).map(|i| l0[i] + first.rates_mps[i] * t).collect();
+    let l1: Vec<f64> = (0..12)
+        .map(|i| l0[i] + pulse * first.rates_mps[i].signum() * if i % 2 == 0 { 1.0 } else { -0.4 })
+        .collect();
     let second = core.on_state(&state(1, &l1), Some(&v), 2).unwrap();
     assert_eq!((second.header.step, second.source_step), (2, 1));
     for i in 0..12 {
-        let start_of_2 = l1[i] + first.rates_mps[i] * t;
+        let start_of_2 = on_grid(&rig, l0[i] + first.rates_mps[i] * t);
         let expect = start_of_2 + second.rates_mps[i] * t;
         assert!(
-            (second.predicted_lengths_m[i] - expect).abs() < 1e-15,
+            (second.predicted_lengths_m[i] - expect).abs() < 1e-12,
             "axis {i}"
         );
     }
+    // An axis read far from its targets (stopped, say) starts where it was read: the
+    // plain prediction, the read-back plus the step's rates.
+    let mut c = SimulatorCore::new(&rig, &scenario);
+    let out = c.on_state(&state(0, &l0), None, 0).unwrap();
+    let v = approved(1, &out.rates_mps[..12]);
+    let mut far = l0.clone();
+    far[3] += 0.002;
+    let next = c.on_state(&state(1, &far), Some(&v), 0).unwrap();
+    let expect = far[3] + out.rates_mps[3] * t + next.rates_mps[3] * t;
+    assert!((next.predicted_lengths_m[3] - expect).abs() < 1e-12);
     // A verdict for another step, or a held one, runs nothing.
     for v in [approved(9, &second.rates_mps[..12]), {
         let mut h = approved(2, &[0.0; 12]);
@@ -68,8 +90,8 @@ fn the_next_step_starts_where_the_approved_command_of_this_one_ends() {
         c.on_state(&state(1, &l1), None, 0).unwrap();
         let out = c.on_state(&state(2, &l1), Some(&v), 0).unwrap();
         for i in 0..12 {
-            let expect = l1[i] + out.rates_mps[i] * t;
-            assert!((out.predicted_lengths_m[i] - expect).abs() < 1e-15);
+            let expect = on_grid(&rig, l1[i]) + out.rates_mps[i] * t;
+            assert!((out.predicted_lengths_m[i] - expect).abs() < 1e-12);
         }
     }
 }

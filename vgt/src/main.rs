@@ -48,8 +48,10 @@ enum Command {
         rig: Option<PathBuf>,
     },
     /// Run a scenario offline (controller and simulated structure in one process) and print
-    /// its summary. Exit status 0: docked (or pattern completed); 1: the run stopped with a
-    /// reason (singular, unreachable, limit, timeout); 2: bad input.
+    /// its summary: the controller's estimate and the simulated truth. Exit status 0: docked
+    /// (the truth inside the tolerance) or pattern completed; 1: the run stopped with a
+    /// reason (singular, unreachable, limit, timeout) or did not dock in the truth; 2: bad
+    /// input.
     Simulate {
         /// Shipped scenario name (docking, docking-obstacle, dual-docking, self-motion,
         /// pseudokinematic) or a scenario file.
@@ -58,6 +60,11 @@ enum Command {
         /// Rig description (TOML); default: the paper's 4-bay rig.
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
+        /// Simulate the structure (the truth the run is judged by) from this rig file
+        /// instead of --rig, e.g. with other masses: shows what a model error does to the
+        /// docking. Same bays as --rig.
+        #[arg(long, value_name = "FILE")]
+        plant_rig: Option<PathBuf>,
         /// Write the run log (CSV, one row per control step) to this file.
         #[arg(long, value_name = "FILE.csv")]
         record: Option<PathBuf>,
@@ -84,6 +91,10 @@ enum Command {
         /// Rig description (TOML); default: the paper's 4-bay rig.
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
+        /// The rig emulator's structure (the truth the run is judged by) from this rig file
+        /// instead of --rig, e.g. with other masses: what a model error does to the docking.
+        #[arg(long, value_name = "FILE", conflicts_with = "bus")]
+        emulator_rig: Option<PathBuf>,
         /// Serial device of the real motor processor bus (e.g. /dev/ttyUSB0); without it the
         /// rig emulator is started on a pseudo-terminal.
         #[arg(long, value_name = "DEVICE")]
@@ -247,12 +258,20 @@ fn main() -> ExitCode {
         Command::Simulate {
             scenario,
             rig,
+            plant_rig,
             record,
             every,
-        } => simulate::run(&scenario, rig.as_deref(), record.as_deref(), every as usize),
+        } => simulate::run(
+            &scenario,
+            rig.as_deref(),
+            plant_rig.as_deref(),
+            record.as_deref(),
+            every as usize,
+        ),
         Command::Launch {
             scenario,
             rig,
+            emulator_rig,
             bus,
             record,
             time_scale,
@@ -263,6 +282,7 @@ fn main() -> ExitCode {
         } => launch::run(&launch::LaunchArgs {
             scenario,
             rig,
+            emulator_rig,
             bus,
             record,
             time_scale,

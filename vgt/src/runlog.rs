@@ -89,6 +89,19 @@ pub fn utc(unix_ns: u64) -> String {
     )
 }
 
+/// The `truth` metadata: `what` the truth is and the rig file of its structure where it is
+/// not the run's own (a model-error run).
+pub fn truth(what: &str, truth_rig: Option<&RigSource>) -> String {
+    match truth_rig {
+        Some(r) => format!(
+            "{what}, its structure from {} (sha256 {})",
+            r.describe(),
+            r.sha256_hex()
+        ),
+        None => format!("{what}, on the run's rig"),
+    }
+}
+
 /// A launched run's line and place: its line speed, its bus and its IPC names.
 pub struct LaunchMeta<'a> {
     /// Line speed, bits/s.
@@ -119,6 +132,9 @@ pub struct Meta<'a> {
     pub launch: Option<LaunchMeta<'a>>,
     /// When the run started, ns since the Unix epoch.
     pub started_unix_ns: u64,
+    /// What the run's truth is (the node and `true_*` columns): the plant, the emulator's
+    /// ground truth, or none.
+    pub truth: String,
 }
 
 /// `name code, name code, ...` of contract codes.
@@ -132,13 +148,14 @@ fn codes<T: Copy>(all: &[T], code: impl Fn(T) -> u32, name: impl Fn(T) -> &'stat
 /// The metadata lines, in order.
 pub fn metadata(m: &Meta<'_>) -> Vec<(&'static str, String)> {
     let mut out = vec![
-        ("format", "vgt-run-log 2".to_string()),
+        ("format", "vgt-run-log 3".to_string()),
         ("writer", m.writer.to_string()),
         ("scenario", m.scenario.to_string()),
         ("scenario_source", m.scenario_source.to_string()),
         ("rig", m.rig.describe()),
         ("rig_sha256", m.rig.sha256_hex()),
         ("period_s", m.period_s.to_string()),
+        ("truth", m.truth.clone()),
     ];
     if let Some(scale) = m.time_scale {
         out.push(("time_scale", scale.to_string()));
@@ -227,6 +244,7 @@ mod tests {
             time_scale: None,
             launch: None,
             started_unix_ns: 0,
+            truth: "the plant".into(),
         });
         let get = |k: &str| m.iter().find(|(key, _)| *key == k).unwrap().1.clone();
         assert_eq!(

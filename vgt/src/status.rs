@@ -14,7 +14,7 @@ use shared_types::transport::{
 };
 use shared_types::{
     ActuatorState, AxisStatus, BusKind, Control, ControlCommand, JointRates, Payload, Reasons,
-    RunInfo, ServiceId, SupervisorMode, SupervisorStatus, DEADLINE_PERIODS,
+    RunInfo, RunJudgement, ServiceId, SupervisorMode, SupervisorStatus, DEADLINE_PERIODS,
 };
 use std::process::ExitCode;
 use std::time::Duration;
@@ -209,6 +209,7 @@ impl Snapshot {
                 "faults_in_force": faults_in_force(&i),
                 "faults_injected": i.faults_injected,
                 "last_fault_outcome": i.last_fault_outcome().ok().flatten().map(|o| o.as_str()),
+                "judgement": judgement_json(&i.judgement),
             })
         });
         json!({
@@ -363,8 +364,79 @@ impl Snapshot {
                 );
             }
             println!("  simulator restarts: {}", i.simulator_restarts);
+            for line in judgement_lines(&i.judgement) {
+                println!("  {line}");
+            }
         }
     }
+}
+
+/// The run's judgement by the truth as JSON: each figure `null` while unknown; `outcome`
+/// `null` while the run goes on.
+fn judgement_json(j: &RunJudgement) -> Value {
+    let known = |bit: u32, v: f64| j.has(bit).then_some(v);
+    json!({
+        "outcome": j.outcome().ok().filter(|o| !o.is_empty()),
+        "estimate": j.has(RunJudgement::ESTIMATE).then(|| json!({
+            "position_m": j.estimate_position_m,
+            "angle_rad": j.estimate_angle_rad,
+        })),
+        "truth": j.has(RunJudgement::TRUTH).then(|| json!({
+            "position_m": j.truth_position_m,
+            "angle_rad": j.truth_angle_rad,
+        })),
+        "model_gap": j.has(RunJudgement::GAP).then(|| json!({
+            "largest_position_m": j.gap_position_m,
+            "largest_angle_rad": j.gap_angle_rad,
+            "now_m": j.step_gap_m,
+        })),
+        "fastest_true_m_per_s": known(RunJudgement::TRUE_SPEED, j.fastest_true_m_per_s),
+        "model_gap_bound_m": known(RunJudgement::GAP_BOUND, j.gap_bound_m),
+    })
+}
+
+/// The run's judgement by the truth as the status prints it.
+fn judgement_lines(j: &RunJudgement) -> Vec<String> {
+    let errors = |p: f64, a: f64| format!("{:.3} mm, {:.4} deg", p * 1e3, a.to_degrees());
+    let mut lines = Vec::new();
+    if let Ok(o) = j.outcome() {
+        if !o.is_empty() {
+            lines.push(format!(
+                "outcome (judged by the truth where there is one): {o}"
+            ));
+        }
+    }
+    let estimate = j
+        .has(RunJudgement::ESTIMATE)
+        .then(|| errors(j.estimate_position_m, j.estimate_angle_rad));
+    let truth = if j.has(RunJudgement::TRUTH) {
+        errors(j.truth_position_m, j.truth_angle_rad)
+    } else {
+        "none (real drives)".into()
+    };
+    if let Some(e) = estimate {
+        lines.push(format!("docking error: estimate {e}; truth {truth}"));
+    }
+    if j.has(RunJudgement::GAP) {
+        lines.push(format!(
+            "model vs truth: docking plane {:.4} mm apart now, {:.4} mm ({:.4} deg) at most",
+            j.step_gap_m * 1e3,
+            j.gap_position_m * 1e3,
+            j.gap_angle_rad.to_degrees()
+        ));
+    } else if j.has(RunJudgement::GAP_BOUND) {
+        lines.push(format!(
+            "model vs truth: no truth; the scenario's gap measured on the rig emulator is {:.3} mm",
+            j.gap_bound_m * 1e3
+        ));
+    }
+    if j.has(RunJudgement::TRUE_SPEED) {
+        lines.push(format!(
+            "fastest actuator in the truth: {:.3} mm/s (per control step)",
+            j.fastest_true_m_per_s * 1e3
+        ));
+    }
+    lines
 }
 
 /// The supervisor's counters as one phrase (`vgt status` and the launch summary).

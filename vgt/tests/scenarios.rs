@@ -397,3 +397,51 @@ fn bad_scenario_input_is_a_clear_error() {
     let run = simulate(&["--every", "0"], None);
     assert_eq!(run.status, 2, "{}", run.stderr);
 }
+
+#[test]
+fn a_model_error_is_reported_as_not_docked() {
+    // The structure (the plant, the truth) heavier at its hinges and motors than the
+    // controller's rig file says: the free endplane turns differently from the model, and
+    // the model's docking is not the truth's.
+    let rig = controller::rig::PAPER_RIG_TOML;
+    let heavy = rig
+        .replacen(
+            "active_actuator_unit_kg = 0.200",
+            "active_actuator_unit_kg = 0.400",
+            1,
+        )
+        .replacen("hinge_kg = 0.050", "hinge_kg = 0.150", 1);
+    assert_ne!(heavy, rig);
+    let path = temp_path("heavy").with_extension("toml");
+    std::fs::write(&path, heavy).unwrap();
+    let run = simulate(
+        &[
+            "--scenario",
+            "docking",
+            "--plant-rig",
+            path.to_str().unwrap(),
+        ],
+        Some("heavy"),
+    );
+    let _ = std::fs::remove_file(&path);
+    assert_eq!(run.status, 1, "{}\n{}", run.stdout, run.stderr);
+    assert!(
+        run.stdout.contains("scenario docking: not docked"),
+        "{}",
+        run.stdout
+    );
+    // The log says why: the estimate inside the final tolerance, the truth outside.
+    let log = run.log.unwrap();
+    let s = scenario("docking");
+    let last = |c: &str| *log.values(c).unwrap().last().unwrap();
+    assert!(last("pos_err_m") <= s.final_docking.unwrap().position_m);
+    assert!(
+        last("true_pos_err_m") > s.tolerance.position_m,
+        "{}",
+        last("true_pos_err_m")
+    );
+    // The same model against its own truth docks.
+    let own = simulate(&["--scenario", "docking"], None);
+    assert_eq!(own.status, 0, "{}", own.stdout);
+    assert!(own.stdout.contains("scenario docking: docked"));
+}

@@ -3,12 +3,14 @@
 //! endplane's attitude follows from momentum conservation) and returns the actuator rates
 //! for that step.
 //!
+//! - [`ahead`]: the one step ahead, the read-back referred to the step's start.
 //! - [`approach`]: stage 1, planned without inverse kinematics.
 //! - [`tasks`]: the task levels each scenario stacks.
 //! - [`solve`]: stage 2, the task-priority solve with stroke and speed limits.
 //!
 //! After construction, [`Controller::step`] allocates nothing.
 
+pub mod ahead;
 pub mod approach;
 pub mod solve;
 pub mod tasks;
@@ -27,6 +29,11 @@ use tasks::Pace;
 pub use crate::capacity::MAX_OBSTACLES;
 /// The run stops as singular after this many consecutive steps below `ik.singular_sigma`.
 const SINGULAR_STEPS: usize = 10;
+/// The commanded speed limit grows over this many steps from the start of a run: the
+/// drives start from rest, and the first move of a drive cannot finish a whole step's
+/// travel inside the step (its ramp and its servo lag take `l̇ (τ + l̇/2a)` of it), so the
+/// first steps ask for less.
+const SOFT_START_STEPS: u64 = 4;
 
 /// Which stage a step belongs to (the log's `stage` column).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -41,8 +48,12 @@ pub enum Stage {
 /// How a run ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Outcome {
-    /// Every port reached within tolerance.
+    /// Every port reached within tolerance (by the controller's estimate, and by the truth
+    /// where a run has one, see [`crate::judge`]).
     Docked,
+    /// The controller's estimate docked, but the truth is outside `[tolerance]`: the model
+    /// was wrong by more than the final docking treatment's margin.
+    NotDocked,
     /// The self-motion pattern ran its full duration with the endplanes held.
     PatternCompleted,
     /// The task Jacobian stayed singular.
@@ -65,6 +76,7 @@ impl Outcome {
     pub fn parse(word: &str) -> Option<Outcome> {
         [
             Outcome::Docked,
+            Outcome::NotDocked,
             Outcome::PatternCompleted,
             Outcome::Singular,
             Outcome::Unreachable,
@@ -79,6 +91,7 @@ impl Outcome {
     pub fn as_str(self) -> &'static str {
         match self {
             Outcome::Docked => "docked",
+            Outcome::NotDocked => "not-docked",
             Outcome::PatternCompleted => "pattern-completed",
             Outcome::Singular => "singular",
             Outcome::Unreachable => "unreachable",
@@ -147,9 +160,9 @@ pub struct Limits {
     pub soft_min_m: f64,
     /// Upper end of the soft stroke range, m (`actuator.soft_max_length_m`).
     pub soft_max_m: f64,
-    /// Actuator speed at the motor's rated speed, m/s
-    /// ([`Rig::rated_actuator_speed_m_per_s`]).
-    pub rated_speed_m_per_s: f64,
+    /// The fastest actuator rate the controller commands, m/s: the rated speed less the
+    /// drive's speed margin ([`Rig::commanded_speed_limit_m_per_s`]).
+    pub max_speed_m_per_s: f64,
     /// Control period: every rate is constant for this long, s (`control.period_s`).
     pub period_s: f64,
     /// What the encoders resolve (one pulse), m: measured lengths are no closer than this.
@@ -162,7 +175,7 @@ impl Limits {
         Self {
             soft_min_m: rig.actuator.soft_min_length_m,
             soft_max_m: rig.actuator.soft_max_length_m,
-            rated_speed_m_per_s: rig.rated_actuator_speed_m_per_s(),
+            max_speed_m_per_s: rig.commanded_speed_limit_m_per_s(),
             period_s: rig.control.period_s,
             length_resolution_m: rig.metres_per_pulse(),
         }
@@ -308,7 +321,10 @@ impl Controller {
         };
         solve::inverse_kinematics(
             &self.scenario,
-            &self.limits,
+            &Limits {
+                max_speed_m_per_s: self.speed_limit(),
+                ..self.limits
+            },
             chain,
             free,
             self.model.lengths(),
@@ -332,7 +348,7 @@ impl Controller {
 
     /// Stage 1: straight to the planned lengths at rated speed. False once there.
     fn approach_step(&self, target: &[f64], cmd: &mut Command) -> bool {
-        let (v, dt) = (self.limits.rated_speed_m_per_s, self.limits.period_s);
+        let (v, dt) = (self.speed_limit(), self.limits.period_s);
         let l = self.model.lengths();
         let far = target
             .iter()
@@ -350,6 +366,12 @@ impl Controller {
         }
         cmd.speed_scale = 1.0;
         true
+    }
+
+    /// The commanded speed limit of this step: the rig's, after the soft start.
+    fn speed_limit(&self) -> f64 {
+        let ramp = (self.steps as f64 / SOFT_START_STEPS as f64).min(1.0);
+        self.limits.max_speed_m_per_s * ramp
     }
 
     /// Stall and singularity watch over stage 2.

@@ -252,7 +252,7 @@ pub fn inverse_kinematics(
             cmd.sigma_min = sigma.last().copied().unwrap_or(0.0);
             cmd.manipulability = sigma.iter().product();
         }
-        (rates, main_scale) = fit_to_speed(&inc, limits.rated_speed_m_per_s)?;
+        (rates, main_scale) = fit_to_speed(&inc, limits.max_speed_m_per_s)?;
         let mut newly = false;
         for i in 0..joints {
             let next = lengths[i] + limits.period_s * rates[(i, 0)];

@@ -24,7 +24,8 @@
 use super::jacobian::FreeFloating;
 use super::state::FloatingState;
 use super::{ModelError, VgtModel};
-use nalgebra::UnitQuaternion;
+use crate::MAX_JOINTS;
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// The structure as the controller believes it to be (its state's accessors through
 /// `Deref`).
@@ -85,5 +86,35 @@ impl Tracker {
     /// Mass properties and the free-floating reaction of the current configuration.
     pub fn free_floating(&self) -> &FreeFloating {
         &self.free
+    }
+
+    /// Passive plane `plane`'s centroid and outward normal at `lengths`, close to the
+    /// current ones, to first order in the difference (the generalized Jacobian: the
+    /// structure's reaction included, Eqs. 5-6): what the model says of lengths it has not
+    /// integrated to, such as the measured ones when it runs a step ahead of them. The
+    /// error is of the order of the difference squared over the bays' size (a micrometre
+    /// for a step's travel). Allocates nothing; `None` for a wrong number of lengths.
+    pub fn plane_near(
+        &self,
+        plane: usize,
+        lengths: &[f64],
+    ) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let own = self.state.lengths();
+        if lengths.len() != own.len() || plane > self.state.model.bays() {
+            return None;
+        }
+        let mut dl = [0.0; MAX_JOINTS];
+        let mut dd = [0.0; MAX_JOINTS];
+        let n = own.len();
+        for (d, (a, b)) in dl.iter_mut().zip(lengths.iter().zip(own)) {
+            *d = a - b;
+        }
+        self.free.governing_rates(&dl[..n], &mut dd[..n]);
+        let chain = self.state.chain();
+        let origin = chain.plane_origin(plane);
+        let moved = self.free.point(chain, plane, origin).apply(&dd[..n]);
+        let turned = self.free.plane_angular(plane).apply(&dd[..n]);
+        let normal = chain.outward_normal(plane);
+        Some((origin + moved, (normal + turned.cross(&normal)).normalize()))
     }
 }

@@ -13,6 +13,10 @@ pub use validate::RigError;
 /// The embedded default: the paper's 4-bay rig.
 pub const PAPER_RIG_TOML: &str = include_str!("../../../config/rig.toml");
 
+/// Servo lags a drive needs after its generator stops to be within a fifth of its running
+/// lag of the target (e^−1.6 ≈ 0.2): what [`Rig::minimum_speed_margin`] allows for.
+pub const SERVO_SETTLING_LAGS: f64 = 1.6;
+
 /// A validated rig description. Construct it only through [`Rig::from_toml_str`],
 /// [`Rig::load`] or [`Rig::paper_default`], which validate.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -110,6 +114,18 @@ pub struct Drive {
     pub following_error_limit_m: f64,
     /// An axis decelerates to a stop when no valid command came for this long, s.
     pub watchdog_s: f64,
+    /// Time constant of the drive's following: the servo follows the pulse generator as a
+    /// first-order lag of this much, s (the rig emulator's drives follow so).
+    pub servo_lag_s: f64,
+    /// Share of the rated speed the controller keeps in reserve: it commands at most
+    /// `(1 − speed_margin)` × rated ([`Rig::commanded_speed_limit_m_per_s`]), so that one
+    /// step's travel, ramped up from rest and down to rest again at
+    /// `acceleration_m_per_s2`, with the servo's lag settled, is done inside the step. The
+    /// drives then stand at their targets when the next step starts: the lengths read
+    /// back are the step's start, the next step's start is where the model predicts it,
+    /// and the drives never have a lag to catch up at full speed. At least
+    /// [`Rig::minimum_speed_margin`].
+    pub speed_margin: f64,
 }
 
 /// Control timing.
@@ -221,6 +237,22 @@ impl Rig {
         self.motor.rated_speed_rad_per_s / std::f64::consts::TAU
             * self.motor.screw_turns_per_motor_turn
             * self.motor.screw_pitch_m
+    }
+
+    /// The fastest actuator rate the controller commands, m/s: the rated speed less
+    /// `drive.speed_margin`.
+    pub fn commanded_speed_limit_m_per_s(&self) -> f64 {
+        self.rated_actuator_speed_m_per_s() * (1.0 - self.drive.speed_margin)
+    }
+
+    /// The smallest `drive.speed_margin` that lets a step's travel finish inside the step:
+    /// a move at the rated speed v spends v/a more than its travel time on its two ramps,
+    /// and the servo needs [`SERVO_SETTLING_LAGS`] of its lags after the generator stops
+    /// to be within a fifth of its running lag of the target; both out of one period.
+    pub fn minimum_speed_margin(&self) -> f64 {
+        (self.rated_actuator_speed_m_per_s() / self.drive.acceleration_m_per_s2
+            + SERVO_SETTLING_LAGS * self.drive.servo_lag_s)
+            / self.control.period_s
     }
 }
 

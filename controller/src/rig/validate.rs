@@ -1,6 +1,6 @@
 //! Validation of a rig description: every rule names the key it checks.
 
-use super::Rig;
+use super::{Rig, SERVO_SETTLING_LAGS};
 use crate::keys::{self, non_negative, positive, InvalidKey};
 use crate::model::bay::BayGeometry;
 use crate::model::ModelError;
@@ -110,7 +110,19 @@ impl Rig {
             self.drive.following_error_limit_m,
         )?;
         positive("drive.watchdog_s", self.drive.watchdog_s)?;
+        positive("drive.servo_lag_s", self.drive.servo_lag_s)?;
         positive("control.period_s", self.control.period_s)?;
+        let margin = self.drive.speed_margin;
+        let least = self.minimum_speed_margin();
+        if !(margin.is_finite() && (least..1.0).contains(&margin)) {
+            return Err(invalid(
+                "drive.speed_margin",
+                format!(
+                    "{margin} must be at least {least:.3} (rated speed / acceleration plus \
+                     {SERVO_SETTLING_LAGS} servo lags, over the control period) and below 1"
+                ),
+            ));
+        }
         self.validate_stroke()?;
         self.validate_supervisor()?;
         self.validate_workspace()

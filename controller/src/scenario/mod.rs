@@ -146,6 +146,11 @@ pub struct FinalDocking {
     /// Largest commanded rate of the normal's angles inside the zone, rad/s (at most
     /// `ik.max_angular_speed_rad_per_s`).
     pub max_angular_speed_rad_per_s: f64,
+    /// The largest distance between the model's docking-plane centroid and the true one
+    /// over a launched run on the rig emulator, m (measured, and checked by the trio's
+    /// tests): on real drives, where only the model exists, what the run states of its
+    /// model. `position_m` plus this must fit inside `tolerance.position_m`.
+    pub model_gap_m: f64,
 }
 
 /// Stage 2 (inverse kinematics) settings.

@@ -131,6 +131,17 @@ impl Scenario {
             "final_docking.capture_angle_rad",
             f.capture_angle_rad,
         )?;
+        positive("final_docking.model_gap_m", f.model_gap_m)?;
+        if f.position_m + f.model_gap_m > tol.position_m {
+            return Err(invalid(
+                "final_docking.model_gap_m",
+                format!(
+                    "{} plus final_docking.position_m ({}) must fit inside tolerance.position_m \
+                     ({}): a model that far off could leave the truth outside the tolerance",
+                    f.model_gap_m, f.position_m, tol.position_m
+                ),
+            ));
+        }
         at_most(
             "final_docking.max_speed_m_per_s",
             f.max_speed_m_per_s,

@@ -44,6 +44,113 @@ fn integral(v: f64) -> bool {
 // ---------------------------------------------------------------------------------------------
 // RunInfo
 
+/// The run judged by the truth where there is one (part of [`RunInfo`]; the launcher's
+/// `controller::judge`): the controller's estimate of its docking errors, the truth's (the
+/// rig emulator's ground truth), the gap between the model's docking plane and the true
+/// one, the fastest true actuator travel over a control step, and the outcome once the run
+/// ended. A figure is meaningful only when its bit is set in `known` (else it is zero).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Zeroable, PlainOldDataWithoutPadding,
+)]
+#[type_name("vgt::RunJudgement")]
+#[repr(C)]
+pub struct RunJudgement {
+    /// Which figures are known: [`RunJudgement::ESTIMATE`], [`RunJudgement::TRUTH`],
+    /// [`RunJudgement::GAP`], [`RunJudgement::TRUE_SPEED`], [`RunJudgement::GAP_BOUND`].
+    pub known: u32,
+    /// Explicit padding, zero.
+    pub _reserved: u32,
+    /// The estimate's docking errors at the newest judged step (largest over the
+    /// scenario's ports): centroid to port centre, m, and normal to the port's axis, rad.
+    pub estimate_position_m: f64,
+    /// See `estimate_position_m`.
+    pub estimate_angle_rad: f64,
+    /// The truth's errors at the same step, m and rad.
+    pub truth_position_m: f64,
+    /// See `truth_position_m`.
+    pub truth_angle_rad: f64,
+    /// The largest gap between the model's docking plane and the truth's so far: between
+    /// the centroids, m, and the normals, rad.
+    pub gap_position_m: f64,
+    /// See `gap_position_m`.
+    pub gap_angle_rad: f64,
+    /// The same gap at the newest judged step, m.
+    pub step_gap_m: f64,
+    /// The largest true travel of an actuator over one step, per control period, m/s.
+    pub fastest_true_m_per_s: f64,
+    /// The scenario's stated model-vs-truth bound (measured on the rig emulator), m: what a
+    /// run without a truth can say of its model.
+    pub gap_bound_m: f64,
+    /// How the run ended, judged by the truth where there is one (text: the controller's
+    /// outcome word, e.g. `docked`, `not-docked`); empty while it goes on.
+    pub outcome: [u8; 32],
+}
+
+impl RunJudgement {
+    /// `known`: the estimate's errors.
+    pub const ESTIMATE: u32 = 1;
+    /// `known`: the truth's errors.
+    pub const TRUTH: u32 = 2;
+    /// `known`: the model-vs-truth gaps.
+    pub const GAP: u32 = 4;
+    /// `known`: the fastest true actuator speed.
+    pub const TRUE_SPEED: u32 = 8;
+    /// `known`: the scenario's stated gap bound.
+    pub const GAP_BOUND: u32 = 16;
+    const ALL: u32 = 31;
+
+    /// Nothing known yet.
+    pub const EMPTY: RunJudgement = RunJudgement {
+        known: 0,
+        _reserved: 0,
+        estimate_position_m: 0.0,
+        estimate_angle_rad: 0.0,
+        truth_position_m: 0.0,
+        truth_angle_rad: 0.0,
+        gap_position_m: 0.0,
+        gap_angle_rad: 0.0,
+        step_gap_m: 0.0,
+        fastest_true_m_per_s: 0.0,
+        gap_bound_m: 0.0,
+        outcome: [0; 32],
+    };
+
+    /// Whether the figures of `bit` are known.
+    pub const fn has(&self, bit: u32) -> bool {
+        self.known & bit != 0
+    }
+
+    /// The outcome word (empty while the run goes on).
+    pub fn outcome(&self) -> Result<&str, ContractError> {
+        text_of("judgement.outcome", &self.outcome)
+    }
+
+    fn validate(&self) -> Result<(), ContractError> {
+        if self.known & !Self::ALL != 0 {
+            return Err(ContractError::UnknownBits {
+                field: "judgement.known",
+                bits: self.known & !Self::ALL,
+            });
+        }
+        check_reserved("judgement._reserved", self._reserved)?;
+        for (field, v) in [
+            ("judgement.estimate_position_m", self.estimate_position_m),
+            ("judgement.estimate_angle_rad", self.estimate_angle_rad),
+            ("judgement.truth_position_m", self.truth_position_m),
+            ("judgement.truth_angle_rad", self.truth_angle_rad),
+            ("judgement.gap_position_m", self.gap_position_m),
+            ("judgement.gap_angle_rad", self.gap_angle_rad),
+            ("judgement.step_gap_m", self.step_gap_m),
+            ("judgement.fastest_true_m_per_s", self.fastest_true_m_per_s),
+            ("judgement.gap_bound_m", self.gap_bound_m),
+        ] {
+            check_scalar(field, v, non_negative)?;
+        }
+        self.outcome()?;
+        Ok(())
+    }
+}
+
 /// The rig emulator's faults in force, as the launcher applied them (part of [`RunInfo`]).
 /// One-shot faults (alarm, glitch, reboot, garbage) leave no state here; they are counted in
 /// [`RunInfo::faults_injected`].
@@ -150,6 +257,8 @@ pub struct RunInfo {
     pub record: [u8; 256],
     /// The launcher's software version (text).
     pub software: [u8; 32],
+    /// The run judged by the truth where there is one.
+    pub judgement: RunJudgement,
 }
 
 impl_payload!(RunInfo, RunInfo, "vgt::RunInfo");
@@ -191,6 +300,7 @@ impl RunInfo {
             bus: [0; 128],
             record: [0; 256],
             software: [0; 32],
+            judgement: RunJudgement::EMPTY,
         }
     }
 
@@ -267,6 +377,7 @@ impl RunInfo {
         self.bus()?;
         self.record()?;
         self.software()?;
+        self.judgement.validate()?;
         Ok(())
     }
 }
@@ -386,12 +497,17 @@ assert_layout!(EmulatorFaults, size = 56, align = 8, {
     crc_rate @ 0, noise_rate @ 8, drop_rate @ 16, late_rate @ 24, late_delay_s @ 32,
     stuck_axes @ 40, silent_units @ 48, _reserved @ 52,
 });
-assert_layout!(RunInfo, size = 952, align = 8, {
+assert_layout!(RunJudgement, size = 112, align = 8, {
+    known @ 0, _reserved @ 4, estimate_position_m @ 8, estimate_angle_rad @ 16,
+    truth_position_m @ 24, truth_angle_rad @ 32, gap_position_m @ 40, gap_angle_rad @ 48,
+    step_gap_m @ 56, fastest_true_m_per_s @ 64, gap_bound_m @ 72, outcome @ 80,
+});
+assert_layout!(RunInfo, size = 1064, align = 8, {
     header @ 0, launcher_pid @ 32, state @ 36, axis_count @ 40, bus_kind @ 44, baud @ 48,
     simulator_restarts @ 52, time_scale @ 56, period_s @ 64, wall_period_ns @ 72,
     started_unix_ns @ 80, pids @ 88, faults_injected @ 104, last_fault_stamp_ns @ 112,
     last_fault_origin_pid @ 120, last_fault_outcome @ 124, faults @ 128, scenario @ 184,
-    rig @ 248, rig_sha256 @ 504, bus @ 536, record @ 664, software @ 920,
+    rig @ 248, rig_sha256 @ 504, bus @ 536, record @ 664, software @ 920, judgement @ 952,
 });
 assert_layout!(FaultRequest, size = 72, align = 8, {
     header @ 0, kind @ 32, origin_pid @ 36, target @ 40, on @ 44, rate @ 48, seconds @ 56,

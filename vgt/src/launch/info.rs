@@ -5,12 +5,15 @@
 use crate::children::Process;
 use crate::inject::command_of;
 use crate::runlog::{self, RigSource};
+use controller::control::Outcome;
+use controller::judge::Judge;
 use rig_emulator::faults::FaultCommand;
 use shared_types::transport::{
     monotonic_ns, ContractPublisher, IpcConfig, IpcNode, TransportError,
 };
 use shared_types::{
-    write_text, BusKind, EmulatorFaults, FaultOutcome, FaultRequest, RunInfo, RunState,
+    write_text, BusKind, EmulatorFaults, FaultOutcome, FaultRequest, RunInfo, RunJudgement,
+    RunState,
 };
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -34,6 +37,10 @@ pub struct Settings<'a> {
     pub started_unix_ns: u64,
     /// The run log, absolute.
     pub record: Option<PathBuf>,
+    /// The scenario's stated model-vs-truth bound, m (`final_docking.model_gap_m`).
+    pub gap_bound_m: Option<f64>,
+    /// What the run's truth is (the log's `truth`).
+    pub truth: String,
 }
 
 impl Settings<'_> {
@@ -59,6 +66,7 @@ impl Settings<'_> {
                 domain: self.config.domain(),
             }),
             started_unix_ns: self.started_unix_ns,
+            truth: self.truth.clone(),
         }
     }
 
@@ -87,6 +95,10 @@ impl Settings<'_> {
             write_text(&mut info.record, &p.display().to_string());
         }
         write_text(&mut info.software, &runlog::software());
+        if let Some(b) = self.gap_bound_m.filter(|b| b.is_finite() && *b >= 0.0) {
+            info.judgement.known |= RunJudgement::GAP_BOUND;
+            info.judgement.gap_bound_m = b;
+        }
         info
     }
 }
@@ -159,6 +171,52 @@ impl RunPublisher {
     /// Sets the run's state.
     pub fn set_state(&mut self, state: RunState) {
         self.info.state = state.raw();
+    }
+
+    /// The run judged so far by `judge` (the estimate, the truth, the model-vs-truth gap,
+    /// the fastest true speed) and, once it ended, its `outcome` judged by the truth.
+    pub fn judged(&mut self, judge: &Judge, outcome: Option<Outcome>) {
+        let j = &mut self.info.judgement;
+        j.known &= RunJudgement::GAP_BOUND;
+        let e = judge.estimate;
+        put(
+            &mut j.known,
+            RunJudgement::ESTIMATE,
+            [
+                (e.position_m, &mut j.estimate_position_m),
+                (e.angle_rad, &mut j.estimate_angle_rad),
+            ],
+        );
+        if let Some(t) = judge.truth {
+            put(
+                &mut j.known,
+                RunJudgement::TRUTH,
+                [
+                    (t.position_m, &mut j.truth_position_m),
+                    (t.angle_rad, &mut j.truth_angle_rad),
+                ],
+            );
+        }
+        if let Some(g) = judge.gap {
+            let now = judge.step_gap.map_or(0.0, |g| g.position_m);
+            put(
+                &mut j.known,
+                RunJudgement::GAP,
+                [
+                    (g.position_m, &mut j.gap_position_m),
+                    (g.angle_rad, &mut j.gap_angle_rad),
+                    (now, &mut j.step_gap_m),
+                ],
+            );
+        }
+        if let Some(v) = judge.fastest_true_m_per_s {
+            put(
+                &mut j.known,
+                RunJudgement::TRUE_SPEED,
+                [(v, &mut j.fastest_true_m_per_s)],
+            );
+        }
+        write_text(&mut j.outcome, outcome.map_or("", Outcome::as_str));
     }
 
     /// Records the pid of the process `name` (0: it is gone).
@@ -249,6 +307,17 @@ impl RunPublisher {
             );
             self.pending.pop_front();
             self.answer(&request, FaultOutcome::Unanswered);
+        }
+    }
+}
+
+/// Sets the figures of `bit` and marks them known, when the contract can carry them all
+/// (finite, not negative); else they stay unknown.
+fn put<const N: usize>(known: &mut u32, bit: u32, figures: [(f64, &mut f64); N]) {
+    if figures.iter().all(|(v, _)| v.is_finite() && *v >= 0.0) {
+        *known |= bit;
+        for (v, field) in figures {
+            *field = v;
         }
     }
 }

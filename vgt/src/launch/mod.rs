@@ -49,7 +49,7 @@ use std::fs::File;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
-use watch::Watch;
+use watch::{StepRow, Watch};
 
 /// Exit status: the scenario docked (or its pattern completed).
 pub const EXIT_DOCKED: u8 = 0;
@@ -72,13 +72,6 @@ pub const RESTARTS: usize = 3;
 /// See [`RESTARTS`].
 pub const RESTART_WINDOW: Duration = Duration::from_secs(60);
 
-/// How far the emulator's true docking plane may be from the port, in multiples of the
-/// scenario's tolerance, when the simulator says docked: the drives ramp inside every step
-/// while the model integrates straight lines, so the two part by up to about 1 mm over a run
-/// (`rt_tests/tests/trio.rs`); a model that lost the structure (a simulator restarted
-/// without the live state) is off by centimetres.
-const TRUTH_SLACK: f64 = 3.0;
-
 /// The default time scale on the emulator: the default docking finishes in about a minute.
 const EMULATOR_TIME_SCALE: f64 = 3.5;
 /// The emulator's line speed for launched runs: a time-scaled step must still fit one bus
@@ -89,6 +82,8 @@ const EMULATOR_BAUD: u32 = 1_000_000;
 pub struct LaunchArgs {
     pub scenario: String,
     pub rig: Option<PathBuf>,
+    /// The rig emulator's own rig file (its structure is the truth): a model-error run.
+    pub emulator_rig: Option<PathBuf>,
     pub bus: Option<String>,
     pub record: Option<PathBuf>,
     pub time_scale: Option<f64>,
@@ -159,6 +154,16 @@ fn drain<T: Payload>(sub: &ContractSubscriber<T>, mut f: impl FnMut(&T)) {
     }
 }
 
+/// Writes `row` to the log, if there is one; a failed write ends the log, not the run.
+fn write_row(recorder: &mut Option<Recorder<File>>, row: &StepRow, w: &Watch) {
+    if let Some(r) = recorder.as_mut() {
+        if let Err(e) = r.write(&row.as_row(w)) {
+            tracing::error!("cannot write the run log ({e}); the run goes on without it");
+            *recorder = None;
+        }
+    }
+}
+
 /// A launched run, from its first process to its last.
 struct Run<'a> {
     args: &'a LaunchArgs,
@@ -182,6 +187,15 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
     let rig_source = RigSource::of(args.rig.as_deref())?;
     let scenario = Scenario::load(&args.scenario, &rig).map_err(|e| e.to_string())?;
     let emulated = args.bus.is_none();
+    if let Some(r) = &args.emulator_rig {
+        let truth = Rig::load(r).map_err(|e| format!("--emulator-rig: {e}"))?;
+        if !emulated {
+            return Err("--emulator-rig: only with the rig emulator (no --bus)".into());
+        }
+        if truth.bays != rig.bays {
+            return Err("--emulator-rig: the structure must have as many bays as --rig".into());
+        }
+    }
     let scale = args
         .time_scale
         .unwrap_or(if emulated { EMULATOR_TIME_SCALE } else { 1.0 });
@@ -221,6 +235,19 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
             .record
             .as_ref()
             .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone())),
+        gap_bound_m: scenario.final_docking.map(|f| f.model_gap_m),
+        truth: if emulated {
+            runlog::truth(
+                "the rig emulator's ground truth",
+                args.emulator_rig
+                    .as_deref()
+                    .map(|p| RigSource::of(Some(p)))
+                    .transpose()?
+                    .as_ref(),
+            )
+        } else {
+            "none (real drives: the node and true_* columns are NaN)".into()
+        },
     };
     let record = settings.record.clone();
     let recorder = match &record {
@@ -248,7 +275,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         ports: &ports,
         control,
         info,
-        watch: Watch::new(&rig, &scenario),
+        watch: Watch::new(&rig, &scenario, wall_period),
         recorder,
         children: Vec::new(),
         specs: Vec::new(),
@@ -280,25 +307,20 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
     };
     run.progress.finish();
     run.stop_all();
-
-    // 7. The summary.
-    let mut summary = run.watch.summary();
-    if let Some(o) = run.watch.finished {
-        summary.outcome = o;
+    // The rows whose estimate never came (the simulator stopped), judged without it.
+    for row in run.watch.flush() {
+        run.log(&row);
     }
-    let truth_seen = summary.momentum_residual.is_finite();
-    // Docked by the model must be docked in truth, where there is one.
-    let truth_disagrees = truth_seen
-        && scenario.docking_port.is_some()
-        && summary.outcome == Outcome::Docked
-        && !(summary.position_error_m <= TRUTH_SLACK * scenario.tolerance.position_m
-            && summary.angle_error_rad <= TRUTH_SLACK * scenario.tolerance.angle_rad);
+
+    // 7. The summary, judged by the truth where there is one (controller::judge).
+    let summary = run.watch.summary();
+    run.info.judged(&run.watch.judge, Some(summary.outcome));
+    run.info.publish(run.watch.last_step.unwrap_or(0));
     print_report(&Report {
         scenario: &scenario.name,
         ending: ending.clone(),
         summary,
         wall_s: started.elapsed().as_secs_f64(),
-        model_truth_gap_m: truth_seen.then_some(run.watch.model_truth_gap_m),
         supervisor: run.watch.status,
         proxy: run.proxy_summary.clone(),
         emulator: run.emulator_summary.clone(),
@@ -306,17 +328,8 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         record: record.as_deref(),
         simulator_restarts: run.info.info.simulator_restarts,
     });
-    if truth_disagrees {
-        println!(
-            "  NOT DOCKED in truth: the simulator's model says docked, but the emulator's docking plane is {:.2} mm and {:.3} deg from the port (tolerance {:.2} mm, {:.3} deg, {TRUTH_SLACK} x accepted)",
-            summary.position_error_m * 1e3,
-            summary.angle_error_rad.to_degrees(),
-            scenario.tolerance.position_m * 1e3,
-            scenario.tolerance.angle_rad.to_degrees()
-        );
-    }
     Ok(ExitCode::from(match ending {
-        Ending::Scenario if summary.outcome.is_success() && !truth_disagrees => EXIT_DOCKED,
+        Ending::Scenario if summary.outcome.is_success() => EXIT_DOCKED,
         Ending::Scenario | Ending::Timeout(_) => EXIT_STOPPED,
         Ending::Died(..) => EXIT_DIED,
         Ending::Interrupted => EXIT_INTERRUPTED,
@@ -347,14 +360,23 @@ impl Run<'_> {
         let bus = match &self.args.bus {
             Some(device) => device.clone(),
             None => {
+                let mut args = with(&[
+                    "--baud",
+                    &baud_text,
+                    "--print-path",
+                    "--stop-when-input-closes",
+                ]);
+                if let Some(r) = &self.args.emulator_rig {
+                    // Its own structure instead of the common rig: the truth differs from
+                    // the controller's model.
+                    if let Some(i) = args.iter().position(|a| a == "--rig") {
+                        args.drain(i..i + 2);
+                    }
+                    args.extend(["--rig".to_string(), r.display().to_string()]);
+                }
                 let spec = Spec {
                     name: "rig_emulator",
-                    args: with(&[
-                        "--baud",
-                        &baud_text,
-                        "--print-path",
-                        "--stop-when-input-closes",
-                    ]),
+                    args,
                     core: Some(0),
                     tie: Tie::Stdin,
                     nice: self.args.nice,
@@ -492,8 +514,9 @@ impl Run<'_> {
             }
             let step = self.watch.last_step.unwrap_or(0);
             self.info.publish(step);
+            self.info.judged(&self.watch.judge, None);
             self.progress.update(&self.watch);
-            if self.watch.finished.is_some() {
+            if self.watch.done() {
                 return Ending::Scenario;
             }
             if started.elapsed() > limit {
@@ -502,21 +525,27 @@ impl Run<'_> {
         }
     }
 
-    /// Every pending sample of the run, rows written as they come.
+    /// Writes a step's row to the log (complete once its step was judged).
+    fn log(&mut self, row: &StepRow) {
+        write_row(&mut self.recorder, row, &self.watch);
+    }
+
+    /// Every pending sample of the run, rows written as they come (a step's once its
+    /// estimate came, with the next step's command).
     fn take_samples(&mut self) {
         let w = &mut self.watch;
-        drain(&self.ports.rates, |r| w.rates(r));
+        let recorder = &mut self.recorder;
+        drain(&self.ports.rates, |r| {
+            for row in w.rates(r) {
+                write_row(recorder, &row, w);
+            }
+        });
         drain(&self.ports.verdicts, |v| w.verdict(v));
         drain(&self.ports.truth, |t| w.truth(t));
         drain(&self.ports.status, |s| w.status = Some(*s));
-        let recorder = &mut self.recorder;
         drain(&self.ports.states, |s| {
-            let row = w.state(s);
-            if let Some(r) = recorder.as_mut() {
-                if let Err(e) = r.write(&row.as_row(w)) {
-                    tracing::error!("cannot write the run log ({e}); the run goes on without it");
-                    *recorder = None;
-                }
+            if let Some(row) = w.state(s) {
+                write_row(recorder, &row, w);
             }
         });
         let mut requests = Vec::new();
@@ -551,7 +580,8 @@ impl Run<'_> {
             "rig_emulator" => self.info.on_emulator_line(&line),
             "simulator" => {
                 if let Some(o) = line.strip_prefix("outcome: ").and_then(Outcome::parse) {
-                    self.watch.finished = Some(o);
+                    let step = self.watch.last_step.unwrap_or(0);
+                    self.watch.finish(o, step, true);
                 }
             }
             _ => {}

@@ -3,7 +3,7 @@
 //! (on stdout, printed by one function, [`print_report`]).
 
 use super::watch::{RowCounts, Watch};
-use crate::simulate::{fixed, print_summary};
+use crate::simulate::{fixed, outcome_text, print_summary};
 use controller::offline::Summary;
 use shared_types::{SupervisorMode, SupervisorStatus};
 use std::io::{IsTerminal, Write};
@@ -41,10 +41,9 @@ impl Progress {
         let Some(step) = w.last_step else { return };
         self.last = Some(Instant::now());
         let (stage, model_error) = w.stage_and_model_error();
-        let (error, source) = if w.summary.position_error_m.is_finite() {
-            (w.summary.position_error_m, "true")
-        } else {
-            (model_error, "model")
+        let (error, source) = match w.judge.truth {
+            Some(t) if t.position_m.is_finite() => (t.position_m, "true"),
+            _ => (model_error, "model"),
         };
         let line = format!(
             "step {step}, {:.1} s simulated, stage {}, docking error {} mm ({source}), worst stroke margin {} mm, supervisor {}",
@@ -94,9 +93,6 @@ pub struct Report<'a> {
     pub ending: Ending,
     pub summary: Summary,
     pub wall_s: f64,
-    /// Largest distance of the simulator's docking plane from the emulator's (`None` on real
-    /// drives: no truth).
-    pub model_truth_gap_m: Option<f64>,
     /// The supervisor's final status.
     pub supervisor: Option<SupervisorStatus>,
     /// The proxy's own stop summary, as it printed it.
@@ -111,7 +107,7 @@ pub struct Report<'a> {
 /// Prints the run's summary.
 pub fn print_report(r: &Report<'_>) {
     let outcome = match &r.ending {
-        Ending::Scenario => r.summary.outcome.as_str().to_string(),
+        Ending::Scenario => outcome_text(r.summary.outcome),
         Ending::Died(name, how) => {
             format!("stopped: {name} exited unexpectedly ({how}); the others were stopped")
         }
@@ -123,13 +119,6 @@ pub fn print_report(r: &Report<'_>) {
         }
     };
     print_summary(r.scenario, &outcome, &r.summary, r.wall_s);
-    match r.model_truth_gap_m {
-        Some(gap) => println!(
-            "  simulator model vs emulator truth: docking plane {} mm apart at most",
-            fixed(gap * 1e3, 3)
-        ),
-        None => println!("  no ground truth (real drives): errors are the simulator's model"),
-    }
     match &r.supervisor {
         Some(s) => println!("  supervisor: {}", crate::status::counters(s)),
         None => println!("  supervisor: no status received"),

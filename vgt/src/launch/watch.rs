@@ -1,9 +1,12 @@
 //! The run as the launcher sees it from the streams: one log row per actuator state (with
-//! the supervisor's verdict for that step and the emulator's true nodes), the summary's
-//! figures, and what the progress line shows.
+//! the supervisor's verdict for that step and the emulator's true nodes), completed by the
+//! simulator's estimate of that step's start (it comes with the command planned from the
+//! state) and judged against the truth ([`controller::judge`]); the summary's figures, and
+//! what the progress line shows.
 
 use controller::audit::Auditor;
 use controller::control::Outcome;
+use controller::judge::{Errors, Estimate, Judge, PlanePose, Truth};
 use controller::offline::Summary;
 use controller::record::{Row, VERDICT_NONE};
 use controller::rig::Rig;
@@ -12,8 +15,11 @@ use nalgebra::Vector3;
 use shared_types::{
     ActuatorState, GroundTruth, JointRates, ScenarioStage, SupervisorStatus, Verdict, VerdictKind,
 };
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
 
-/// Verdicts and commands are kept for the last few steps, by step modulo this.
+/// Verdicts and commands are kept for the last few steps, by step modulo this; a step
+/// whose estimate has not come within this many steps is logged without it.
 const SLOTS: usize = 4;
 
 /// Rows written, by their verdict (index: the contract's code, 0 none).
@@ -35,28 +41,41 @@ pub struct Watch {
     verdicts: [Option<Verdict>; SLOTS],
     last_rates: Option<JointRates>,
     nodes: Vec<Vector3<f64>>,
-    lengths: Vec<f64>,
-    rates_now: Vec<f64>,
+    /// Steps seen in their actuator state whose estimate has not come yet: the simulator
+    /// reports its model of a step's start with the command it plans from that state.
+    pending: VecDeque<StepRow>,
+    /// The step the simulator finished from, and when the launcher saw it: the run is over
+    /// once the estimate of the step after it (the drives at rest) came, or a few periods
+    /// later.
+    finishing: Option<(u64, Instant)>,
+    last_judged: Option<u64>,
+    wall_period: Duration,
+    /// The estimate judged against the emulator's truth.
+    pub judge: Judge,
     /// The supervisor's newest status.
     pub status: Option<SupervisorStatus>,
     /// The summary's figures so far.
     pub summary: Summary,
-    /// How the scenario ended, once it did.
+    /// How the scenario ended by the controller's estimate, once it did ([`Watch::summary`]
+    /// judges it by the truth).
     pub finished: Option<Outcome>,
-    /// Largest distance of the simulator's docking plane from the emulator's.
-    pub model_truth_gap_m: f64,
     /// The newest actuator state's step.
     pub last_step: Option<u64>,
     /// Rows written so far.
     pub counts: RowCounts,
 }
 
-/// One log row's owned values.
+/// One log row's owned values: a step's actuator state, verdict and truth, then its
+/// estimate.
 pub struct StepRow {
+    step: u64,
     t_s: f64,
+    lengths: Vec<f64>,
+    rates: Vec<f64>,
+    nodes: Vec<Vector3<f64>>,
+    truth_t_s: Option<f64>,
     stage: u8,
-    pos_err_m: f64,
-    angle_err_rad: f64,
+    estimate: Errors,
     sigma_min: f64,
     sigma_min_fixed: f64,
     manipulability: f64,
@@ -74,20 +93,21 @@ fn unbounded(v: f64) -> f64 {
 }
 
 impl StepRow {
-    /// The row, borrowing the arrays from `w`.
-    pub fn as_row<'a>(&self, w: &'a Watch) -> Row<'a> {
+    /// The row, with the judge's truth of the step from `w` (a row is written right after
+    /// its step was judged).
+    pub fn as_row<'a>(&'a self, w: &'a Watch) -> Row<'a> {
         Row {
             t_s: self.t_s,
             stage: self.stage,
-            lengths_m: &w.lengths,
-            rates_m_per_s: &w.rates_now,
-            nodes_m: &w.nodes,
+            lengths_m: &self.lengths,
+            rates_m_per_s: &self.rates,
+            nodes_m: &self.nodes,
             port: w.scenario.docking_port.map(|p| {
                 let port = p.port();
                 (port.centre, port.axis())
             }),
-            pos_err_m: self.pos_err_m,
-            angle_err_rad: self.angle_err_rad,
+            pos_err_m: self.estimate.position_m,
+            angle_err_rad: self.estimate.angle_rad,
             sigma_min: self.sigma_min,
             sigma_min_fixed: self.sigma_min_fixed,
             manipulability: self.manipulability,
@@ -96,12 +116,15 @@ impl StepRow {
             clearance_m: f64::INFINITY,
             verdict: self.verdict,
             reasons: self.reasons,
+            truth_t_s: self.truth_t_s,
+            truth: self.truth_t_s.and(w.judge.truth),
+            model_gap_m: w.judge.step_gap.map(|g| g.position_m),
         }
     }
 }
 
 impl Watch {
-    pub fn new(rig: &Rig, scenario: &Scenario) -> Self {
+    pub fn new(rig: &Rig, scenario: &Scenario, wall_period: Duration) -> Self {
         Self {
             rig: rig.clone(),
             scenario: scenario.clone(),
@@ -112,28 +135,90 @@ impl Watch {
             last_rates: None,
             // Not measured until the emulator's first truth (never on real drives).
             nodes: vec![Vector3::repeat(f64::NAN); 3 * (2 * rig.bays + 1)],
-            lengths: vec![0.0; rig.actuator_count()],
-            rates_now: vec![0.0; rig.actuator_count()],
+            pending: VecDeque::new(),
+            finishing: None,
+            last_judged: None,
+            wall_period,
+            judge: Judge::new(rig, scenario),
             status: None,
-            summary: Summary::start(),
+            summary: Summary::start(scenario),
             finished: None,
-            model_truth_gap_m: 0.0,
             last_step: None,
             counts: RowCounts::default(),
         }
     }
 
-    pub fn rates(&mut self, r: &JointRates) {
+    /// The scenario ended (by the estimate) and the truth of its drives at rest is in (or
+    /// will not come).
+    pub fn done(&self) -> bool {
+        self.finished.is_some()
+            && self.finishing.is_some_and(|(step, seen)| {
+                self.last_judged > Some(step) || seen.elapsed() > 4 * self.wall_period
+            })
+    }
+
+    /// The scenario ended by the estimate, from step `step`'s state: the command's stage
+    /// says docked or aborted (`exact` false: the first word stands until the simulator's
+    /// `outcome:` line names it, `exact` true).
+    pub fn finish(&mut self, outcome: Outcome, step: u64, exact: bool) {
+        if exact || self.finished.is_none() {
+            self.finished = Some(outcome);
+        }
+        self.finishing = self.finishing.or(Some((step, Instant::now())));
+    }
+
+    /// A command: the simulator's estimate of the start of the step it was planned from
+    /// judges that step, whose row is then complete (with those of earlier steps whose
+    /// estimate never came). Returns the rows to write, in order.
+    pub fn rates(&mut self, r: &JointRates) -> Vec<StepRow> {
         self.summary.smallest_sigma = self.summary.smallest_sigma.min(unbounded(r.sigma_min_task));
         match r.stage() {
-            Ok(ScenarioStage::Docked) => self.finished = self.finished.or(Some(Outcome::Docked)),
-            Ok(ScenarioStage::Aborted) => {
-                self.finished = self.finished.or(Some(Outcome::Unreachable))
-            }
+            Ok(ScenarioStage::Docked) => self.finish(Outcome::Docked, r.source_step, false),
+            Ok(ScenarioStage::Aborted) => self.finish(Outcome::Unreachable, r.source_step, false),
             _ => {}
         }
         self.rates[(r.header.step % SLOTS as u64) as usize] = Some(*r);
         self.last_rates = Some(*r);
+        let mut done = Vec::new();
+        while let Some(mut row) = self.pending.pop_front() {
+            if row.step > r.source_step {
+                self.pending.push_front(row);
+                break;
+            }
+            let own = row.step == r.source_step;
+            let mut estimate = None;
+            if own {
+                row.stage = r.stage as u8;
+                row.sigma_min = unbounded(r.sigma_min_task);
+                row.sigma_min_fixed = unbounded(r.sigma_min_jd);
+                row.manipulability = r.manipulability;
+                estimate = self.estimate(r);
+                row.estimate = estimate.map_or(Errors::UNKNOWN, |e| e.errors);
+            }
+            self.judge_row(&row, estimate.as_ref());
+            done.push(row);
+        }
+        done
+    }
+
+    /// The simulator's estimate in a command: its docking plane at the start of the step
+    /// the command was planned from (none without a docking port).
+    fn estimate(&self, r: &JointRates) -> Option<Estimate> {
+        let port = self.scenario.docking_port?.port();
+        let plane = PlanePose::from_task_error(&port, &r.task_error);
+        Some(Estimate {
+            errors: plane.errors(&port),
+            docking_plane: Some(plane),
+        })
+    }
+
+    fn judge_row(&mut self, row: &StepRow, estimate: Option<&Estimate>) {
+        let truth = row.truth_t_s.map(|t_s| Truth {
+            t_s,
+            nodes: &row.nodes,
+        });
+        self.judge.push(row.step, estimate, truth);
+        self.last_judged = Some(row.step);
     }
 
     pub fn verdict(&mut self, v: &Verdict) {
@@ -153,18 +238,21 @@ impl Watch {
         slots[(k % SLOTS as u64) as usize].filter(|v| v.header().step == k)
     }
 
-    /// A new actuator state: the step's row, with the newest truth.
-    pub fn state(&mut self, s: &ActuatorState) -> StepRow {
+    /// A new actuator state, with the step's verdict and the newest truth (the emulator
+    /// samples it when the step's motion is released, before the state is read back): kept
+    /// until its estimate comes. A step that already waits too long is given up (its row
+    /// returned, without an estimate).
+    pub fn state(&mut self, s: &ActuatorState) -> Option<StepRow> {
         let k = s.header.step;
         self.last_step = Some(k);
         let t_s = k as f64 * self.rig.control.period_s;
-        let n = self.lengths.len();
-        self.lengths.copy_from_slice(&s.lengths()[..n]);
+        let n = self.rig.actuator_count();
+        let lengths = s.lengths()[..n].to_vec();
         let (lo, hi) = (
             self.rig.actuator.soft_min_length_m,
             self.rig.actuator.soft_max_length_m,
         );
-        for l in &self.lengths {
+        for l in &lengths {
             self.summary.tightest_stroke_margin_m = self
                 .summary
                 .tightest_stroke_margin_m
@@ -173,59 +261,48 @@ impl Watch {
         let verdict = Self::of_step(&self.verdicts, k);
         let executing =
             verdict.filter(|v| matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)));
-        for (i, r) in self.rates_now.iter_mut().enumerate() {
-            *r = executing.map_or(0.0, |v| v.rates()[i]);
+        let rates: Vec<f64> = (0..n)
+            .map(|i| executing.map_or(0.0, |v| v.rates()[i]))
+            .collect();
+        for r in &rates {
             self.summary.fastest_rate_m_per_s = self.summary.fastest_rate_m_per_s.max(r.abs());
         }
         self.summary.steps = k;
         self.summary.simulated_s = t_s;
-        let rates = Self::of_step(&self.rates, k).or(self.last_rates);
-        let model = rates.map(|r| {
-            let e = r.task_error;
-            (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
-        });
-        let (pos, ang) = match self.truth_errors() {
-            Some((pos, ang)) => {
-                if let Some(m) = model {
-                    self.model_truth_gap_m = self.model_truth_gap_m.max((m - pos).abs());
-                }
-                (pos, ang)
-            }
-            None => (f64::NAN, f64::NAN),
-        };
-        self.summary.position_error_m = pos;
-        self.summary.angle_error_rad = ang;
         let code = verdict.map_or(VERDICT_NONE, |v| v.kind as u8);
         self.counts.rows += 1;
         self.counts.by_verdict[usize::from(code).min(4)] += 1;
-        StepRow {
+        self.pending.push_back(StepRow {
+            step: k,
             t_s,
-            stage: rates.map_or(controller::record::STAGE_IDLE, |r| r.stage as u8),
-            pos_err_m: pos,
-            angle_err_rad: ang,
-            sigma_min: rates.map_or(f64::INFINITY, |r| unbounded(r.sigma_min_task)),
-            sigma_min_fixed: rates.map_or(f64::INFINITY, |r| unbounded(r.sigma_min_jd)),
-            manipulability: rates.map_or(f64::NAN, |r| r.manipulability),
+            lengths,
+            rates,
+            nodes: self.nodes.clone(),
+            truth_t_s: self.truth.map(|t| t.time_s),
+            stage: Self::of_step(&self.rates, k)
+                .map_or(controller::record::STAGE_IDLE, |r| r.stage as u8),
+            estimate: Errors::UNKNOWN,
+            sigma_min: f64::NAN,
+            sigma_min_fixed: f64::NAN,
+            manipulability: f64::NAN,
             verdict: code,
             reasons: verdict.map_or(0, |v| v.reasons),
+        });
+        if self.pending.len() > SLOTS {
+            let row = self.pending.pop_front()?;
+            self.judge_row(&row, None);
+            return Some(row);
         }
+        None
     }
 
-    /// The docking plane's true errors against its port, from the emulator's nodes.
-    fn truth_errors(&self) -> Option<(f64, f64)> {
-        let (Some(spec), Some(_)) = (self.scenario.docking_port, self.truth) else {
-            return None;
-        };
-        let p = 2 * self.rig.bays;
-        let (a, b, c) = (
-            self.nodes[3 * p],
-            self.nodes[3 * p + 1],
-            self.nodes[3 * p + 2],
-        );
-        let centroid = (a + b + c) / 3.0;
-        let normal = (b - a).cross(&(c - a)).normalize();
-        let s = spec.port().state(&centroid, &normal);
-        Some((s.position_error_m, s.angle_error_rad))
+    /// The rows still waiting for their estimate, at the end of the run.
+    pub fn flush(&mut self) -> Vec<StepRow> {
+        let rows: Vec<StepRow> = self.pending.drain(..).collect();
+        for row in &rows {
+            self.judge_row(row, None);
+        }
+        rows
     }
 
     /// The newest command's stage and the simulator's docking error, m.
@@ -242,7 +319,8 @@ impl Watch {
         }
     }
 
-    /// The summary so far (the outcome: timeout until the scenario ended).
+    /// The summary so far, judged by the truth where there is one (the outcome: timeout
+    /// until the scenario ended).
     pub fn summary(&mut self) -> Summary {
         let a = self.auditor.result();
         self.summary.momentum_residual = if self.truth.is_some() {
@@ -250,7 +328,8 @@ impl Watch {
         } else {
             f64::NAN
         };
-        self.summary.outcome = self.finished.unwrap_or(Outcome::Timeout);
+        self.summary
+            .judged(&self.judge, self.finished.unwrap_or(Outcome::Timeout));
         self.summary
     }
 }
