@@ -41,11 +41,18 @@ enum Command {
         rig: Option<PathBuf>,
     },
     /// Map how far the rig can dock: the docking scenario run offline against ports ever
-    /// farther to the side and more tilted.
+    /// farther to the side and more tilted; for a port it does not dock to, whether some
+    /// shape inside the stroke could hold the plane there (R) or none can (S).
     Reach {
         /// Rig description (TOML); default: the paper's 4-bay rig.
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
+        /// Run only these cells: offset in m and tilt in degrees, e.g. 0.30:35,0.10:5.
+        #[arg(long, value_name = "OFFSET:TILT,...", value_delimiter = ',', value_parser = parse_cell)]
+        cells: Option<Vec<(f64, f64)>>,
+        /// Put the map into this Markdown file's first ```text block (docs/reach.md).
+        #[arg(long, value_name = "FILE.md", conflicts_with = "cells")]
+        write: Option<PathBuf>,
     },
     /// Run a scenario offline (controller and simulated structure in one process) and print
     /// its summary: the controller's estimate and the simulated truth. Exit status 0: docked
@@ -249,12 +256,29 @@ enum Command {
     },
 }
 
+/// One reach-map cell, `OFFSET_M:TILT_DEG`.
+fn parse_cell(text: &str) -> Result<(f64, f64), String> {
+    let (d, t) = text
+        .split_once(':')
+        .ok_or_else(|| format!("`{text}`: a cell is OFFSET_M:TILT_DEG, e.g. 0.30:35"))?;
+    let number = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x >= 0.0)
+            .ok_or_else(|| format!("`{text}`: `{s}` is not a number >= 0"))
+    };
+    Ok((number(d)?, number(t)?))
+}
+
 fn main() -> ExitCode {
     startup::init_logging();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model { rig } => model::run(rig.as_deref()),
-        Command::Reach { rig } => reach::run(rig.as_deref()),
+        Command::Reach { rig, cells, write } => {
+            reach::run(rig.as_deref(), cells.as_deref(), write.as_deref())
+        }
         Command::Simulate {
             scenario,
             rig,

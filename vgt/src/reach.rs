@@ -1,47 +1,110 @@
 //! `vgt reach`: how far the rig can dock inside its stroke range. Runs the docking scenario
-//! offline against ports ever farther to the side and ever more tilted, and prints which
-//! ones it docks to.
+//! offline against ports ever farther to the side and ever more tilted
+//! (`controller::analysis::reach`), prints which ones it docks to and, for those it does
+//! not, whether any shape inside the stroke has the port's invariants (a limit of the
+//! docking strategy) or none has (a limit of the structure). `--write` puts the map into a
+//! Markdown file's first `text` block (`docs/reach.md`).
 
-use controller::offline::simulate;
+use controller::analysis::reach::{run_cell, Cell, OFFSETS_M, TILTS_DEG};
 use controller::scenario::Scenario;
+use std::fmt::Write as _;
 use std::path::Path;
 use std::process::ExitCode;
 
-pub fn run(rig_path: Option<&Path>) -> Result<ExitCode, Box<dyn std::error::Error>> {
+/// Which cells to run: all of the map, or the named (offset m, tilt degrees) ones.
+pub fn run(
+    rig_path: Option<&Path>,
+    cells: Option<&[(f64, f64)]>,
+    write: Option<&Path>,
+) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let rig = controller::rig::Rig::load_or_default(rig_path)?;
     let base = Scenario::load("docking", &rig)?;
-    let start = rig.model().straight(base.start_length_m)?;
-    let height = start.plane_origin(rig.bays).z;
-    let offsets = [0.10, 0.15, 0.20, 0.25, 0.30, 0.35];
-    let tilts_deg = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0];
-    println!("docking from the straight mid-stroke start; port offset sideways (x), axis tilted toward +x");
-    print!("{:>10}", "offset m");
-    for t in tilts_deg {
-        print!("{:>9}", format!("{t}°"));
-    }
-    println!();
-    for d in offsets {
-        print!("{d:>10.2}");
-        for t in tilts_deg {
-            let tilt = f64::to_radians(t);
-            let mut s = base.clone();
-            // The port where a uniformly bent chain of the same tilt would put the plane.
-            let drop = d * (tilt / 2.0).tan();
-            s.docking_port = Some(controller::scenario::PortSpec {
-                centre_m: [d, 0.0, height - drop],
-                axis: [tilt.sin(), 0.0, tilt.cos()],
-            });
-            let cell = match simulate(&rig, &s, usize::MAX, |_| {}) {
-                Ok(summary) if summary.outcome.is_success() => {
-                    format!("{:.0} s", summary.simulated_s)
-                }
-                Ok(summary) => summary.outcome.as_str().to_string(),
-                Err(_) => "no plan".to_string(),
-            };
-            print!("{cell:>9}");
+    let tol = base.tolerance;
+    let text = match cells {
+        Some(named) => {
+            let mut out = String::new();
+            for &(d, t) in named {
+                let cell = run_cell(&rig, &base, d, t)?;
+                let _ = writeln!(
+                    out,
+                    "cell {d:.2} m {t}°: {}; tightest stroke margin {:.2} mm, fastest true actuator {:.3} mm/s",
+                    describe(&cell, tol.position_m, tol.angle_rad),
+                    cell.summary.tightest_stroke_margin_m * 1e3,
+                    cell.summary.fastest_true_m_per_s.unwrap_or(f64::NAN) * 1e3
+                );
+            }
+            out
         }
-        println!();
+        None => map(&rig, &base)?,
+    };
+    print!("{text}");
+    if let Some(path) = write {
+        let doc = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let start = doc
+            .find("```text\n")
+            .ok_or_else(|| format!("{} has no ```text block", path.display()))?
+            + "```text\n".len();
+        let end = start
+            + doc[start..]
+                .find("```")
+                .ok_or_else(|| format!("{}: the ```text block does not end", path.display()))?;
+        let updated = format!("{}{text}{}", &doc[..start], &doc[end..]);
+        std::fs::write(path, updated)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
-    println!("(cells: simulated time to dock within tolerance, or why not)");
     Ok(ExitCode::SUCCESS)
+}
+
+/// A cell in a word or two: the time to dock, or why not and what the structure allows.
+fn describe(cell: &Cell, position_m: f64, angle_rad: f64) -> String {
+    if cell.docked() {
+        return format!("{:.0} s", cell.summary.simulated_s);
+    }
+    let why = cell.summary.outcome.as_str();
+    match &cell.structure {
+        Some(s) if s.within(position_m, angle_rad) => format!("{why} R"),
+        Some(_) | None => format!("{why} S"),
+    }
+}
+
+/// The whole map as text.
+fn map(rig: &controller::rig::Rig, base: &Scenario) -> Result<String, Box<dyn std::error::Error>> {
+    let tol = base.tolerance;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "docking from the straight mid-stroke start; port offset sideways (x), axis tilted toward +x"
+    );
+    let _ = write!(out, "{:>10}", "offset m");
+    for t in TILTS_DEG {
+        let _ = write!(out, "{:>9}", format!("{t}°"));
+    }
+    let _ = writeln!(out);
+    let (mut docked, mut strategy, mut structure) = (0, 0, 0);
+    for d in OFFSETS_M {
+        let _ = write!(out, "{d:>10.2}");
+        for t in TILTS_DEG {
+            let cell = run_cell(rig, base, d, t)?;
+            let word = describe(&cell, tol.position_m, tol.angle_rad);
+            match word.chars().last() {
+                Some('R') => strategy += 1,
+                Some('S') => structure += 1,
+                _ => docked += 1,
+            }
+            let _ = write!(out, "{word:>9}");
+        }
+        let _ = writeln!(out);
+    }
+    let _ = writeln!(
+        out,
+        "(cells: simulated time to dock within tolerance, or why not; R: some shape inside the \
+         stroke has the port's invariants, S: none has)"
+    );
+    let _ = writeln!(
+        out,
+        "{docked} of {} docked, {strategy} R, {structure} S",
+        OFFSETS_M.len() * TILTS_DEG.len()
+    );
+    Ok(out)
 }

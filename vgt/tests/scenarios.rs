@@ -445,3 +445,55 @@ fn a_model_error_is_reported_as_not_docked() {
     assert_eq!(own.status, 0, "{}", own.stdout);
     assert!(own.stdout.contains("scenario docking: docked"));
 }
+
+#[test]
+fn reach_runs_named_cells_and_writes_the_map_into_a_document() {
+    let out = Command::new(env!("CARGO_BIN_EXE_vgt"))
+        .args(["reach", "--cells", "0.10:5,0.40:5"])
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("vgt runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    assert!(
+        lines[0].starts_with("cell 0.10 m 5°: ") && lines[0].contains(" s;"),
+        "{text}"
+    );
+    assert!(lines[1].starts_with("cell 0.40 m 5°: limit R"), "{text}");
+    let bad = Command::new(env!("CARGO_BIN_EXE_vgt"))
+        .args(["reach", "--cells", "0.10"])
+        .output()
+        .expect("vgt runs");
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("OFFSET_M:TILT_DEG"));
+    // --write replaces the document's text block and keeps the rest.
+    let doc = temp_path("reach").with_extension("md");
+    std::fs::write(
+        &doc,
+        "# Reach\n\nbefore\n\n```text\nold map\n```\n\nafter\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_vgt"))
+        .args(["reach", "--write", doc.to_str().unwrap()])
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("vgt runs");
+    let written = std::fs::read_to_string(&doc).unwrap();
+    let _ = std::fs::remove_file(&doc);
+    assert!(out.status.success());
+    assert!(
+        written.starts_with("# Reach\n\nbefore\n\n```text\ndocking from"),
+        "{written}"
+    );
+    assert!(written.contains("of 56 docked") && written.ends_with("```\n\nafter\n"));
+    assert!(!written.contains("old map"));
+    // The shipped document holds the map as vgt reach makes it.
+    let shipped = include_str!("../../docs/reach.md");
+    let map = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        shipped.contains(map.as_ref()),
+        "docs/reach.md is not `vgt reach`'s map:\n{map}"
+    );
+}

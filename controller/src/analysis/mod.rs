@@ -2,4 +2,5 @@
 //! the search for the singularities of §IV ([`singularity`]). The control step's modules
 //! (`model`, `linalg`, `ik`, `control`, `supervision`) do not use this one.
 
+pub mod reach;
 pub mod singularity;

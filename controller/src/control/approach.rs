@@ -58,19 +58,19 @@ pub struct ApproachLimits<'a> {
     pub obstacles: &'a [Obstacle],
 }
 
-/// Pattern parameters (α_low, b_low, α_top, b_top, e).
+/// Pattern parameters (α_low, b_low, α_top, b_top, e): bays 1..=m bend by (α_low, b_low),
+/// the bays above by (α_top, b_top), every actuator stretched by e.
 type Pattern = [f64; 5];
 
-fn pattern_lengths(start: &[f64], p: &Pattern, out: &mut [f64]) {
-    let bays = start.len() / 3;
+/// Lengths of a pattern whose lower part is bays 1..=`split` (the rest the upper part).
+fn pattern_lengths(start: &[f64], split: usize, p: &Pattern, out: &mut [f64]) {
     let [alpha_low, bend_low, alpha_high, bend_high, stretch] = *p;
     for (i, (o, l0)) in out.iter_mut().zip(start).enumerate() {
         let beta = core::f64::consts::TAU * ((i % 3) as f64 + 1.0) / 3.0;
-        let upper = i / 3 + 1 == bays;
-        let (alpha, bend) = if upper {
-            (alpha_high, bend_high)
-        } else {
+        let (alpha, bend) = if i / 3 < split {
             (alpha_low, bend_low)
+        } else {
+            (alpha_high, bend_high)
         };
         *o = l0 + stretch - bend * (alpha - beta).cos();
     }
@@ -91,6 +91,19 @@ fn cost(plant: &Plant, goals: &[ApproachGoal]) -> f64 {
         .sum()
 }
 
+/// The goals' misses as a vector (per goal: the centroid's offset from the aim point per
+/// 0.1 m, the normal's angles φ, θ per 0.1 rad), for the joint-space refinement.
+fn residuals(plant: &Plant, goals: &[ApproachGoal], out: &mut Vec<f64>) {
+    out.clear();
+    let chain = plant.chain();
+    for g in goals {
+        let aim = g.port.centre - g.standoff_m * g.port.axis();
+        let miss = (chain.plane_origin(g.plane) - aim) / 0.1;
+        let (phi, theta) = g.port.normal_angles(&chain.outward_normal(g.plane));
+        out.extend_from_slice(&[miss.x, miss.y, miss.z, phi / 0.1, theta / 0.1]);
+    }
+}
+
 fn clear_of_obstacles(plant: &Plant, obstacles: &[Obstacle]) -> bool {
     obstacles.iter().all(|o| {
         let c = Vector3::from(o.centre_m);
@@ -107,31 +120,49 @@ fn evaluate(
     goals: &[ApproachGoal],
     limits: &ApproachLimits,
 ) -> Option<f64> {
+    run_path(start, target, limits).map(|plant| cost(&plant, goals))
+}
+
+/// The model at the end of the joint-space path through `legs` (one leg's lengths after
+/// the other, 3N each, each leg a straight line); None when a leg's end leaves the limits,
+/// or the path the workspace or the obstacles' clearance.
+fn run_path(start: &Plant, legs: &[f64], limits: &ApproachLimits) -> Option<Plant> {
     let (lo, hi) = (
         limits.soft_min_m + limits.margin_m,
         limits.soft_max_m - limits.margin_m,
     );
-    if target.iter().any(|l| !(lo..=hi).contains(l)) {
+    if legs.iter().any(|l| !(lo..=hi).contains(l)) {
         return None;
     }
+    let n = start.lengths().len();
     let mut plant = start.clone();
     plant.set_substep_length(PLANNING_SUBSTEP_M);
-    let from: Vec<f64> = start.lengths().to_vec();
-    let mut point = vec![0.0; target.len()];
-    for k in 1..=PATH_CHECKS {
-        let s = k as f64 / PATH_CHECKS as f64;
-        for (p, (a, b)) in point.iter_mut().zip(from.iter().zip(target)) {
-            *p = a + s * (b - a);
-        }
-        plant.advance_to(1.0, &point).ok()?;
-        if !clear_of_obstacles(&plant, limits.obstacles) {
-            return None;
+    let mut point = vec![0.0; n];
+    for leg in legs.chunks(n) {
+        let from: Vec<f64> = plant.lengths().to_vec();
+        for k in 1..=PATH_CHECKS {
+            let s = k as f64 / PATH_CHECKS as f64;
+            for (p, (a, b)) in point.iter_mut().zip(from.iter().zip(leg)) {
+                *p = a + s * (b - a);
+            }
+            plant.advance_to(1.0, &point).ok()?;
+            if !clear_of_obstacles(&plant, limits.obstacles) {
+                return None;
+            }
         }
     }
-    Some(cost(&plant, goals))
+    Some(plant)
 }
 
-/// Searches the pattern space; None when no candidate stays inside the limits.
+/// Searches the pattern space, then the whole joint space from the best pattern; None when
+/// no candidate stays inside the limits.
+///
+/// The patterns: one bend for the whole chain (an even-order curve, what the Moore-Penrose
+/// solution makes), then, in the best uniform bend's direction, a lower part bent one way
+/// and an upper part bent on or back, split after every bay: the S-shapes, odd-order
+/// curves, which the paper (§VI) found to reach farther, and the two-level bends. The
+/// best pattern's five parameters are then searched around, and its lengths refined in all
+/// 3N of them (damped Gauss-Newton on the goals' misses, [`refine`]).
 pub fn plan(
     start: &Plant,
     goals: &[ApproachGoal],
@@ -139,45 +170,49 @@ pub fn plan(
 ) -> Option<ApproachPlan> {
     let l0 = start.lengths().to_vec();
     let n = l0.len();
+    let bays = n / 3;
     let span = limits.soft_max_m - limits.soft_min_m;
     let mut target = vec![0.0; n];
-    let mut best: Option<(Pattern, f64)> = None;
-    let mut consider = |p: Pattern, best: &mut Option<(Pattern, f64)>| {
-        pattern_lengths(&l0, &p, &mut target);
+    let mut best: Option<(usize, Pattern, f64)> = None;
+    let mut consider = |split: usize, p: Pattern, best: &mut Option<(usize, Pattern, f64)>| {
+        pattern_lengths(&l0, split, &p, &mut target);
         if let Some(c) = evaluate(start, &target, goals, limits) {
-            if best.is_none_or(|(_, b)| c < b) {
-                *best = Some((p, c));
+            if best.is_none_or(|(_, _, b)| c < b) {
+                *best = Some((split, p, c));
             }
         }
     };
-    consider([0.0; 5], &mut best);
+    consider(bays, [0.0; 5], &mut best);
     for ia in 0..12 {
         for ib in 1..=4 {
             for ie in -2..=2 {
                 let alpha = core::f64::consts::TAU * ia as f64 / 12.0;
                 let bend = span * 0.12 * ib as f64;
                 consider(
+                    bays,
                     [alpha, bend, alpha, bend, span * 0.1 * ie as f64],
                     &mut best,
                 );
             }
         }
     }
-    // In the best uniform bend's direction: more bend below, the top bay bending on or
-    // back, which is what offsets the plane without over-tilting it.
-    if let Some((u, _)) = best {
-        for ib in 1..=6 {
-            for top in [u[0], u[0] + core::f64::consts::PI] {
-                for it in 0..=4 {
-                    for ie in -2..=2 {
-                        let p = [
-                            u[0],
-                            span * 0.08 * ib as f64,
-                            top,
-                            span * 0.12 * it as f64,
-                            span * 0.1 * ie as f64,
-                        ];
-                        consider(p, &mut best);
+    // In the best uniform bend's direction: more bend below, the upper bays bending on or
+    // back, split after each bay (bending back is the S-shape).
+    if let Some((_, u, _)) = best {
+        for split in 1..bays {
+            for ib in 1..=6 {
+                for top in [u[0], u[0] + core::f64::consts::PI] {
+                    for it in 0..=4 {
+                        for ie in -2..=2 {
+                            let p = [
+                                u[0],
+                                span * 0.08 * ib as f64,
+                                top,
+                                span * 0.12 * it as f64,
+                                span * 0.1 * ie as f64,
+                            ];
+                            consider(split, p, &mut best);
+                        }
                     }
                 }
             }
@@ -190,26 +225,113 @@ pub fn plan(
         let mut improved = true;
         while improved {
             improved = false;
-            let (centre, c0) = best?;
+            let (split, centre, c0) = best?;
             for axis in 0..5 {
                 for sign in [-1.0, 1.0] {
                     let mut p = centre;
                     p[axis] += sign * step[axis];
-                    consider(p, &mut best);
+                    consider(split, p, &mut best);
                 }
             }
-            improved |= best.is_some_and(|(_, c)| c < c0 - 1e-9);
+            improved |= best.is_some_and(|(_, _, c)| c < c0 - 1e-9);
         }
         for s in &mut step {
             *s /= 2.0;
         }
     }
-    let (p, c) = best?;
+    let (split, p, c) = best?;
     let mut lengths = [0.0; MAX_JOINTS];
-    pattern_lengths(&l0, &p, &mut lengths[..n]);
+    pattern_lengths(&l0, split, &p, &mut lengths[..n]);
+    let c = refine(start, goals, limits, &mut lengths[..n]).unwrap_or(c);
     Some(ApproachPlan {
         lengths,
         joints: n,
         cost: c,
     })
+}
+
+/// Gauss-Newton iterations of the refinement at most.
+const REFINE_ITERATIONS: usize = 25;
+/// Finite-difference step of the refinement's Jacobian, m.
+const REFINE_PROBE_M: f64 = 1e-4;
+
+/// Refines a path's legs (`lengths`: each leg's end, 3N after 3N) in the whole joint
+/// space: damped Gauss-Newton (Levenberg-Marquardt) on the goals' misses at the path's
+/// end, the lengths kept inside the soft range less the margin (a step that would leave
+/// it, the workspace or an obstacle's clearance is refused and the damping raised).
+/// Returns the cost reached, None when nothing improved.
+fn refine(
+    start: &Plant,
+    goals: &[ApproachGoal],
+    limits: &ApproachLimits,
+    lengths: &mut [f64],
+) -> Option<f64> {
+    let n = lengths.len();
+    let (lo, hi) = (
+        limits.soft_min_m + limits.margin_m,
+        limits.soft_max_m - limits.margin_m,
+    );
+    let mut r = Vec::new();
+    let mut probe = Vec::new();
+    let mut end = run_path(start, lengths, limits)?;
+    residuals(&end, goals, &mut r);
+    let m = r.len();
+    let first = cost(&end, goals);
+    let mut current = first;
+    let mut lambda = 1e-2;
+    let mut trial = lengths.to_vec();
+    for _ in 0..REFINE_ITERATIONS {
+        // J by forward differences, inward from the bounds.
+        let mut j = nalgebra::DMatrix::<f64>::zeros(m, n);
+        for c in 0..n {
+            trial.copy_from_slice(lengths);
+            let h = if trial[c] + REFINE_PROBE_M <= hi {
+                REFINE_PROBE_M
+            } else {
+                -REFINE_PROBE_M
+            };
+            trial[c] += h;
+            let Some(p) = run_path(start, &trial, limits) else {
+                continue;
+            };
+            residuals(&p, goals, &mut probe);
+            for row in 0..m {
+                j[(row, c)] = (probe[row] - r[row]) / h;
+            }
+        }
+        let jt = j.transpose();
+        let jtj = &jt * &j;
+        let g = &jt * nalgebra::DVector::from_column_slice(&r);
+        let mut accepted = false;
+        while lambda < 1e6 {
+            let mut a = jtj.clone();
+            for d in 0..n {
+                a[(d, d)] += lambda * (1.0 + jtj[(d, d)]);
+            }
+            let Some(dx) = a.cholesky().map(|ch| ch.solve(&g)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            for (t, (l, d)) in trial.iter_mut().zip(lengths.iter().zip(dx.iter())) {
+                *t = (l - d).clamp(lo, hi);
+            }
+            if let Some(p) = run_path(start, &trial, limits) {
+                let c = cost(&p, goals);
+                if c < current {
+                    lengths.copy_from_slice(&trial);
+                    current = c;
+                    end = p;
+                    residuals(&end, goals, &mut r);
+                    lambda = (lambda / 3.0).max(1e-6);
+                    accepted = true;
+                    break;
+                }
+            }
+            lambda *= 10.0;
+        }
+        if !accepted || current < 1e-4 {
+            break;
+        }
+    }
+    (current < first).then_some(current)
 }
