@@ -30,10 +30,14 @@ fn near_port(rig: &Rig, offset_m: f64) -> (Scenario, Vec<f64>) {
     (s, lengths)
 }
 
-/// The docking plane's centroid speed the first step commands, m/s, and its outcome.
+/// The docking plane's centroid speed commanded from `lengths` once the run's soft start
+/// is over (the fifth step from the same lengths), m/s, and the outcome.
 fn first_step(rig: &Rig, s: &Scenario, lengths: &[f64]) -> (f64, Option<Outcome>) {
     let mut c = Controller::new(rig, s, lengths).unwrap();
-    let cmd = c.step(lengths).unwrap();
+    let mut cmd = c.step(lengths).unwrap();
+    for _ in 0..4 {
+        cmd = c.step(lengths).unwrap();
+    }
     let model = rig.model();
     let plant = Plant::new(&model, lengths).unwrap();
     let chain = plant.chain();

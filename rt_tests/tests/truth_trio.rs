@@ -91,14 +91,7 @@ fn self_motion_holds_both_endplanes_in_the_truth() {
 fn a_model_error_is_reported_as_not_docked() {
     // The emulated structure (the truth) heavier at its hinges and motors than the rig file
     // the controller models: its estimate docks, the true plane does not.
-    let heavy = PAPER_RIG_TOML
-        .replacen(
-            "active_actuator_unit_kg = 0.200",
-            "active_actuator_unit_kg = 0.400",
-            1,
-        )
-        .replacen("hinge_kg = 0.050", "hinge_kg = 0.150", 1);
-    assert_ne!(heavy, PAPER_RIG_TOML);
+    let heavy = test_support::rigs::heavier_structure(PAPER_RIG_TOML);
     let path = std::env::temp_dir().join(format!("vgt-heavy-{}.toml", std::process::id()));
     std::fs::write(&path, heavy).unwrap();
     let run = run(

@@ -8,13 +8,15 @@
 //!   meet, and the clean-up of their `/dev/shm` files;
 //! - [`workspace`]: the workspace's binaries, never stale;
 //! - [`python`]: the Python peers (interpreter, installed packages, scripts);
-//! - [`trio`]: the arguments that start the process trio and the rig emulator.
+//! - [`trio`]: the arguments that start the process trio and the rig emulator;
+//! - [`rigs`]: rig files derived from the shipped one (a model error).
 #![deny(missing_docs)]
 
 pub mod counting_allocator;
 pub mod ipc;
 pub mod process;
 pub mod python;
+pub mod rigs;
 pub mod trio;
 pub mod workspace;
 

@@ -403,15 +403,7 @@ fn a_model_error_is_reported_as_not_docked() {
     // The structure (the plant, the truth) heavier at its hinges and motors than the
     // controller's rig file says: the free endplane turns differently from the model, and
     // the model's docking is not the truth's.
-    let rig = controller::rig::PAPER_RIG_TOML;
-    let heavy = rig
-        .replacen(
-            "active_actuator_unit_kg = 0.200",
-            "active_actuator_unit_kg = 0.400",
-            1,
-        )
-        .replacen("hinge_kg = 0.050", "hinge_kg = 0.150", 1);
-    assert_ne!(heavy, rig);
+    let heavy = test_support::rigs::heavier_structure(controller::rig::PAPER_RIG_TOML);
     let path = temp_path("heavy").with_extension("toml");
     std::fs::write(&path, heavy).unwrap();
     let run = simulate(

@@ -162,7 +162,7 @@ fn run_path(start: &Plant, legs: &[f64], limits: &ApproachLimits) -> Option<Plan
 /// and an upper part bent on or back, split after every bay: the S-shapes, odd-order
 /// curves, which the paper (§VI) found to reach farther, and the two-level bends. The
 /// best pattern's five parameters are then searched around, and its lengths refined in all
-/// 3N of them (damped Gauss-Newton on the goals' misses, [`refine`]).
+/// 3N of them (damped Gauss-Newton on the goals' misses).
 pub fn plan(
     start: &Plant,
     goals: &[ApproachGoal],

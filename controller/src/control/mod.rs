@@ -346,7 +346,8 @@ impl Controller {
         self.watch(t, cmd)
     }
 
-    /// Stage 1: straight to the planned lengths at rated speed. False once there.
+    /// Stage 1: straight to the planned lengths at the commanded speed limit. False once
+    /// there.
     fn approach_step(&self, target: &[f64], cmd: &mut Command) -> bool {
         let (v, dt) = (self.speed_limit(), self.limits.period_s);
         let l = self.model.lengths();

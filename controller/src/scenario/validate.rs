@@ -98,15 +98,20 @@ impl Scenario {
     /// the final speeds slow down, never up.
     fn validate_final_docking(&self, f: &FinalDocking) -> Result<(), ScenarioError> {
         let (tol, ik) = (&self.tolerance, &self.ik);
-        positive("final_docking.capture_position_m", f.capture_position_m)?;
-        positive("final_docking.capture_angle_rad", f.capture_angle_rad)?;
-        positive("final_docking.position_m", f.position_m)?;
-        positive("final_docking.angle_rad", f.angle_rad)?;
-        positive("final_docking.max_speed_m_per_s", f.max_speed_m_per_s)?;
-        positive(
-            "final_docking.max_angular_speed_rad_per_s",
-            f.max_angular_speed_rad_per_s,
-        )?;
+        for (key, value) in [
+            ("final_docking.capture_position_m", f.capture_position_m),
+            ("final_docking.capture_angle_rad", f.capture_angle_rad),
+            ("final_docking.position_m", f.position_m),
+            ("final_docking.angle_rad", f.angle_rad),
+            ("final_docking.max_speed_m_per_s", f.max_speed_m_per_s),
+            (
+                "final_docking.max_angular_speed_rad_per_s",
+                f.max_angular_speed_rad_per_s,
+            ),
+            ("final_docking.model_gap_m", f.model_gap_m),
+        ] {
+            positive(key, value)?;
+        }
         at_most(
             "final_docking.position_m",
             f.position_m,
@@ -131,7 +136,6 @@ impl Scenario {
             "final_docking.capture_angle_rad",
             f.capture_angle_rad,
         )?;
-        positive("final_docking.model_gap_m", f.model_gap_m)?;
         if f.position_m + f.model_gap_m > tol.position_m {
             return Err(invalid(
                 "final_docking.model_gap_m",
