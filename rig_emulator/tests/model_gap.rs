@@ -147,7 +147,11 @@ fn replay(opts: Replay) -> Gaps {
     if let Some(m) = opts.speed_margin {
         rig.drive.speed_margin = m;
     }
-    let scenario = Scenario::load("docking", &rig).unwrap();
+    let scenario = Scenario::load(
+        &std::env::var("GAP_SCENARIO").unwrap_or_else(|_| "docking".into()),
+        &rig,
+    )
+    .unwrap();
     let port = scenario.docking_port.unwrap().port();
     let (n, period) = (rig.bays, rig.control.period_s);
     let joints = rig.actuator_count();

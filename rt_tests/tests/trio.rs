@@ -23,6 +23,8 @@ fn launch_docks_and_its_log_passes_the_checks() {
     // plan get twice the wall time per step, so a loaded host rarely cuts a step short.
     let run = launch("dock", "docking", &["--time-scale", "2"]);
     let stdout = &run.stdout;
+    // The summary in the test's output (--nocapture): its figures are the run's record.
+    eprintln!("{stdout}");
     assert!(
         run.code == Some(0),
         "vgt launch failed: exit {:?}\n{stdout}\n{}",
