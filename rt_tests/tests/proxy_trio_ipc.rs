@@ -501,24 +501,34 @@ fn ground_truth_matches_the_measured_lengths_at_the_launchers_time_scale() {
         "invalid ground truth samples"
     );
     assert!(truths.len() >= 20, "{} truth samples", truths.len());
-    // One sample per control period of emulated time, counted by header.step, each on
-    // the grid of periods (taken at the emulator's first motor update after it: late by
-    // the host's scheduling at most; 0.1 s emulated = 29 ms wall).
-    let mut latest_sample_s = 0.0f64;
+    // A sample at every release (a step's start) and, while none comes, one per control
+    // period of emulated time, counted by header.step: never more than 1.5 periods apart
+    // (plus the host's scheduling, 0.1 s emulated = 29 ms wall), and one period apart
+    // while the steps run.
+    let period = shipped_rig_period_s();
+    let mut widest_gap_s = 0.0f64;
     for w in truths.windows(2) {
         assert_eq!(w[1].header.step, w[0].header.step + 1);
         assert_eq!(w[1].node_count, 27);
-    }
-    for t in &truths {
-        let late = t.time_s - t.header.step as f64 * shipped_rig_period_s();
+        let gap = w[1].time_s - w[0].time_s;
         assert!(
-            (0.0..0.1).contains(&late),
-            "sample {} at {} s",
-            t.header.step,
-            t.time_s
+            gap > 0.0 && gap < 1.5 * period + 0.1,
+            "samples {} and {} {gap} s apart",
+            w[0].header.step,
+            w[1].header.step
         );
-        latest_sample_s = latest_sample_s.max(late);
+        widest_gap_s = widest_gap_s.max(gap);
     }
+    let mut running: Vec<f64> = truths
+        .windows(2)
+        .map(|w| w[1].time_s - w[0].time_s)
+        .collect();
+    running.sort_by(f64::total_cmp);
+    let median = running[running.len() / 2];
+    assert!(
+        (median / period - 1.0).abs() < 0.1,
+        "samples {median} s apart in the middle, the period is {period} s"
+    );
     // Emulated time runs `scale` times faster than the wall clock.
     let (first, last) = (truths.first().unwrap(), truths.last().unwrap());
     let rate = (last.time_s - first.time_s)
@@ -620,13 +630,13 @@ fn ground_truth_matches_the_measured_lengths_at_the_launchers_time_scale() {
     eprintln!(
         "time scale {scale}: {executed_steps} of {} approved steps executed; {} truth samples in {wall:.1} s wall; \
          worst truth-measured gap moving {:.2} pulses (beyond the motion between the stamps), at rest {:.2} pulses; \
-         momentum audit residual {residual:.1e} over {} intervals; truth samples at most {:.1} ms (emulated) after their grid point\n{summary}",
+         momentum audit residual {residual:.1e} over {} intervals; truth samples at most {:.1} ms (emulated) apart\n{summary}",
         moving.len() - 1,
         truths.len(),
         worst_moving / PULSE_M,
         worst_rest / PULSE_M,
         audit.intervals,
-        latest_sample_s * 1e3
+        widest_gap_s * 1e3
     );
     // The state is published ~64 ms into the 71 ms period: this process's verdict comes
     // in time unless the host stalls (a step that overruns holds the next one: at most two
