@@ -6,7 +6,8 @@
 //! drives' real motion as the emulator does. Turning the drives' effects on one at a time
 //! measures each share of the model-vs-truth gap: the integrator, the encoder's
 //! quantization, the drives' ramps and lag inside a step (sampling once per step), and the
-//! read-back's referral to the step's start.
+//! read-back's referral to the step's start. `GAP_SCENARIO=dual-docking` (say) replays another
+//! shipped scenario for its table (`--nocapture`); the shares' checks are the docking run's.
 
 use bus_protocol::registers::{AxisCommandBlock, Command, SPEED_SCALE};
 use controller::control::ahead::StepAhead;
