@@ -285,11 +285,20 @@ fn inject_reaches_the_emulator_for_every_fault_kind_and_is_refused_on_real_drive
     let s = real.status_json();
     assert_eq!(s["run"]["bus_kind"], "device", "{s}");
     assert_eq!(s["run"]["faults_injected"].as_u64(), Some(0), "{s}");
+    // No truth on real drives: the status has the estimate only, and the scenario's gap
+    // bound measured on the emulator.
+    let j = &s["run"]["judgement"];
+    assert!(j["truth"].is_null() && j["model_gap"].is_null(), "{s}");
+    assert_eq!(j["model_gap_bound_m"].as_f64(), Some(1e-4), "{s}");
     real.launcher.signal(libc::SIGINT).unwrap();
     let (code, out) = real.finish(Duration::from_secs(60));
     assert_eq!(code, Some(130), "{out}");
-    // No ground truth on real drives: the summary says so, and prints no NaN.
-    assert!(out.contains("no ground truth"), "{out}");
+    // No ground truth on real drives: the summary says so, states the bound, and prints
+    // no NaN.
+    assert!(
+        out.contains("final error, truth:    none (real drives); the model's gap to the truth measured on the rig emulator for this scenario: 0.100 mm"),
+        "{out}"
+    );
     assert!(!out.contains("NaN"), "{out}");
 }
 
@@ -368,21 +377,30 @@ fn a_dead_simulator_is_restarted_and_counted() {
     assert!(err.contains("restarted it"), "{err}");
     let (code, out) = run.finish(Duration::from_secs(240));
     assert!(out.contains("simulator restarts 1"), "{out}");
-    // Docked only if docked in truth too: a restarted simulator that cannot resume from the
-    // live state (its model starts the scenario again) says docked where the emulator's
-    // truth is far from the port, and the launcher must not call that a success.
+    // Docked only if docked in truth too (controller::judge): a restarted simulator that
+    // cannot resume from the live state (its model starts the scenario again) says docked
+    // where the emulator's truth is far from the port, and the launcher must not call that
+    // a success.
     let truth_mm: f64 = out
         .lines()
-        .find_map(|l| l.trim().strip_prefix("final error: position "))
-        .and_then(|r| r.split_whitespace().next()?.parse().ok())
+        .find_map(|l| l.trim().strip_prefix("final error, truth:"))
+        .and_then(|r| {
+            r.trim()
+                .strip_prefix("position ")?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()
+        })
         .expect("the final true error");
+    let tolerance_mm = 1.0;
     match code {
         Some(0) => assert!(
-            truth_mm <= 3.0,
+            truth_mm <= tolerance_mm && out.contains("scenario short-docking: docked"),
             "exit 0 at {truth_mm} mm from the port: {out}"
         ),
         Some(1) => assert!(
-            truth_mm > 3.0 || !out.contains("docked"),
+            truth_mm > tolerance_mm || !out.contains("scenario short-docking: docked"),
             "exit 1 yet docked in truth: {out}"
         ),
         other => panic!("exit {other:?}: {out}"),

@@ -6,7 +6,8 @@
 //! `len_K_J_m` and `rate_K_J_m_per_s` for every actuator, `node_P_J_{x,y,z}_m` for every node,
 //! `port_{x,y,z}_m`, `port_axis_{x,y,z}`, `pos_err_m`, `angle_err_rad`, `sigma_min`. Any
 //! other column is optional: the known ones (`sigma_min_fixed`, `manipulability`,
-//! `speed_scale`, `clearance_m`, `verdict`, `reasons`) are read when present, the rest kept as
+//! `speed_scale`, `clearance_m`, `verdict`, `reasons`, `true_pos_err_m`,
+//! `true_angle_err_rad`, `model_gap_m`) are read when present, the rest kept as
 //! text. Lines starting with `#` before the header are metadata (`# key: value`); blank lines
 //! are skipped.
 //!
@@ -181,6 +182,12 @@ pub struct RunLog {
     pub verdicts: Option<Vec<Option<Verdict>>>,
     /// The verdict's reasons of every row, as recorded, if recorded.
     pub reasons: Option<Vec<String>>,
+    /// The truth's docking errors of every row (`true_pos_err_m`, `true_angle_err_rad`: m,
+    /// rad; NaN where the row has no truth), if recorded.
+    pub truth_errors: Option<Vec<(f64, f64)>>,
+    /// The model-vs-truth gap of the docking plane of every row (`model_gap_m`, m; NaN:
+    /// none), if recorded.
+    pub model_gap_m: Option<Vec<f64>>,
 }
 
 /// What a cell must be.
@@ -313,6 +320,8 @@ impl RunLog {
         let scale_col = find("speed_scale");
         let verdict_col = find("verdict");
         let reasons_col = find("reasons");
+        let truth_cols = find("true_pos_err_m").zip(find("true_angle_err_rad"));
+        let gap_col = find("model_gap_m");
 
         let mut log = RunLog {
             metadata,
@@ -332,6 +341,8 @@ impl RunLog {
             speed_scale: scale_col.map(|_| Vec::new()),
             verdicts: verdict_col.map(|_| Vec::new()),
             reasons: reasons_col.map(|_| Vec::new()),
+            truth_errors: truth_cols.map(|_| Vec::new()),
+            model_gap_m: gap_col.map(|_| Vec::new()),
         };
         let mut cells: Vec<&str> = Vec::with_capacity(columns.len());
         let mut row = 0;
@@ -446,6 +457,12 @@ impl RunLog {
             }
             if let (Some(c), Some(v)) = (reasons_col, log.reasons.as_mut()) {
                 v.push(cells[c].trim().to_string());
+            }
+            if let (Some((p, a)), Some(v)) = (truth_cols, log.truth_errors.as_mut()) {
+                v.push((optional(p), optional(a)));
+            }
+            if let (Some(c), Some(v)) = (gap_col, log.model_gap_m.as_mut()) {
+                v.push(optional(c));
             }
         }
         if row == 0 {

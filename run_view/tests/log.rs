@@ -11,7 +11,8 @@ fn a_recorded_docking_run_reads_back_column_by_column() {
     let text = docking_log("docking", 1);
     let log = RunLog::parse(&text).expect("a real log parses");
     assert_eq!(log.bays, 4);
-    assert_eq!(log.columns.len(), 121);
+    // 121 of the model and the controller, 4 of the truth (the plant).
+    assert_eq!(log.columns.len(), 125);
     assert_eq!(log.rows(), text.lines().count() - 1);
     assert!(log.rows() > 100, "{} rows", log.rows());
     // The docking scenario starts every actuator at 0.51 m, at rest, at t = 0.
@@ -25,6 +26,13 @@ fn a_recorded_docking_run_reads_back_column_by_column() {
     assert!(*log.pos_err_m.last().unwrap() < 1e-3);
     assert!(log.sigma_min_fixed.is_some() && log.manipulability.is_some());
     assert!(log.verdicts.is_none() && log.metadata.is_empty());
+    // The truth's columns: the plant ends inside half the tolerance, the model within a
+    // fraction of a millimetre of it all along.
+    let truth = log.truth_errors.as_ref().expect("the truth's errors");
+    let (p, a) = *truth.last().unwrap();
+    assert!(p < 0.5e-3 && a < 0.05f64.to_radians(), "{p} m, {a} rad");
+    let gap = log.model_gap_m.as_ref().expect("the model gap");
+    assert!(gap.iter().all(|g| (0.0..1e-3).contains(g)), "{gap:?}");
 }
 
 #[test]

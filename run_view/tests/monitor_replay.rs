@@ -113,7 +113,14 @@ fn the_dashboard_shows_mode_step_errors_and_actuators_and_says_when_the_run_ends
     assert!(waiting.contains("waiting"), "{waiting}");
     assert!(waiting.contains("mode -"), "{waiting}");
     d.on_nodes(vec!["replay".into()], vec![]);
-    for row in 0..=300 {
+    // Into stage 2 (the contract's code 3), a few steps past its start.
+    let last = log
+        .stage
+        .iter()
+        .position(|&s| s == 3)
+        .expect("the docking run reaches stage 2")
+        + 10;
+    for row in 0..=last {
         let s = rebuild.row(row, 1_000_000 * row as u64).unwrap();
         d.on_state(&s.state);
         d.on_rates(&s.rates);
@@ -121,10 +128,11 @@ fn the_dashboard_shows_mode_step_errors_and_actuators_and_says_when_the_run_ends
         d.on_status(&s.status);
     }
     let live = screen(&d);
+    let step = format!("step {}", last + 1);
     for want in [
         "live: replay",
         "mode running",
-        "step 301",
+        &step,
         "stage docking",
         "b4a2",
         "σ_min task",
@@ -133,15 +141,18 @@ fn the_dashboard_shows_mode_step_errors_and_actuators_and_says_when_the_run_ends
     ] {
         assert!(live.contains(want), "{want:?} not on screen:\n{live}");
     }
-    let pos_mm = log.pos_err_m[300] * 1e3;
+    let pos_mm = log.pos_err_m[last] * 1e3;
     assert!(
         live.contains(&format!("position error {pos_mm:.3} mm")),
         "{live}"
     );
-    let l = log.lengths_m[300][11];
+    let l = log.lengths_m[last][11];
     assert!(live.contains(&format!("b4a2 {l:.4} m")), "{live}");
     d.on_nodes(vec![], vec![]);
     assert_eq!(d.run, RunState::Ended);
     let ended = screen(&d);
-    assert!(ended.contains("run ended at step 301"), "{ended}");
+    assert!(
+        ended.contains(&format!("run ended at step {}", last + 1)),
+        "{ended}"
+    );
 }

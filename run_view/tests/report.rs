@@ -137,6 +137,23 @@ fn the_report_of_a_docking_run_has_every_figure_and_a_page_linking_only_them() {
         assert!(html.contains(row), "summary lacks {row:?}");
     }
     assert!(r.summary.final_position_error_m < 1e-3);
+    // The offline log's truth (the plant) is read and summarised beside the estimate.
+    for row in [
+        "final error in the truth",
+        "largest model-vs-truth gap (docking plane)",
+    ] {
+        assert!(html.contains(row), "summary lacks {row:?}");
+    }
+    let (p, a) = r.summary.final_truth.expect("the plant's truth");
+    assert!(
+        p < 0.5e-3 && a < 0.05f64.to_radians(),
+        "true final error {p} m, {a} rad"
+    );
+    assert!(
+        r.summary.largest_model_gap_m.is_some_and(|g| g < 1e-3),
+        "{:?}",
+        r.summary.largest_model_gap_m
+    );
     assert!(
         r.summary.momentum_residual.is_some_and(|m| m < 1e-3),
         "{:?}",

@@ -226,6 +226,10 @@ pub struct Summary {
     pub momentum_residual: Option<f64>,
     /// Verdict counts (approved, scaled, held, emergency stop), if recorded.
     pub verdicts: Option<[usize; 4]>,
+    /// The truth's last known docking errors (m, rad), where the log has a truth.
+    pub final_truth: Option<(f64, f64)>,
+    /// The largest model-vs-truth gap of the docking plane, m, where the log has one.
+    pub largest_model_gap_m: Option<f64>,
 }
 
 fn min_finite(v: &[f64]) -> f64 {
@@ -245,6 +249,16 @@ impl Summary {
             final_angle_error_rad: log.angle_err_rad[last],
             tightest_stroke_margin_m: f64::INFINITY,
             smallest_sigma: min_finite(&log.sigma_min),
+            final_truth: log.truth_errors.as_ref().and_then(|t| {
+                t.iter()
+                    .rev()
+                    .find(|(p, a)| p.is_finite() && a.is_finite())
+                    .copied()
+            }),
+            largest_model_gap_m: log
+                .model_gap_m
+                .as_ref()
+                .and_then(|g| g.iter().copied().filter(|v| v.is_finite()).reduce(f64::max)),
             ..Summary::default()
         };
         for row in &log.lengths_m {
@@ -296,6 +310,18 @@ impl Summary {
             (
                 "final angle error".into(),
                 format!("{:.4} deg", s.final_angle_error_rad.to_degrees()),
+            ),
+            (
+                "final error in the truth".into(),
+                s.final_truth
+                    .map_or("no truth in this log".into(), |(p, a)| {
+                        format!("{:.3} mm, {:.4} deg", p * 1e3, a.to_degrees())
+                    }),
+            ),
+            (
+                "largest model-vs-truth gap (docking plane)".into(),
+                s.largest_model_gap_m
+                    .map_or("not recorded".into(), |g| format!("{:.4} mm", g * 1e3)),
             ),
             (
                 "tightest stroke margin (soft range)".into(),
