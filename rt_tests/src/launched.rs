@@ -121,6 +121,23 @@ impl Launched {
         (fastest, judged)
     }
 
+    /// `column`'s value at the last row with an estimate (`pos_err_m` finite): the rows of
+    /// the orderly stop after the scenario ended have none. Panics when that row is not
+    /// within the log's last few rows.
+    pub fn at_last_estimate(&self, column: &str) -> f64 {
+        let estimates = self.log.values("pos_err_m").unwrap();
+        let last = estimates
+            .iter()
+            .rposition(|e| e.is_finite())
+            .expect("rows with an estimate");
+        assert!(
+            last + 10 > estimates.len(),
+            "the estimate ended {} rows before the log",
+            estimates.len() - last
+        );
+        self.log.values(column).unwrap()[last]
+    }
+
     /// The largest `model_gap_m` of the log, m.
     pub fn largest_gap(&self) -> f64 {
         self.log

@@ -99,13 +99,15 @@ fn launch_docks_and_its_log_passes_the_checks() {
         "log {} m, summary {gap_mm} mm",
         run.largest_gap()
     );
-    // At the end, the drives at rest, estimate and truth are within a few micrometres.
-    let last = |c: &str| *log.values(c).unwrap().last().unwrap();
+    // At the end, the drives at rest, estimate and truth are within a few micrometres (at
+    // the last row with an estimate: the rows of the orderly stop after it have none).
+    let (estimate, truth) = (
+        run.at_last_estimate("pos_err_m"),
+        run.at_last_estimate("true_pos_err_m"),
+    );
     assert!(
-        (last("pos_err_m") - last("true_pos_err_m")).abs() < 0.02e-3,
-        "estimate {} m, truth {} m",
-        last("pos_err_m"),
-        last("true_pos_err_m")
+        (estimate - truth).abs() < 0.02e-3,
+        "estimate {estimate} m, truth {truth} m"
     );
 }
 

@@ -112,8 +112,14 @@ fn a_model_error_is_reported_as_not_docked() {
         truth.position_m > scenario.tolerance.position_m,
         "the heavier structure still ended {truth:?} from the port"
     );
-    // The log carries both: the estimate inside the final tolerance, the truth outside.
+    // The log carries both: the estimate inside the final tolerance (at its last row with
+    // an estimate), the truth outside (there, and at the end).
+    let estimate = run.at_last_estimate("pos_err_m");
+    assert!(
+        estimate <= scenario.final_docking.unwrap().position_m,
+        "{estimate}"
+    );
+    assert!(run.at_last_estimate("true_pos_err_m") > scenario.tolerance.position_m);
     let last = |c: &str| *run.log.values(c).unwrap().last().unwrap();
-    assert!(last("pos_err_m") <= scenario.final_docking.unwrap().position_m);
     assert!(last("true_pos_err_m") > scenario.tolerance.position_m);
 }
