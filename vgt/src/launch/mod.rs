@@ -513,8 +513,8 @@ impl Run<'_> {
                 return ending;
             }
             let step = self.watch.last_step.unwrap_or(0);
-            self.info.publish(step);
             self.info.judged(&self.watch.judge, None);
+            self.info.publish(step);
             self.progress.update(&self.watch);
             if self.watch.done() {
                 return Ending::Scenario;
