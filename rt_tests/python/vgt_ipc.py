@@ -325,8 +325,31 @@ class EmulatorFaults(ctypes.Structure):
         return "vgt::EmulatorFaults"
 
 
+class RunJudgement(ctypes.Structure):
+    """The run judged by the truth where there is one, part of RunInfo."""
+
+    _fields_ = [
+        ("known", u32),
+        ("_reserved", u32),
+        ("estimate_position_m", f64),
+        ("estimate_angle_rad", f64),
+        ("truth_position_m", f64),
+        ("truth_angle_rad", f64),
+        ("gap_position_m", f64),
+        ("gap_angle_rad", f64),
+        ("step_gap_m", f64),
+        ("fastest_true_m_per_s", f64),
+        ("gap_bound_m", f64),
+        ("outcome", u8 * 32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "vgt::RunJudgement"
+
+
 class RunInfo(ctypes.Structure):
-    """`{prefix}/run_info`, 952 bytes. Text fields: UTF-8, zero padded (`text()`)."""
+    """`{prefix}/run_info`, 1064 bytes. Text fields: UTF-8, zero padded (`text()`)."""
 
     SERVICE = "run_info"
     _fields_ = [
@@ -353,6 +376,7 @@ class RunInfo(ctypes.Structure):
         ("bus", u8 * 128),
         ("record", u8 * 256),
         ("software", u8 * 32),
+        ("judgement", RunJudgement),
     ]
 
     @staticmethod
@@ -422,7 +446,7 @@ PAYLOADS = [
     FaultRequest,
     SimulatorCheckpoint,
 ]
-STRUCTS = [Header, BusHealth, StepCounters, EmulatorFaults] + PAYLOADS
+STRUCTS = [Header, BusHealth, StepCounters, EmulatorFaults, RunJudgement] + PAYLOADS
 
 
 def _periodic(history_size, subscriber_max_buffer_size):

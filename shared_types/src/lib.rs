@@ -48,8 +48,8 @@ pub use header::Header;
 pub use names::{Prefix, PrefixError, ServiceId, DEFAULT_PREFIX, MAX_PREFIX_LEN, PREFIX_ENV};
 pub use payloads::{
     text_of, write_text, ActuatorState, BusHealth, Control, EmulatorFaults, FaultRequest,
-    GroundTruth, JointRates, Payload, RunInfo, SimulatorCheckpoint, StepCounters, SupervisorStatus,
-    Verdict, MAX_UNITS, TASK_DIM,
+    GroundTruth, JointRates, Payload, RunInfo, RunJudgement, SimulatorCheckpoint, StepCounters,
+    SupervisorStatus, Verdict, MAX_UNITS, TASK_DIM,
 };
 pub use qos::{Deadline, EventQos, PubSubQos, DEADLINE_PERIODS};
 

@@ -1029,4 +1029,6 @@ assert_layout!(SimulatorCheckpoint, size = 904, align = 8, {
 });
 
 mod run;
-pub use run::{text_of, write_text, EmulatorFaults, FaultRequest, RunInfo, MAX_UNITS};
+pub use run::{
+    text_of, write_text, EmulatorFaults, FaultRequest, RunInfo, RunJudgement, MAX_UNITS,
+};

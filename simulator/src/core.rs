@@ -1,13 +1,16 @@
 //! One step ahead: while the actuators execute step k, plan step k+1.
 //!
-//! The lengths at the start of step k+1 are predicted as the measured lengths of step k plus
-//! what the proxy says it executed in step k (its actuator state carries the released
-//! rates): never a verdict, which another process could have written and the proxy may not
-//! have run. The controller plans step k+1 from them. After every step [`SimulatorCore`]
-//! gives its checkpoint ([`SimulatorCore::checkpoint`]), from which a simulator started
-//! after this one died goes on ([`SimulatorCore::resume`]). Nothing here allocates after
-//! construction.
+//! The lengths at the start of step k+1 are predicted from the lengths read back during
+//! step k and what the proxy says it executed in step k (its actuator state carries the
+//! released rates: never a verdict, which another process could have written and the proxy
+//! may not have run), the read-back referred to the step's start ([`StepAhead`]); the
+//! controller plans step k+1 from them. The payload's `task_error` is the model's docking
+//! plane at the start of step k (the state it was planned from), so it can be compared with
+//! the truth of that instant. After every step [`SimulatorCore`] gives its checkpoint
+//! ([`SimulatorCore::checkpoint`]), from which a simulator started after this one died goes
+//! on ([`SimulatorCore::resume`]). Nothing here allocates after construction.
 
+use controller::control::ahead::{Ahead, StepAhead};
 use controller::control::resume::Snapshot;
 use controller::control::{ControlError, Controller, Outcome, Stage};
 use controller::rig::Rig;
@@ -34,6 +37,7 @@ pub struct SimulatorCore {
     scenario: Scenario,
     scenario_id: u64,
     controller: Option<Controller>,
+    ahead: StepAhead,
     last_step: Option<u64>,
     last_stage: ScenarioStage,
     outcome: Option<Outcome>,
@@ -47,6 +51,7 @@ impl SimulatorCore {
             scenario: scenario.clone(),
             scenario_id: scenario_id(scenario),
             controller: None,
+            ahead: StepAhead::new(rig),
             last_step: None,
             last_stage: ScenarioStage::Idle,
             outcome: None,
@@ -119,11 +124,18 @@ impl SimulatorCore {
         }
         self.last_step = Some(k);
         let period = self.rig.control.period_s;
-        let executing = state.executed_rates();
-        let mut predicted = [0.0; MAX_JOINTS];
-        for (p, (m, e)) in predicted.iter_mut().zip(measured.iter().zip(executing)) {
-            *p = m + e * period;
-        }
+        // What runs during step k is what the proxy says it released for it (its state
+        // carries the executed rates; none when it held), never a verdict another process
+        // could have written; the read-back is referred to the step's start ([`StepAhead`]).
+        let executing = (state.executed_verdict != 0).then(|| &state.executed_rates()[..n]);
+        let ahead = self
+            .ahead
+            .step(measured, executing)
+            .ok_or(SimulatorError::AxisCount {
+                expected: n,
+                got: measured.len(),
+            })?;
+        let predicted = ahead.next;
         let controller = match &mut self.controller {
             Some(c) => c,
             None => {
@@ -153,7 +165,7 @@ impl SimulatorCore {
         {
             *p = l + r * period;
         }
-        out.task_error = task_error(controller, &self.scenario);
+        out.task_error = task_error(controller, &self.scenario, &ahead);
         // Stage 1 has no Jacobian: report it as unconstrained rather than as infinite.
         let finite_or = |x: f64, v: f64| if x.is_finite() { x } else { v };
         out.sigma_min_task = finite_or(cmd.sigma_min, f64::MAX);
@@ -176,7 +188,7 @@ impl SimulatorCore {
         out.scenario_id = self.scenario_id;
         out.controller_steps = s.steps;
         out.singular_steps = u32::try_from(s.singular_steps).unwrap_or(u32::MAX);
-        out.outcome = s.finished.map_or(0, |o| run_outcome(o).raw());
+        out.outcome = s.finished.and_then(run_outcome).map_or(0, RunOutcome::raw);
         let q = s.attitude.quaternion();
         out.attitude = [q.w, q.i, q.j, q.k];
         out.centre_m = s.centre.into();
@@ -208,15 +220,19 @@ fn scenario_id(scenario: &Scenario) -> u64 {
         })
 }
 
-fn run_outcome(o: Outcome) -> RunOutcome {
-    match o {
+/// The controller's own ending as the checkpoint states it; `None` for
+/// [`Outcome::NotDocked`], which is the truth's judgement of a run (`controller::judge`),
+/// never how the controller ends.
+fn run_outcome(o: Outcome) -> Option<RunOutcome> {
+    Some(match o {
         Outcome::Docked => RunOutcome::Docked,
+        Outcome::NotDocked => return None,
         Outcome::PatternCompleted => RunOutcome::PatternCompleted,
         Outcome::Singular => RunOutcome::Singular,
         Outcome::Unreachable => RunOutcome::Unreachable,
         Outcome::Limit => RunOutcome::Limit,
         Outcome::Timeout => RunOutcome::Timeout,
-    }
+    })
 }
 
 fn outcome_of(o: RunOutcome) -> Outcome {
@@ -230,16 +246,20 @@ fn outcome_of(o: RunOutcome) -> Outcome {
     }
 }
 
-/// The docking plane's error in its port's frame: centroid offset (x, y, z) and the
-/// normal's angles (φ, θ) of Eq. 24; zero for scenarios without a docking port.
-fn task_error(controller: &Controller, scenario: &Scenario) -> [f64; 5] {
+/// The docking plane's error in its port's frame at the start of the running step (the
+/// model, a step ahead, taken back to it): centroid offset (x, y, z) and the normal's
+/// angles (φ, θ) of Eq. 24; zero for scenarios without a docking port.
+fn task_error(controller: &Controller, scenario: &Scenario, ahead: &Ahead) -> [f64; 5] {
     let Some(spec) = scenario.docking_port else {
         return [0.0; 5];
     };
     let port = spec.port();
-    let chain = controller.model().chain();
-    let n = chain.bays();
-    let offset = port.rotation.transpose() * (chain.plane_origin(n) - port.centre);
-    let (phi, theta) = port.normal_angles(&chain.outward_normal(n));
+    let model = controller.model();
+    let n = model.chain().bays();
+    let Some((centroid, normal)) = model.plane_near(n, &ahead.start[..ahead.joints]) else {
+        return [0.0; 5];
+    };
+    let offset = port.rotation.transpose() * (centroid - port.centre);
+    let (phi, theta) = port.normal_angles(&normal);
     [offset.x, offset.y, offset.z, phi, theta]
 }

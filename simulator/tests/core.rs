@@ -33,13 +33,20 @@ fn rates(core: &mut SimulatorCore, s: &ActuatorState) -> JointRates {
         .unwrap_or_else(|| panic!("step {} taken as a duplicate", s.header.step))
 }
 
+/// A length on the encoder grid near `l`, as the drives read back.
+fn on_grid(rig: &Rig, l: f64) -> f64 {
+    let (o, p) = (rig.actuator.min_length_m, rig.metres_per_pulse());
+    o + ((l - o) / p).round() * p
+}
+
 #[test]
 fn the_next_step_starts_where_what_the_proxy_executed_ends() {
     let rig = Rig::paper_default();
     let scenario = Scenario::load("dual-docking", &rig).unwrap(); // straight to stage 2
     let t = rig.control.period_s;
+    let pulse = rig.metres_per_pulse();
     let mut core = SimulatorCore::new(&rig, &scenario);
-    let l0 = vec![0.51; 12];
+    let l0 = vec![on_grid(&rig, 0.51); 12];
     let first = rates(&mut core, &state(0, &l0, None));
     assert_eq!((first.header.step, first.source_step), (1, 0));
     // Nothing ran in step 0: step 1 starts at the measured lengths.
@@ -47,25 +54,39 @@ fn the_next_step_starts_where_what_the_proxy_executed_ends() {
         let expect = l0[i] + first.rates_mps[i] * t;
         assert!((first.predicted_lengths_m[i] - expect).abs() < 1e-15);
     }
-    // Step 1 ran the rates planned for it: step 2 starts after them.
-    let l1: Vec<f64> = (0..12).map(|i| l0[i] + first.rates_mps[i] * t).collect();
+    // Step 1 runs the rates the proxy executed; its read-back comes a little into the step,
+    // the axes a pulse on their way (and the proxy's referral a little short of the start):
+    // step 1 started on the targets of step 0, step 2 starts on those of step 1, the
+    // commanded lengths on the encoder grid.
+    let l1: Vec<f64> = (0..12)
+        .map(|i| l0[i] + pulse * first.rates_mps[i].signum() * if i % 2 == 0 { 1.0 } else { -0.4 })
+        .collect();
     let second = rates(&mut core, &state(1, &l1, Some(&first.rates_mps[..12])));
     assert_eq!((second.header.step, second.source_step), (2, 1));
     for i in 0..12 {
-        let start_of_2 = l1[i] + first.rates_mps[i] * t;
+        let start_of_2 = on_grid(&rig, l0[i] + first.rates_mps[i] * t);
         let expect = start_of_2 + second.rates_mps[i] * t;
         assert!(
-            (second.predicted_lengths_m[i] - expect).abs() < 1e-15,
+            (second.predicted_lengths_m[i] - expect).abs() < 1e-12,
             "axis {i}"
         );
     }
+    // An axis read far from its targets (stopped, say) starts where it was read: the
+    // plain prediction, the read-back plus the step's rates.
+    let mut c = SimulatorCore::new(&rig, &scenario);
+    let out = rates(&mut c, &state(0, &l0, None));
+    let mut far = l0.clone();
+    far[3] += 0.002;
+    let next = rates(&mut c, &state(1, &far, Some(&out.rates_mps[..12])));
+    let expect = far[3] + out.rates_mps[3] * t + next.rates_mps[3] * t;
+    assert!((next.predicted_lengths_m[3] - expect).abs() < 1e-12);
     // A held step (nothing executed) runs nothing.
     let mut c = SimulatorCore::new(&rig, &scenario);
     rates(&mut c, &state(1, &l1, None));
     let out = rates(&mut c, &state(2, &l1, None));
     for i in 0..12 {
-        let expect = l1[i] + out.rates_mps[i] * t;
-        assert!((out.predicted_lengths_m[i] - expect).abs() < 1e-15);
+        let expect = on_grid(&rig, l1[i]) + out.rates_mps[i] * t;
+        assert!((out.predicted_lengths_m[i] - expect).abs() < 1e-12);
     }
 }
 

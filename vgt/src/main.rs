@@ -41,15 +41,24 @@ enum Command {
         rig: Option<PathBuf>,
     },
     /// Map how far the rig can dock: the docking scenario run offline against ports ever
-    /// farther to the side and more tilted.
+    /// farther to the side and more tilted; for a port it does not dock to, whether some
+    /// shape inside the stroke could hold the plane there (R) or none can (S).
     Reach {
         /// Rig description (TOML); default: the paper's 4-bay rig.
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
+        /// Run only these cells: offset in m and tilt in degrees, e.g. 0.30:35,0.10:5.
+        #[arg(long, value_name = "OFFSET:TILT,...", value_delimiter = ',', value_parser = parse_cell)]
+        cells: Option<Vec<(f64, f64)>>,
+        /// Put the map into this Markdown file's first ```text block (docs/reach.md).
+        #[arg(long, value_name = "FILE.md", conflicts_with = "cells")]
+        write: Option<PathBuf>,
     },
     /// Run a scenario offline (controller and simulated structure in one process) and print
-    /// its summary. Exit status 0: docked (or pattern completed); 1: the run stopped with a
-    /// reason (singular, unreachable, limit, timeout); 2: bad input.
+    /// its summary: the controller's estimate and the simulated truth. Exit status 0: docked
+    /// (the truth inside the tolerance) or pattern completed; 1: the run stopped with a
+    /// reason (singular, unreachable, limit, timeout) or did not dock in the truth; 2: bad
+    /// input.
     Simulate {
         /// Shipped scenario name (docking, docking-obstacle, dual-docking, self-motion,
         /// pseudokinematic) or a scenario file.
@@ -58,6 +67,11 @@ enum Command {
         /// Rig description (TOML); default: the paper's 4-bay rig.
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
+        /// Simulate the structure (the truth the run is judged by) from this rig file
+        /// instead of --rig, e.g. with other masses: shows what a model error does to the
+        /// docking. Same bays as --rig.
+        #[arg(long, value_name = "FILE")]
+        plant_rig: Option<PathBuf>,
         /// Write the run log (CSV, one row per control step) to this file.
         #[arg(long, value_name = "FILE.csv")]
         record: Option<PathBuf>,
@@ -84,6 +98,10 @@ enum Command {
         /// Rig description (TOML); default: the paper's 4-bay rig.
         #[arg(long, value_name = "FILE")]
         rig: Option<PathBuf>,
+        /// The rig emulator's structure (the truth the run is judged by) from this rig file
+        /// instead of --rig, e.g. with other masses: what a model error does to the docking.
+        #[arg(long, value_name = "FILE", conflicts_with = "bus")]
+        emulator_rig: Option<PathBuf>,
         /// Serial device of the real motor processor bus (e.g. /dev/ttyUSB0); without it the
         /// rig emulator is started on a pseudo-terminal.
         #[arg(long, value_name = "DEVICE")]
@@ -238,21 +256,46 @@ enum Command {
     },
 }
 
+/// One reach-map cell, `OFFSET_M:TILT_DEG`.
+fn parse_cell(text: &str) -> Result<(f64, f64), String> {
+    let (d, t) = text
+        .split_once(':')
+        .ok_or_else(|| format!("`{text}`: a cell is OFFSET_M:TILT_DEG, e.g. 0.30:35"))?;
+    let number = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x >= 0.0)
+            .ok_or_else(|| format!("`{text}`: `{s}` is not a number >= 0"))
+    };
+    Ok((number(d)?, number(t)?))
+}
+
 fn main() -> ExitCode {
     startup::init_logging();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model { rig } => model::run(rig.as_deref()),
-        Command::Reach { rig } => reach::run(rig.as_deref()),
+        Command::Reach { rig, cells, write } => {
+            reach::run(rig.as_deref(), cells.as_deref(), write.as_deref())
+        }
         Command::Simulate {
             scenario,
             rig,
+            plant_rig,
             record,
             every,
-        } => simulate::run(&scenario, rig.as_deref(), record.as_deref(), every as usize),
+        } => simulate::run(
+            &scenario,
+            rig.as_deref(),
+            plant_rig.as_deref(),
+            record.as_deref(),
+            every as usize,
+        ),
         Command::Launch {
             scenario,
             rig,
+            emulator_rig,
             bus,
             record,
             time_scale,
@@ -263,6 +306,7 @@ fn main() -> ExitCode {
         } => launch::run(&launch::LaunchArgs {
             scenario,
             rig,
+            emulator_rig,
             bus,
             record,
             time_scale,

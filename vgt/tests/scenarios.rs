@@ -137,8 +137,10 @@ fn scenario(name: &str) -> Scenario {
     Scenario::load(name, &Rig::paper_default()).unwrap()
 }
 
-/// Docked as the log itself shows it: the plane's centroid and outward normal from its
-/// nodes against the port.
+/// Docked as the log itself shows it, with margin: the plane's centroid and outward normal
+/// from its nodes (the plant's truth) against the port, inside half of `[tolerance]`
+/// (0.5 mm and 0.05 degree for the shipped scenarios), the margin the final docking
+/// treatment exists for.
 fn assert_docked(
     name: &str,
     nodes: &[Vector3<f64>],
@@ -155,11 +157,11 @@ fn assert_docked(
     let pos = (c - Vector3::from(port.centre_m)).norm();
     let ang = n.angle(&axis);
     assert!(
-        pos <= tol.position_m,
+        pos <= tol.position_m / 2.0,
         "{name}: plane {plane} {pos} m from its port"
     );
     assert!(
-        ang <= tol.angle_rad,
+        ang <= tol.angle_rad / 2.0,
         "{name}: plane {plane} {ang} rad off its port's axis"
     );
 }
@@ -329,7 +331,9 @@ fn pseudokinematic_docking_turns_the_free_endplane_as_prescribed() {
     let rot = s.free_endplane_rotation.unwrap();
     let axis = Vector3::from(rot.axis).normalize();
     let mut worst: f64 = 0.0;
-    let mut turned = 0.0;
+    // The turn about the axis so far, and its largest excursion (the sine's cycles cancel
+    // in the net turn, depending on when the run ends).
+    let (mut turned, mut widest) = (0.0f64, 0.0f64);
     for i in first_ik..nodes.len() - 2 {
         let h = times[i + 1] - times[i];
         let dr = frame(&nodes[i + 1], 0) * frame(&nodes[i], 0).transpose();
@@ -339,14 +343,15 @@ fn pseudokinematic_docking_turns_the_free_endplane_as_prescribed() {
             * (std::f64::consts::TAU * times[i] / rot.period_s).sin();
         worst = worst.max((w - want).norm());
         turned += w.dot(&axis) * h;
+        widest = widest.max(turned.abs());
     }
     assert!(
         worst < 0.1 * rot.amplitude_rad_per_s,
         "free endplane ω off by {worst} rad/s"
     );
     assert!(
-        turned.abs() > 1e-3,
-        "the free endplane barely turned: {turned} rad"
+        widest > 1e-3,
+        "the free endplane barely turned: at most {widest} rad"
     );
 }
 
@@ -391,4 +396,96 @@ fn bad_scenario_input_is_a_clear_error() {
     assert!(run.stderr.contains("ik.gain_per_s"), "{}", run.stderr);
     let run = simulate(&["--every", "0"], None);
     assert_eq!(run.status, 2, "{}", run.stderr);
+}
+
+#[test]
+fn a_model_error_is_reported_as_not_docked() {
+    // The structure (the plant, the truth) heavier at its hinges and motors than the
+    // controller's rig file says: the free endplane turns differently from the model, and
+    // the model's docking is not the truth's.
+    let heavy = test_support::rigs::heavier_structure(controller::rig::PAPER_RIG_TOML);
+    let path = temp_path("heavy").with_extension("toml");
+    std::fs::write(&path, heavy).unwrap();
+    let run = simulate(
+        &[
+            "--scenario",
+            "docking",
+            "--plant-rig",
+            path.to_str().unwrap(),
+        ],
+        Some("heavy"),
+    );
+    let _ = std::fs::remove_file(&path);
+    assert_eq!(run.status, 1, "{}\n{}", run.stdout, run.stderr);
+    assert!(
+        run.stdout.contains("scenario docking: not docked"),
+        "{}",
+        run.stdout
+    );
+    // The log says why: the estimate inside the final tolerance, the truth outside.
+    let log = run.log.unwrap();
+    let s = scenario("docking");
+    let last = |c: &str| *log.values(c).unwrap().last().unwrap();
+    assert!(last("pos_err_m") <= s.final_docking.unwrap().position_m);
+    assert!(
+        last("true_pos_err_m") > s.tolerance.position_m,
+        "{}",
+        last("true_pos_err_m")
+    );
+    // The same model against its own truth docks.
+    let own = simulate(&["--scenario", "docking"], None);
+    assert_eq!(own.status, 0, "{}", own.stdout);
+    assert!(own.stdout.contains("scenario docking: docked"));
+}
+
+#[test]
+fn reach_runs_named_cells_and_writes_the_map_into_a_document() {
+    let out = Command::new(env!("CARGO_BIN_EXE_vgt"))
+        .args(["reach", "--cells", "0.10:5,0.40:5"])
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("vgt runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    assert!(
+        lines[0].starts_with("cell 0.10 m 5°: ") && lines[0].contains(" s;"),
+        "{text}"
+    );
+    assert!(lines[1].starts_with("cell 0.40 m 5°: limit R"), "{text}");
+    let bad = Command::new(env!("CARGO_BIN_EXE_vgt"))
+        .args(["reach", "--cells", "0.10"])
+        .output()
+        .expect("vgt runs");
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("OFFSET_M:TILT_DEG"));
+    // --write replaces the document's text block and keeps the rest.
+    let doc = temp_path("reach").with_extension("md");
+    std::fs::write(
+        &doc,
+        "# Reach\n\nbefore\n\n```text\nold map\n```\n\nafter\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_vgt"))
+        .args(["reach", "--write", doc.to_str().unwrap()])
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("vgt runs");
+    let written = std::fs::read_to_string(&doc).unwrap();
+    let _ = std::fs::remove_file(&doc);
+    assert!(out.status.success());
+    assert!(
+        written.starts_with("# Reach\n\nbefore\n\n```text\ndocking from"),
+        "{written}"
+    );
+    assert!(written.contains("of 56 docked") && written.ends_with("```\n\nafter\n"));
+    assert!(!written.contains("old map"));
+    // The shipped document holds the map as vgt reach makes it.
+    let shipped = include_str!("../../docs/reach.md");
+    let map = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        shipped.contains(map.as_ref()),
+        "docs/reach.md is not `vgt reach`'s map:\n{map}"
+    );
 }
