@@ -29,8 +29,14 @@
 //! part 4 runs at normal priority, as launched.
 //!
 //! `cargo bench -p rt_tests --bench latency_suite -- [--label idle] [--out DIR]
-//! [--hops N] [--steps N] [--jitter-cycles N] [--rig-cycles N] [--skip-launch]`
-//! (build the workspace's release binaries first); `scripts/latency_suite.sh` runs it idle
+//! [--hops N] [--steps N] [--jitter-cycles N] [--rig-cycles N] [--skip-launch]
+//! [--only hop,decision,jitter,launch] [--spin-us N] [--rounds N] [--baseline DIR]`
+//! (build the workspace's release binaries first). The decision path runs the bare chain
+//! and the real peers in `--rounds` rounds (default 3), each variant once a round: this
+//! build, this build with `--spin-us N` (default 200; 0: not) and, with `--baseline DIR`,
+//! the `simulator` and `supervisor` binaries in DIR (an earlier build, before and after
+//! side by side); each split hop by hop from the payloads' stamps, with the CPU the two
+//! peers used (`/proc/PID/schedstat`); `scripts/latency_suite.sh` runs it idle
 //! and under stress-ng and installs what it needs. Writes `DIR/LABEL/summary.txt` and one
 //! SVG per figure.
 
@@ -263,6 +269,14 @@ struct Opts {
     jitter_cycles: u64,
     rig_cycles: u64,
     skip_launch: bool,
+    /// Parts to run (hop, decision, jitter, launch); empty: all.
+    only: Vec<String>,
+    /// The decision path also with the peers spinning this many µs (0: not).
+    spin_us: u64,
+    /// A directory with baseline simulator and supervisor binaries, run beside this build's.
+    baseline: Option<PathBuf>,
+    /// Rounds of the decision path's variants.
+    rounds: u64,
     /// Role arguments.
     prefix: String,
     domain: String,
@@ -282,6 +296,10 @@ fn opts() -> Result<Opts> {
         jitter_cycles: 500_000,
         rig_cycles: 300,
         skip_launch: false,
+        only: Vec::new(),
+        spin_us: 200,
+        baseline: None,
+        rounds: 3,
         prefix: String::new(),
         domain: String::new(),
         count: 0,
@@ -302,6 +320,10 @@ fn opts() -> Result<Opts> {
             "--jitter-cycles" => o.jitter_cycles = v()?.parse()?,
             "--rig-cycles" => o.rig_cycles = v()?.parse()?,
             "--skip-launch" => o.skip_launch = true,
+            "--only" => o.only = v()?.split(',').map(str::to_string).collect(),
+            "--spin-us" => o.spin_us = v()?.parse()?,
+            "--baseline" => o.baseline = Some(v()?.into()),
+            "--rounds" => o.rounds = v()?.parse()?,
             "--prefix" => o.prefix = v()?,
             "--domain" => o.domain = v()?,
             "--count" => o.count = v()?.parse()?,
@@ -446,9 +468,15 @@ impl<const N: usize> BareOut<N> {
 
     /// Sends `stamp_ns` and `step` in the first 16 bytes of an N-byte sample, and notifies.
     fn send(&self, step: u64, stamp_ns: u64) -> Result<()> {
+        self.send_words(&[step, stamp_ns])
+    }
+
+    /// Sends `words` (at most 4) at the start of an N-byte sample, and notifies.
+    fn send_words(&self, words: &[u64]) -> Result<()> {
         let mut payload = [0u8; N];
-        payload[..8].copy_from_slice(&step.to_ne_bytes());
-        payload[8..16].copy_from_slice(&stamp_ns.to_ne_bytes());
+        for (k, w) in words.iter().take(4).enumerate() {
+            payload[8 * k..8 * k + 8].copy_from_slice(&w.to_ne_bytes());
+        }
         self.publisher.send_copy(payload)?;
         self.notifier.notify()?;
         Ok(())
@@ -491,6 +519,11 @@ impl<const N: usize> BareIn<N> {
 
     /// Blocks on the event (at most `timeout`), then takes the newest sample: (step, stamp).
     fn wait(&self, timeout: Duration) -> Result<Option<(u64, u64)>> {
+        Ok(self.wait_words(timeout)?.map(|w| (w[0], w[1])))
+    }
+
+    /// Blocks on the event (at most `timeout`), then takes the newest sample's first 4 words.
+    fn wait_words(&self, timeout: Duration) -> Result<Option<[u64; 4]>> {
         if let Some(v) = self.take()? {
             return Ok(Some(v));
         }
@@ -498,12 +531,12 @@ impl<const N: usize> BareIn<N> {
         self.take()
     }
 
-    fn take(&self) -> Result<Option<(u64, u64)>> {
+    fn take(&self) -> Result<Option<[u64; 4]>> {
         let mut last = None;
         while let Some(s) = self.subscriber.receive()? {
             let p = s.payload();
             let word = |k: usize| u64::from_ne_bytes(p[8 * k..8 * k + 8].try_into().unwrap());
-            last = Some((word(0), word(1)));
+            last = Some([word(0), word(1), word(2), word(3)]);
         }
         Ok(last)
     }
@@ -710,7 +743,8 @@ fn hops(o: &Opts, r: &mut Report) -> Result<()> {
 // 2. The decision path
 
 /// A relay of the bare chain: b takes the state-sized sample and sends a rates-sized one,
-/// c takes that and sends a verdict-sized one back.
+/// c takes that and sends a verdict-sized one back. Each adds the instant it took its sample
+/// (words 2 and 3) for the hop-by-hop split.
 fn chain_relay(o: &Opts, which: &str) -> Result<()> {
     role_setup(o);
     let node = IpcNode::create(&config(o, Duration::from_millis(25))?, which)?;
@@ -721,8 +755,8 @@ fn chain_relay(o: &Opts, which: &str) -> Result<()> {
         let output = BareOut::<RATES_BYTES>::new(&node, &o.prefix, "chain2")?;
         println!("READY");
         while done < o.count && Instant::now() < end {
-            if let Some((step, stamp)) = input.wait(Duration::from_millis(100))? {
-                output.send(step, stamp)?;
+            if let Some(w) = input.wait_words(Duration::from_millis(100))? {
+                output.send_words(&[w[0], w[1], monotonic_ns()?])?;
                 done += 1;
             }
         }
@@ -731,10 +765,301 @@ fn chain_relay(o: &Opts, which: &str) -> Result<()> {
         let output = BareOut::<VERDICT_BYTES>::new(&node, &o.prefix, "chain3")?;
         println!("READY");
         while done < o.count && Instant::now() < end {
-            if let Some((step, stamp)) = input.wait(Duration::from_millis(100))? {
-                output.send(step, stamp)?;
+            if let Some(w) = input.wait_words(Duration::from_millis(100))? {
+                output.send_words(&[w[0], w[1], w[2], monotonic_ns()?])?;
                 done += 1;
             }
+        }
+    }
+    Ok(())
+}
+
+/// CPU time of process `pid` so far (`/proc/PID/schedstat`, ns).
+fn cpu_ns(pid: u32) -> Option<u64> {
+    std::fs::read_to_string(format!("/proc/{pid}/schedstat"))
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// One variant of the decision path, accumulated over the rounds: the path and its three
+/// hops, and the CPU its two middle processes used while measured.
+struct PathRun {
+    name: String,
+    path: Histogram<u64>,
+    /// State published -> taken by the simulator (b).
+    hop1: Histogram<u64>,
+    /// Taken by the simulator -> taken by the supervisor (c): the simulator's compute and
+    /// publish included.
+    hop2: Histogram<u64>,
+    /// Taken by the supervisor -> the verdict held by the proxy: its judging included.
+    hop3: Histogram<u64>,
+    /// CPU of the simulator (b) and the supervisor (c) over the measured steps, ns.
+    cpu: [u64; 2],
+    /// Wall time of the measured steps.
+    wall: Duration,
+    notes: Vec<String>,
+}
+
+impl PathRun {
+    fn new(name: &str) -> Self {
+        Self {
+            name: name.into(),
+            path: histogram(),
+            hop1: histogram(),
+            hop2: histogram(),
+            hop3: histogram(),
+            cpu: [0; 2],
+            wall: Duration::ZERO,
+            notes: Vec::new(),
+        }
+    }
+
+    fn hops(&mut self, sent_ns: u64, first_ns: u64, second_ns: u64, held_ns: u64) {
+        record(&mut self.hop1, first_ns.saturating_sub(sent_ns));
+        record(&mut self.hop2, second_ns.saturating_sub(first_ns));
+        record(&mut self.hop3, held_ns.saturating_sub(second_ns));
+    }
+
+    fn add_cpu(&mut self, before: [Option<u64>; 2], after: [Option<u64>; 2]) {
+        for k in 0..2 {
+            if let (Some(b), Some(a)) = (before[k], after[k]) {
+                self.cpu[k] += a.saturating_sub(b);
+            }
+        }
+    }
+
+    fn line(&self) -> String {
+        let q = |h: &Histogram<u64>, p: f64| us(h.value_at_quantile(p));
+        let steps = self.path.len().max(1) as f64;
+        let share = |ns: u64| 100.0 * ns as f64 / self.wall.as_nanos().max(1) as f64;
+        format!(
+            "{:<34} path p50 {:>6.1} p99 {:>6.1} | hops p50 {:>5.1} + {:>5.1} + {:>5.1} (p99 {:>5.1} + {:>5.1} + {:>5.1}) µs | CPU a step: simulator {:>6.1} µs ({:.2} % of a core), supervisor {:>6.1} µs ({:.2} %)",
+            self.name,
+            q(&self.path, 0.5),
+            q(&self.path, 0.99),
+            q(&self.hop1, 0.5),
+            q(&self.hop2, 0.5),
+            q(&self.hop3, 0.5),
+            q(&self.hop1, 0.99),
+            q(&self.hop2, 0.99),
+            q(&self.hop3, 0.99),
+            self.cpu[0] as f64 / 1e3 / steps,
+            share(self.cpu[0]),
+            self.cpu[1] as f64 / 1e3 / steps,
+            share(self.cpu[1]),
+        )
+    }
+}
+
+/// A variant of the real simulator and supervisor: their binaries and extra arguments.
+struct Peers {
+    name: String,
+    simulator: PathBuf,
+    supervisor: PathBuf,
+    extra: Vec<String>,
+}
+
+/// The bare chain for `steps` steps: this process (core 0) -> b (core 1) -> c (core 0) ->
+/// this process.
+fn chain_path(steps: u64, period: Duration, run: &mut PathRun) -> Result<()> {
+    let prefix = unique_prefix("lat-chain").to_string();
+    let domain = unique_domain();
+    let cfg = IpcConfig::from_args(Some(&prefix), Some(&domain), period)?;
+    let node = IpcNode::create(&cfg, "a")?;
+    let output = BareOut::<STATE_BYTES>::new(&node, &prefix, "chain1")?;
+    let input = BareIn::<VERDICT_BYTES>::new(&node, &prefix, "chain3")?;
+    let relays = role_args(&prefix, &domain, steps + WARM_UP);
+    let b = spawn_role("chain-b", ECHO_CORE, &relays)?;
+    let c = spawn_role("chain-c", MEASURE_CORE, &relays)?;
+    let pids = [b.pid().ok_or("no pid")?, c.pid().ok_or("no pid")?];
+    std::thread::sleep(Duration::from_millis(300));
+    let mut cpu_before = [None; 2];
+    let mut measured_from = Instant::now();
+    let t0 = Instant::now();
+    for k in 0..steps + WARM_UP {
+        if k == WARM_UP {
+            cpu_before = pids.map(cpu_ns);
+            measured_from = Instant::now();
+        }
+        let sent = Instant::now();
+        let sent_ns = monotonic_ns()?;
+        output.send(k, sent_ns)?;
+        let end = sent + Duration::from_secs(5);
+        let words = loop {
+            if let Some(w) = input.wait_words(Duration::from_millis(100))? {
+                if w[0] == k {
+                    break w;
+                }
+            }
+            if Instant::now() > end {
+                return Err(format!("the bare chain lost step {k}").into());
+            }
+        };
+        let held_ns = monotonic_ns()?;
+        if k >= WARM_UP {
+            record(&mut run.path, sent.elapsed().as_nanos() as u64);
+            run.hops(sent_ns, words[2], words[3], held_ns);
+        }
+        let next = t0 + period * u32::try_from(k + 1).unwrap_or(u32::MAX);
+        if let Some(left) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(left);
+        }
+    }
+    run.wall += measured_from.elapsed();
+    run.add_cpu(cpu_before, pids.map(cpu_ns));
+    drop((b, c));
+    Ok(())
+}
+
+/// The real simulator and supervisor of `peers` for `steps` steps, this process playing the
+/// actuator proxy.
+fn trio_path(
+    steps: u64,
+    period: Duration,
+    peers: &Peers,
+    r: &mut Report,
+    run: &mut PathRun,
+) -> Result<()> {
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("docking", &rig)?;
+    let n = rig.actuator_count();
+    let prefix = unique_prefix("lat-trio").to_string();
+    let domain = unique_domain();
+    let cfg = IpcConfig::from_args(Some(&prefix), Some(&domain), period)?;
+    let common = TrioOptions {
+        time_scale: DECISION_TIME_SCALE,
+        ..TrioOptions::default()
+    }
+    .common_args(&prefix, &domain);
+    let mut supervisor = ChildGuard::spawn(
+        "supervisor",
+        Command::new(&peers.supervisor)
+            .args(&common)
+            .args(&peers.extra),
+    )?;
+    let mut simulator = ChildGuard::spawn(
+        "simulator",
+        Command::new(&peers.simulator)
+            .args(&common)
+            .args(["--scenario", "docking"])
+            .args(&peers.extra),
+    )?;
+    let mut rt = Vec::new();
+    for (child, core) in [(&supervisor, MEASURE_CORE), (&simulator, ECHO_CORE)] {
+        let pid = child.pid().ok_or("child without a pid")? as i32;
+        pin(pid, core);
+        rt.push(match fifo(pid) {
+            Ok(()) => format!("{} SCHED_FIFO 50", child.name()),
+            Err(e) => format!("{} SCHED_FIFO refused ({e})", child.name()),
+        });
+    }
+    let pids = [
+        simulator.pid().ok_or("no pid")?,
+        supervisor.pid().ok_or("no pid")?,
+    ];
+    if run.notes.is_empty() {
+        r.say(format!(
+            "  {}: {} (they do not mlockall){}",
+            peers.name,
+            rt.join(", "),
+            if peers.extra.is_empty() {
+                String::new()
+            } else {
+                format!(", both with {}", peers.extra.join(" "))
+            }
+        ));
+    }
+    let node = IpcNode::create(&cfg, "actuator_proxy")?;
+    let mut states = node.publisher::<ActuatorState>()?;
+    let verdicts = node.subscriber::<Verdict>()?;
+    // The simulator's rates, for the hop-by-hop split: a subscriber without a listener
+    // (the launcher's recorder has one, as the supervisor does).
+    let rates = node
+        .pubsub::<shared_types::JointRates>()?
+        .subscriber_builder()
+        .create()?;
+    let mut control = node.publisher::<Control>()?;
+    let waitset = node.waitset()?;
+    let _guard = verdicts.attach_to(&waitset)?;
+    // Both peers open their ports: wait until the supervisor answers.
+    std::thread::sleep(Duration::from_secs(1));
+    let mut lengths = vec![scenario.start_length_m; n];
+    let mut executing = [0.0; shared_types::MAX_AXES];
+    let mut cpu_before = [None; 2];
+    let mut measured_from = Instant::now();
+    let t0 = Instant::now();
+    for k in 0..steps + WARM_UP {
+        if k == WARM_UP {
+            cpu_before = pids.map(cpu_ns);
+            measured_from = Instant::now();
+        }
+        let sent_ns = monotonic_ns()?;
+        let mut state = ActuatorState::new(k, sent_ns, n as u32);
+        state.lengths_m[..n].copy_from_slice(&lengths);
+        state.counters.steps = k + 1;
+        state.counters.executed = k + 1;
+        let sent = Instant::now();
+        states.publish(&state)?;
+        let mut got = None;
+        while got.is_none() && sent.elapsed() < Duration::from_secs(2) {
+            waitset.wait_and_process_once_with_timeout(
+                |_| CallbackProgression::Stop,
+                Duration::from_millis(100),
+            )?;
+            let _ = verdicts.take_events();
+            while let Ok(Some(v)) = verdicts.receive() {
+                if v.header.step == k + 1 {
+                    got = Some(*v.payload());
+                }
+            }
+        }
+        let elapsed = sent.elapsed();
+        let held_ns = monotonic_ns()?;
+        let v = got.ok_or_else(|| format!("no verdict for step {}", k + 1))?;
+        let mut planned_ns = None;
+        while let Some(s) = rates.receive()? {
+            if s.payload().header.step == k + 1 {
+                planned_ns = Some(s.payload().header.stamp_ns);
+            }
+        }
+        if k >= WARM_UP {
+            record(&mut run.path, elapsed.as_nanos() as u64);
+            if let Some(p) = planned_ns {
+                run.hops(sent_ns, p, v.header.stamp_ns, held_ns);
+            }
+        }
+        for (l, rate) in lengths.iter_mut().zip(&executing) {
+            *l += rate * rig.control.period_s;
+        }
+        executing = [0.0; shared_types::MAX_AXES];
+        if matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)) {
+            executing[..n].copy_from_slice(&v.rates()[..n]);
+        }
+        let next = t0 + period * u32::try_from(k + 1).unwrap_or(u32::MAX);
+        if let Some(left) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(left);
+        }
+    }
+    run.wall += measured_from.elapsed();
+    run.add_cpu(cpu_before, pids.map(cpu_ns));
+    let _ = control.publish(&Control::new(
+        steps,
+        monotonic_ns()?,
+        ControlCommand::Shutdown,
+        std::process::id(),
+    ));
+    for child in [&mut simulator, &mut supervisor] {
+        let _ = child.wait_timeout(Duration::from_secs(10));
+        if let Some(line) = child
+            .stderr()
+            .lines()
+            .find(|l| l.contains(" stopped") && l.contains("spin"))
+        {
+            let spin = line.split("spin=").nth(1).unwrap_or(line);
+            run.notes.push(format!("{}: {}", child.name(), spin.trim()));
         }
     }
     Ok(())
@@ -787,138 +1112,54 @@ fn decision(o: &Opts, r: &mut Report) -> Result<()> {
         });
     }
 
-    // The bare chain: this process (core 0) -> b (core 1) -> c (core 0) -> this process.
-    let prefix = unique_prefix("lat-chain").to_string();
-    let domain = unique_domain();
-    let cfg = IpcConfig::from_args(Some(&prefix), Some(&domain), period)?;
-    let node = IpcNode::create(&cfg, "a")?;
-    let output = BareOut::<STATE_BYTES>::new(&node, &prefix, "chain1")?;
-    let input = BareIn::<VERDICT_BYTES>::new(&node, &prefix, "chain3")?;
-    let relays = role_args(&prefix, &domain, steps + WARM_UP);
-    let b = spawn_role("chain-b", ECHO_CORE, &relays)?;
-    let c = spawn_role("chain-c", MEASURE_CORE, &relays)?;
-    std::thread::sleep(Duration::from_millis(300));
-    let mut chain_h = histogram();
-    let t0 = Instant::now();
-    for k in 0..steps + WARM_UP {
-        let sent = Instant::now();
-        output.send(k, monotonic_ns()?)?;
-        let end = sent + Duration::from_secs(5);
-        loop {
-            if let Some((step, _)) = input.wait(Duration::from_millis(100))? {
-                if step == k {
-                    break;
-                }
-            }
-            if Instant::now() > end {
-                return Err(format!("the bare chain lost step {k}").into());
-            }
-        }
-        if k >= WARM_UP {
-            record(&mut chain_h, sent.elapsed().as_nanos() as u64);
-        }
-        let next = t0 + period * u32::try_from(k + 1).unwrap_or(u32::MAX);
-        if let Some(left) = next.checked_duration_since(Instant::now()) {
-            std::thread::sleep(left);
-        }
-    }
-    drop((b, c));
-
-    // The real simulator and supervisor.
-    let prefix = unique_prefix("lat-trio").to_string();
-    let domain = unique_domain();
-    let cfg = IpcConfig::from_args(Some(&prefix), Some(&domain), period)?;
-    let common = TrioOptions {
-        time_scale: DECISION_TIME_SCALE,
-        ..TrioOptions::default()
-    }
-    .common_args(&prefix, &domain);
-    let supervisor = ChildGuard::spawn(
-        "supervisor",
-        Command::new(binary("supervisor")).args(&common),
-    )?;
-    let simulator = ChildGuard::spawn(
-        "simulator",
-        Command::new(binary("simulator"))
-            .args(&common)
-            .args(["--scenario", "docking"]),
-    )?;
-    let mut rt = Vec::new();
-    for (child, core) in [(&supervisor, MEASURE_CORE), (&simulator, ECHO_CORE)] {
-        let pid = child.pid().ok_or("child without a pid")? as i32;
-        pin(pid, core);
-        rt.push(match fifo(pid) {
-            Ok(()) => format!("{} SCHED_FIFO 50", child.name()),
-            Err(e) => format!("{} SCHED_FIFO refused ({e})", child.name()),
+    // The variants of the real peers, run in rounds (each round every variant once, in
+    // turn) so that a change of the host's load hits them alike.
+    let mut variants = Vec::new();
+    if let Some(dir) = &o.baseline {
+        variants.push(Peers {
+            name: format!("baseline build ({})", dir.display()),
+            simulator: dir.join("simulator"),
+            supervisor: dir.join("supervisor"),
+            extra: Vec::new(),
         });
     }
-    r.say(format!(
-        "  decision path processes: {} (they do not mlockall)",
-        rt.join(", ")
-    ));
-    let node = IpcNode::create(&cfg, "actuator_proxy")?;
-    let mut states = node.publisher::<ActuatorState>()?;
-    let verdicts = node.subscriber::<Verdict>()?;
-    let mut control = node.publisher::<Control>()?;
-    let waitset = node.waitset()?;
-    let _guard = verdicts.attach_to(&waitset)?;
-    // Both peers open their ports: wait until the supervisor answers.
-    std::thread::sleep(Duration::from_secs(1));
-    let mut path_h = histogram();
-    let mut lengths = vec![scenario.start_length_m; n];
-    let mut executing = [0.0; shared_types::MAX_AXES];
-    let t0 = Instant::now();
-    for k in 0..steps + WARM_UP {
-        let mut state = ActuatorState::new(k, monotonic_ns()?, n as u32);
-        state.lengths_m[..n].copy_from_slice(&lengths);
-        state.counters.steps = k + 1;
-        state.counters.executed = k + 1;
-        let sent = Instant::now();
-        states.publish(&state)?;
-        let mut got = None;
-        while got.is_none() && sent.elapsed() < Duration::from_secs(2) {
-            waitset.wait_and_process_once_with_timeout(
-                |_| CallbackProgression::Stop,
-                Duration::from_millis(100),
-            )?;
-            let _ = verdicts.take_events();
-            while let Ok(Some(v)) = verdicts.receive() {
-                if v.header.step == k + 1 {
-                    got = Some(*v.payload());
-                }
-            }
-        }
-        let v = got.ok_or_else(|| format!("no verdict for step {}", k + 1))?;
-        if k >= WARM_UP {
-            record(&mut path_h, sent.elapsed().as_nanos() as u64);
-        }
-        for (l, rate) in lengths.iter_mut().zip(&executing) {
-            *l += rate * rig.control.period_s;
-        }
-        executing = [0.0; shared_types::MAX_AXES];
-        if matches!(v.kind(), Ok(VerdictKind::Approved | VerdictKind::Scaled)) {
-            executing[..n].copy_from_slice(&v.rates()[..n]);
-        }
-        let next = t0 + period * u32::try_from(k + 1).unwrap_or(u32::MAX);
-        if let Some(left) = next.checked_duration_since(Instant::now()) {
-            std::thread::sleep(left);
+    variants.push(Peers {
+        name: "this build".into(),
+        simulator: binary("simulator"),
+        supervisor: binary("supervisor"),
+        extra: Vec::new(),
+    });
+    if o.spin_us > 0 {
+        variants.push(Peers {
+            name: format!("this build, --spin-us {}", o.spin_us),
+            simulator: binary("simulator"),
+            supervisor: binary("supervisor"),
+            extra: vec!["--spin-us".into(), o.spin_us.to_string()],
+        });
+    }
+    let rounds = o.rounds.max(1);
+    let per_round = steps.div_ceil(rounds);
+    let mut chain = PathRun::new("bare 3-process chain (floor)");
+    let mut runs: Vec<PathRun> = variants
+        .iter()
+        .map(|p| {
+            PathRun::new(&if p.extra.is_empty() && o.baseline.is_none() {
+                "decision path".to_string()
+            } else {
+                format!("decision path, {}", p.name)
+            })
+        })
+        .collect();
+    for _ in 0..rounds {
+        chain_path(per_round, period, &mut chain)?;
+        for (peers, run) in variants.iter().zip(runs.iter_mut()) {
+            trio_path(per_round, period, peers, r, run)?;
         }
     }
-    let _ = control.publish(&Control::new(
-        steps,
-        monotonic_ns()?,
-        ControlCommand::Shutdown,
-        std::process::id(),
-    ));
-    drop((simulator, supervisor));
 
-    let path = Series::new(
-        "decision path: state -> simulator -> supervisor -> verdict",
-        path_h,
-    );
-    let chain = Series::new(
+    let chain_s = Series::new(
         "bare 3-process iceoryx2 chain, same pinning (floor)",
-        chain_h,
+        chain.path.clone(),
     );
     let sim = Series::new(
         "simulator compute in process (SimulatorCore::on_state)",
@@ -928,32 +1169,62 @@ fn decision(o: &Opts, r: &mut Report) -> Result<()> {
         "supervisor compute in process (on_state + on_command)",
         sup_h,
     );
+    let paths: Vec<Series> = runs
+        .iter()
+        .map(|p| {
+            Series::new(
+                format!("{}: state -> simulator -> supervisor -> verdict", p.name),
+                p.path.clone(),
+            )
+        })
+        .collect();
+    let mut all: Vec<&Series> = paths.iter().collect();
+    all.extend([&chain_s, &sim, &supc]);
     r.group(
         &format!(
-            "decision path, {steps} steps of the docking scenario, period {:.0} ms",
+            "decision path, {steps} steps of the docking scenario ({rounds} rounds), period {:.0} ms",
             period.as_secs_f64() * 1e3
         ),
         "decision_path",
-        &[&path, &chain, &sim, &supc],
+        &all,
     );
-    let floor_median = (chain.q(0.5) + sim.q(0.5) + supc.q(0.5)) as f64;
+    r.say("  hop by hop (1: state published -> taken by the simulator or b; 2: -> taken by the supervisor or c, the simulator's compute included; 3: -> the verdict held, the supervisor's judging included), and the CPU of the middle two while measured:");
+    for run in std::iter::once(&chain).chain(&runs) {
+        r.say(format!("  {}", run.line()));
+        for note in &run.notes {
+            r.say(format!("      {note}"));
+        }
+    }
+    let floor_median = (chain_s.q(0.5) + sim.q(0.5) + supc.q(0.5)) as f64;
     r.say(format!(
         "  floor median = chain {:.1} + simulator {:.1} + supervisor {:.1} = {:.1} µs",
-        us(chain.q(0.5)),
+        us(chain_s.q(0.5)),
         us(sim.q(0.5)),
         us(supc.q(0.5)),
         floor_median / 1e3
     ));
-    r.ratio(
-        "decision median / (chain + compute) median",
-        path.q(0.5) as f64 / floor_median,
-        1.2,
-    );
-    r.ratio(
-        "decision p99 / chain p99",
-        path.q(0.99) as f64 / chain.q(0.99) as f64,
-        1.5,
-    );
+    for (peers, path) in variants.iter().zip(&paths) {
+        if !peers.extra.is_empty() {
+            let median = us(path.q(0.5));
+            let verdict = if median < 40.0 { "met" } else { "NOT met" };
+            r.say(format!(
+                "  goal decision median with {}: {median:.1} µs (goal < 40 µs): {verdict}",
+                peers.extra.join(" ")
+            ));
+            continue;
+        }
+        r.say(format!("  {}:", peers.name));
+        r.ratio(
+            "decision median / (chain + compute) median",
+            path.q(0.5) as f64 / floor_median,
+            1.2,
+        );
+        r.ratio(
+            "decision p99 / chain p99",
+            path.q(0.99) as f64 / chain_s.q(0.99) as f64,
+            1.5,
+        );
+    }
     Ok(())
 }
 
@@ -1212,21 +1483,28 @@ fn suite(o: &Opts) -> Result<()> {
         o.label, cores
     ));
     let started = Instant::now();
-    hops(o, &mut r)?;
-    decision(o, &mut r)?;
-    jitter(
-        &mut r,
-        Duration::from_millis(1),
-        o.jitter_cycles,
-        "jitter_1ms",
-    )?;
-    jitter(
-        &mut r,
-        startup_period(&Rig::paper_default())?,
-        o.rig_cycles,
-        "jitter_rig_period",
-    )?;
-    if !o.skip_launch {
+    let part = |name: &str| o.only.is_empty() || o.only.iter().any(|p| p == name);
+    if part("hop") {
+        hops(o, &mut r)?;
+    }
+    if part("decision") {
+        decision(o, &mut r)?;
+    }
+    if part("jitter") {
+        jitter(
+            &mut r,
+            Duration::from_millis(1),
+            o.jitter_cycles,
+            "jitter_1ms",
+        )?;
+        jitter(
+            &mut r,
+            startup_period(&Rig::paper_default())?,
+            o.rig_cycles,
+            "jitter_rig_period",
+        )?;
+    }
+    if part("launch") && !o.skip_launch {
         launched(&mut r)?;
     }
     r.say(format!(

@@ -8,6 +8,7 @@ use shared_types::transport::iceoryx2::prelude::CallbackProgression;
 use shared_types::transport::monotonic_ns;
 use shared_types::{ActuatorState, Control, ControlCommand, JointRates, ScenarioStage, Verdict};
 use simulator::SimulatorCore;
+use startup::spin::Wake;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -27,6 +28,8 @@ struct Args {
     rig: Option<PathBuf>,
     #[command(flatten)]
     run: startup::RunArgs,
+    #[command(flatten)]
+    spin: startup::spin::SpinArgs,
 }
 
 fn main() -> ExitCode {
@@ -46,6 +49,7 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let scenario = Scenario::load(&args.scenario, &rig)?;
     let wall_period = args.run.wall_period(rig.control.period_s)?;
     let config = args.run.id.ipc_config(wall_period)?;
+    let spinner = args.spin.spinner(wall_period)?;
     let node = startup::open_node(&config, "simulator")?;
     let states = node.subscriber::<ActuatorState>()?;
     let verdicts = node.subscriber::<Verdict>()?;
@@ -61,24 +65,29 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let mut missed = 0u64;
     let mut failure: Option<String> = None;
     let mut announced = false;
-    waitset.wait_and_process(|id| {
-        if id.has_event_from(&control_guard) {
-            let _ = control.take_events();
-            while let Ok(Some(c)) = control.receive() {
-                if matches!(c.payload().command(), Ok(ControlCommand::Shutdown)) {
-                    tracing::info!("shutdown requested");
-                    return CallbackProgression::Stop;
+    let started = std::time::Instant::now();
+    let ready = || states.subscriber().has_samples().unwrap_or(false);
+    startup::spin::run(&waitset, &spinner, ready, |wake| {
+        // Wake::Spun: a state was seen while spinning; its event comes with a later wake-up.
+        if let Wake::Event(id) = wake {
+            if id.has_event_from(&control_guard) {
+                let _ = control.take_events();
+                while let Ok(Some(c)) = control.receive() {
+                    if matches!(c.payload().command(), Ok(ControlCommand::Shutdown)) {
+                        tracing::info!("shutdown requested");
+                        return CallbackProgression::Stop;
+                    }
                 }
             }
+            if id.has_missed_deadline(&state_guard) {
+                missed += 1;
+                tracing::warn!(missed, "no actuator state within two periods");
+            }
+            if !id.has_event_from(&state_guard) {
+                return CallbackProgression::Continue;
+            }
+            let _ = states.take_events();
         }
-        if id.has_missed_deadline(&state_guard) {
-            missed += 1;
-            tracing::warn!(missed, "no actuator state within two periods");
-        }
-        if !id.has_event_from(&state_guard) {
-            return CallbackProgression::Continue;
-        }
-        let _ = states.take_events();
         match verdicts.receive_latest() {
             Ok(Some(v)) => last_verdict = Some(v),
             Ok(None) => {}
@@ -86,7 +95,10 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
         }
         loop {
             let state = match states.receive() {
-                Ok(Some(s)) => *s.payload(),
+                Ok(Some(s)) => {
+                    spinner.arrived(std::time::Instant::now());
+                    *s.payload()
+                }
                 Ok(None) => break,
                 Err(e) => {
                     tracing::warn!("actuator state rejected: {e}");
@@ -123,7 +135,11 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     if let Some(f) = failure {
         return Err(f.into());
     }
-    tracing::info!(missed_deadlines = missed, "simulator stopped");
+    tracing::info!(
+        missed_deadlines = missed,
+        spin = %startup::spin::report(&spinner, started.elapsed()),
+        "simulator stopped"
+    );
     Ok(match core.outcome() {
         Some(o) if !o.is_success() => ExitCode::from(1),
         _ => ExitCode::SUCCESS,

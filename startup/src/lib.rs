@@ -26,8 +26,11 @@
 //! - [`open_node`]: the process's iceoryx2 node, after the stale resources of dead processes
 //!   of the same run were removed;
 //! - [`stdout_line`]: a line on standard output that never panics, also when whoever read it
-//!   (a launcher) is gone.
+//!   (a launcher) is gone;
+//! - [`spin`]: the spin option (`--spin-us`) of the simulator and the supervisor.
 #![deny(missing_docs)]
+
+pub mod spin;
 
 use shared_types::transport::iceoryx2::prelude::{set_log_level, LogLevel};
 use shared_types::transport::{CleanupScope, IpcConfig, IpcNode, TransportError};

@@ -7,6 +7,7 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Instant;
 
 use clap::Parser;
 use controller::rig::Rig;
@@ -22,6 +23,7 @@ use shared_types::transport::{
 use shared_types::{
     ActuatorState, Control, JointRates, Reasons, SupervisorStatus, Verdict, VerdictKind,
 };
+use startup::spin::{Spinner, Wake};
 use tracing::{debug, error, info, warn};
 
 /// The VGT rig's safety supervisor: nothing reaches the bus that it has not approved.
@@ -56,6 +58,8 @@ struct Cli {
     rig: Option<PathBuf>,
     #[command(flatten)]
     run: startup::RunArgs,
+    #[command(flatten)]
+    spin: startup::spin::SpinArgs,
 }
 
 /// Why the loop stopped with an error.
@@ -86,7 +90,14 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match run(&rig, &config) {
+    let spinner = match cli.spin.spinner(config.period()) {
+        Ok(s) => s,
+        Err(e) => {
+            error!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&rig, &config, &spinner) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             error!("{e}");
@@ -159,26 +170,19 @@ impl Outputs {
         Ok(())
     }
 
-    /// Publishes the status when it changed (or `force`: once per period).
+    /// Publishes the status when its mode or latched faults changed (what an operator's
+    /// reset or emergency stop waits for), or `force`: once per period, with the counters.
+    /// Not after every verdict: the proxy, waiting for the verdict, may share the core.
     fn publish_status(&mut self, sup: &Supervisor, force: bool) -> Result<(), TransportError> {
-        let now = monotonic_ns()?;
-        let status = sup.status(now);
-        let changed = match &self.last_status {
-            Some(last) => {
-                let mut same = *last;
-                same.header = status.header;
-                same != status
-            }
-            None => true,
-        };
+        let changed = self
+            .last_status
+            .is_none_or(|s| s.mode != sup.mode().raw() || s.latched_faults != sup.latched().bits());
         if !(changed || force) {
             return Ok(());
         }
-        if changed {
-            let last_mode = self.last_status.map(|s| s.mode);
-            if last_mode != Some(status.mode) {
-                info!(mode = %sup.mode(), latched = %sup.latched(), "mode");
-            }
+        let status = sup.status(monotonic_ns()?);
+        if self.last_status.map(|s| s.mode) != Some(status.mode) {
+            info!(mode = %sup.mode(), latched = %sup.latched(), "mode");
         }
         self.status.publish(&status)?;
         self.last_status = Some(status);
@@ -206,16 +210,24 @@ struct Inputs<'w, 'a> {
     command_guard: WaitSetGuard<'w, 'a, Ipc>,
     control_guard: WaitSetGuard<'w, 'a, Ipc>,
     tick: WaitSetGuard<'w, 'static, Ipc>,
+    /// The spin option: the commands are the input it spins for.
+    spinner: &'a Spinner,
 }
 
 impl Inputs<'_, '_> {
-    /// Handles one WaitSet attachment; true: stop (shutdown requested).
+    /// Handles one WaitSet attachment, or an input seen while spinning (`None`: its event
+    /// is taken by a later wake-up); true: stop (shutdown requested).
     fn on_wake(
         &self,
-        id: &WaitSetAttachmentId<Ipc>,
+        id: Option<&WaitSetAttachmentId<Ipc>>,
         sup: &mut Supervisor,
         out: &mut Outputs,
     ) -> Result<bool, TransportError> {
+        let Some(id) = id else {
+            self.drain_states(sup, out)?;
+            self.drain_commands(sup, out)?;
+            return Ok(false);
+        };
         // Take the events of the listener that woke the WaitSet (only that one: the WaitSet
         // resets a deadline when its listener wakes it).
         if id.has_event_from(&self.control_guard) {
@@ -308,7 +320,10 @@ impl Inputs<'_, '_> {
             // in our queue by now even if it arrived after this wake's state drain.
             self.drain_states(sup, out)?;
             let effects = match self.commands.receive() {
-                Ok(Some(sample)) => sup.on_command(sample.payload(), monotonic_ns()?),
+                Ok(Some(sample)) => {
+                    self.spinner.arrived(Instant::now());
+                    sup.on_command(sample.payload(), monotonic_ns()?)
+                }
                 Ok(None) => break,
                 Err(TransportError::Contract { error, .. }) => {
                     warn!("command rejected: {error}");
@@ -322,7 +337,7 @@ impl Inputs<'_, '_> {
     }
 }
 
-fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
+fn run(rig: &Rig, config: &IpcConfig, spinner: &Spinner) -> Result<(), RunError> {
     let node = startup::open_node(config, "supervisor")?;
     let states = node.subscriber::<ActuatorState>()?;
     let commands = node.subscriber::<JointRates>()?;
@@ -347,6 +362,7 @@ fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
         tick: waitset
             .attach_interval(config.period())
             .map_err(TransportError::Attach)?,
+        spinner,
     };
     let limits = Limits::from_rig(rig);
     let mut sup = Supervisor::new(limits);
@@ -363,12 +379,25 @@ fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
     );
 
     let mut failure = None;
-    let result = waitset.wait_and_process(|id| match inputs.on_wake(&id, &mut sup, &mut out) {
-        Ok(false) => CallbackProgression::Continue,
-        Ok(true) => CallbackProgression::Stop,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
+    let started = Instant::now();
+    // The commands come a few tens of microseconds after the states: a window around the
+    // command's due instant catches both.
+    let ready = || {
+        states.subscriber().has_samples().unwrap_or(false)
+            || commands.subscriber().has_samples().unwrap_or(false)
+    };
+    let result = startup::spin::run(&waitset, spinner, ready, |wake| {
+        let id = match &wake {
+            Wake::Event(id) => Some(id),
+            Wake::Spun => None,
+        };
+        match inputs.on_wake(id, &mut sup, &mut out) {
+            Ok(false) => CallbackProgression::Continue,
+            Ok(true) => CallbackProgression::Stop,
+            Err(e) => {
+                failure = Some(e);
+                CallbackProgression::Stop
+            }
         }
     });
     sup.stop();
@@ -394,6 +423,7 @@ fn run(rig: &Rig, config: &IpcConfig) -> Result<(), RunError> {
         missed_deadlines_proxy = s.missed_deadlines_proxy,
         contract_violations = s.contract_violations,
         resets = s.resets,
+        spin = %startup::spin::report(spinner, started.elapsed()),
         "supervisor stopped"
     );
     if let Some(e) = failure {
