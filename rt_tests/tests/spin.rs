@@ -1,0 +1,210 @@
+//! The spin option (`--spin-us`) of the real simulator and supervisor: with it on, this test
+//! plays the actuator proxy (a state every period on a fixed grid) and both peers still
+//! answer every step with an approved verdict for the next one, catch inputs while spinning,
+//! keep each window's spinning inside its bound (a window is twice the option; a bug that
+//! spun the whole period would burn ten times that), and stop cleanly. A missed deadline of
+//! either peer would make the supervisor hold, which the approved count would show. A window too wide for the period is refused before anything starts.
+
+use controller::rig::Rig;
+use controller::scenario::Scenario;
+use rt_tests::ipc::{unique_domain, unique_prefix};
+use rt_tests::process::ChildGuard;
+use rt_tests::trio::TrioOptions;
+use rt_tests::workspace::binary;
+use shared_types::transport::iceoryx2::prelude::{CallbackProgression, PortFactory};
+use shared_types::transport::{monotonic_ns, IpcConfig, IpcNode};
+use shared_types::{ActuatorState, Control, ControlCommand, Verdict, VerdictKind};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const TIME_SCALE: f64 = 10.0;
+const SPIN_US: u64 = 300;
+const STEPS: u64 = 60;
+
+/// The numbers of a stop line's "spin ±N µs: W windows, C inputs caught spinning, M windows
+/// missed, spun S ms" part.
+fn spin_figures(stderr: &str) -> Option<(u64, u64, f64)> {
+    let line = stderr.lines().find(|l| l.contains("spin ±"))?;
+    let after = |word: &str| -> Option<f64> {
+        let i = line.find(word)?;
+        line[..i].split_whitespace().last()?.parse().ok()
+    };
+    let windows = after(" windows,")? as u64;
+    let caught = after(" inputs caught")? as u64;
+    let spun_ms: f64 = line
+        .split("spun ")
+        .nth(1)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()?;
+    Some((windows, caught, spun_ms))
+}
+
+#[test]
+fn with_the_spin_option_both_peers_answer_every_step_within_the_bound() {
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("docking", &rig).unwrap();
+    let n = rig.actuator_count();
+    let period = Duration::from_secs_f64(rig.control.period_s / TIME_SCALE);
+    let prefix = unique_prefix("spin").to_string();
+    let domain = unique_domain();
+    let mut args = TrioOptions {
+        time_scale: TIME_SCALE,
+        ..TrioOptions::default()
+    }
+    .common_args(&prefix, &domain);
+    args.extend(["--spin-us".to_string(), SPIN_US.to_string()]);
+    let mut supervisor =
+        ChildGuard::spawn("supervisor", Command::new(binary("supervisor")).args(&args)).unwrap();
+    let mut simulator = ChildGuard::spawn(
+        "simulator",
+        Command::new(binary("simulator"))
+            .args(&args)
+            .args(["--scenario", "docking"]),
+    )
+    .unwrap();
+
+    let cfg = IpcConfig::from_args(Some(&prefix), Some(&domain), period).unwrap();
+    let node = IpcNode::create(&cfg, "actuator_proxy").unwrap();
+    let mut states = node.publisher::<ActuatorState>().unwrap();
+    let verdicts = node.subscriber::<Verdict>().unwrap();
+    let mut control = node.publisher::<Control>().unwrap();
+    let waitset = node.waitset().unwrap();
+    let _guard = verdicts.attach_to(&waitset).unwrap();
+    // Both peers listen to the states before the first one goes out.
+    let until = Instant::now() + Duration::from_secs(60);
+    let listening = || {
+        node.pubsub::<ActuatorState>()
+            .map(|f| f.dynamic_config().number_of_subscribers() >= 2)
+            .unwrap_or(false)
+    };
+    while !listening() {
+        assert!(
+            Instant::now() < until,
+            "the peers did not subscribe; stderr:\n{}\n{}",
+            simulator.stderr(),
+            supervisor.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+
+    let mut lengths = vec![scenario.start_length_m; n];
+    let mut executing = vec![0.0; n];
+    let mut approved = 0;
+    let t0 = Instant::now();
+    for k in 0..STEPS {
+        let mut state = ActuatorState::new(k, monotonic_ns().unwrap(), n as u32);
+        state.lengths_m[..n].copy_from_slice(&lengths);
+        states.publish(&state).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let verdict = loop {
+            let mut got = None;
+            while let Some(v) = verdicts.receive().unwrap() {
+                if v.header.step == k + 1 {
+                    got = Some(*v.payload());
+                }
+            }
+            if let Some(v) = got {
+                break v;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no verdict for step {} within 10 s; stderr:\n{}\n{}",
+                k + 1,
+                simulator.stderr(),
+                supervisor.stderr()
+            );
+            waitset
+                .wait_and_process_once_with_timeout(
+                    |_| CallbackProgression::Stop,
+                    Duration::from_millis(100),
+                )
+                .unwrap();
+            let _ = verdicts.take_events();
+        };
+        // The first verdicts may hold (the plan of step 1 comes after its boundary).
+        if matches!(
+            verdict.kind(),
+            Ok(VerdictKind::Approved | VerdictKind::Scaled)
+        ) {
+            approved += 1;
+        }
+        for (l, r) in lengths.iter_mut().zip(&executing) {
+            *l += r * rig.control.period_s;
+        }
+        executing.fill(0.0);
+        if matches!(
+            verdict.kind(),
+            Ok(VerdictKind::Approved | VerdictKind::Scaled)
+        ) {
+            executing.copy_from_slice(&verdict.rates()[..n]);
+        }
+        // A fixed grid, as the proxy keeps (a late step does not shift the next ones).
+        let next = t0 + period * u32::try_from(k + 1).unwrap();
+        if let Some(left) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(left);
+        }
+    }
+    control
+        .publish(&Control::new(
+            STEPS,
+            monotonic_ns().unwrap(),
+            ControlCommand::Shutdown,
+            std::process::id(),
+        ))
+        .unwrap();
+    for child in [&mut simulator, &mut supervisor] {
+        child
+            .expect_success(Duration::from_secs(30))
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    assert!(
+        approved >= STEPS - 3,
+        "only {approved} of {STEPS} verdicts approved"
+    );
+    for child in [&simulator, &supervisor] {
+        let err = child.stderr();
+        let (windows, caught, spun_ms) = spin_figures(&err)
+            .unwrap_or_else(|| panic!("{} printed no spin figures:\n{err}", child.name()));
+        assert!(
+            windows >= 1 && windows <= STEPS + 1,
+            "{windows} windows:\n{err}"
+        );
+        assert!(
+            caught >= 1,
+            "{} caught no input spinning:\n{err}",
+            child.name()
+        );
+        // Twice the option a window, and room for the host's preemptions.
+        let bound_ms = windows as f64 * (2.0 * SPIN_US as f64 / 1e3 + 2.0);
+        assert!(
+            spun_ms <= bound_ms,
+            "{} spun {spun_ms} ms in {windows} windows (bound {bound_ms} ms):\n{err}",
+            child.name()
+        );
+    }
+}
+
+#[test]
+fn a_spin_window_too_wide_for_the_period_is_refused() {
+    for bin in ["simulator", "supervisor"] {
+        // At time scale 10 the wall period is 25 ms: a quarter is 6250 µs, the cap 5000.
+        for bad in ["5001", "-3", "lots"] {
+            let out = Command::new(binary(bin))
+                .args(["--time-scale", "10", &format!("--spin-us={bad}")])
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{bin} --spin-us {bad}: {err}");
+            assert!(err.contains("--spin-us"), "{bin} --spin-us {bad}: {err}");
+        }
+        let out = Command::new(binary(bin))
+            .args(["--time-scale", "100", "--spin-us", "1000"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bin}: {err}");
+        assert!(err.contains("quarter of the wall period"), "{bin}: {err}");
+    }
+}
