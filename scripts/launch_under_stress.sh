@@ -13,6 +13,13 @@
 # (SCHED_FIFO 50). VGT_STRESS_NICE sets stress-ng's niceness (default 0). The output says
 # which was used.
 #
+# The bytes of a pseudo-terminal (and of a USB serial adapter's receive path) are moved by
+# the kernel's unbound workqueue workers (kworker/u*), at nice 0 like stress-ng's hogs: every
+# frame waits for one, 26 times a bus cycle, up to milliseconds each under the load. So for
+# the run the script gives them the trio's niceness (renice, re-applied every half second for
+# workers the kernel starts meanwhile) and restores nice 0 afterwards.
+# VGT_STRESS_KWORKER_NICE=N sets another value, `off` leaves them alone (the comparison).
+#
 # Output (and the full logs) in target/launch-stress/. Exit 1 when a run did not dock or
 # missed a deadline (missed_deadlines, overruns or skipped > 0).
 set -euo pipefail
@@ -47,34 +54,68 @@ if ((${#prio[@]})); then
         sched=other
     fi
 fi
+kworker_nice=${VGT_STRESS_KWORKER_NICE:-}
+if [[ -z $kworker_nice ]]; then
+    case $sched in
+        nice | fifo) kworker_nice=-10 ;;
+        *) kworker_nice=off ;;
+    esac
+fi
+kworkers() { ps -eo pid=,comm= | awk '$2 ~ /^kworker\/u/ {print $1}'; }
+renice_kworkers() { # NICE: every unbound workqueue worker now running
+    local pids
+    pids=$(kworkers)
+    [[ -n $pids ]] && renice -n "$1" -p $pids >/dev/null 2>&1 || true
+}
+keeper=""
+if [[ $kworker_nice != off ]]; then
+    if renice -n "$kworker_nice" -p "$(kworkers | head -1)" >/dev/null 2>&1; then
+        (while true; do renice_kworkers "$kworker_nice"; sleep 0.5; done) &
+        keeper=$!
+        trap 'kill $keeper 2>/dev/null; renice_kworkers 0' EXIT
+    else
+        echo "cannot renice the kernel's workqueue workers here: left at nice 0"
+        kworker_nice=off
+    fi
+fi
 status=0
 for run in $(seq 1 "$runs"); do
     prefix="stress-$$-$run"
     domain="vgts$$r${run}_"
-    target/release/step_counters --prefix "$prefix" --domain "$domain" \
-        --cycles "$out/bus_cycles_$run.txt" >"$out/counters_$run.txt" &
-    watcher=$!
     stress=""
     if [[ ${VGT_STRESS:-1} != 0 ]]; then
         nice -n "$stress_nice" stress-ng "${stress_args[@]}" --timeout 900s >/dev/null 2>&1 &
         stress=$!
     fi
-    set +e
     "${launcher[@]}" launch --prefix "$prefix" --domain "$domain" \
-        >"$out/launch_$run.txt" 2>"$out/launch_$run.log"
+        >"$out/launch_$run.txt" 2>"$out/launch_$run.log" &
+    launched=$!
+    # The watcher joins the run once the launcher has started it: a process of the run
+    # already live would make the launcher refuse it.
+    for _ in $(seq 1 600); do
+        grep -q '^launched' "$out/launch_$run.txt" 2>/dev/null && break
+        kill -0 "$launched" 2>/dev/null || break
+        sleep 0.1
+    done
+    target/release/step_counters --prefix "$prefix" --domain "$domain" \
+        --cycles "$out/bus_cycles_$run.txt" >"$out/counters_$run.txt" &
+    watcher=$!
+    set +e
+    wait "$launched"
     code=$?
     set -e
     if [[ -n $stress ]]; then
         kill "$stress" 2>/dev/null || true
         wait "$stress" 2>/dev/null || true
     fi
-    # The watcher ends 3 s after the last state; not at all if none came.
-    (sleep 10 && kill "$watcher" 2>/dev/null) &
+    # The watcher ends 3 s after the last state; not at all if none came (it then ignores
+    # SIGTERM while it waits).
+    (sleep 10 && kill "$watcher" && sleep 2 && kill -9 "$watcher") 2>/dev/null &
     wait "$watcher" || true
     counters=$(grep '^counters' "$out/counters_$run.txt" || echo "counters none")
     load="stress-ng ${stress_args[*]} at nice $stress_nice"
     [[ -z $stress ]] && load="no stress-ng"
-    echo "run $run ($load; trio scheduling: $sched): vgt launch exit $code"
+    echo "run $run ($load; trio scheduling: $sched; unbound kworkers: nice ${kworker_nice/off/0 (left alone)}): vgt launch exit $code"
     sed 's/^/  /' "$out/launch_$run.txt"
     echo "  proxy: $counters"
     echo "  proxy log: $(grep -c 'step overran' "$out/launch_$run.log" || true) overrun lines, $(grep -c 'holding: no approval' "$out/launch_$run.log" || true) hold episodes logged"
