@@ -168,7 +168,7 @@ fn with_the_spin_option_both_peers_answer_every_step_within_the_bound() {
         let (windows, caught, spun_ms) = spin_figures(&err)
             .unwrap_or_else(|| panic!("{} printed no spin figures:\n{err}", child.name()));
         assert!(
-            windows >= 1 && windows <= STEPS + 1,
+            (1..=STEPS + 1).contains(&windows),
             "{windows} windows:\n{err}"
         );
         assert!(
