@@ -61,18 +61,21 @@ if [[ -z $kworker_nice ]]; then
         *) kworker_nice=off ;;
     esac
 fi
-kworkers() { ps -eo pid=,comm= | awk '$2 ~ /^kworker\/u/ {print $1}'; }
-renice_kworkers() { # NICE: every unbound workqueue worker now running
+kworkers() { # NICE: the unbound workqueue workers at that niceness (the high-priority
+    # pools' workers, at -20, are never touched)
+    ps -eo pid=,ni=,comm= | awk -v n="$1" '$3 ~ /^kworker\/u/ && $2 == n {print $1}'
+}
+renice_kworkers() { # FROM TO: every unbound worker now running at FROM gets TO
     local pids
-    pids=$(kworkers)
-    [[ -n $pids ]] && renice -n "$1" -p $pids >/dev/null 2>&1 || true
+    pids=$(kworkers "$1")
+    [[ -n $pids ]] && renice -n "$2" -p $pids >/dev/null 2>&1 || true
 }
 keeper=""
 if [[ $kworker_nice != off ]]; then
-    if renice -n "$kworker_nice" -p "$(kworkers | head -1)" >/dev/null 2>&1; then
-        (while true; do renice_kworkers "$kworker_nice"; sleep 0.5; done) &
+    if renice -n "$kworker_nice" -p "$(kworkers 0 | head -1)" >/dev/null 2>&1; then
+        (while true; do renice_kworkers 0 "$kworker_nice"; sleep 0.5; done) &
         keeper=$!
-        trap 'kill $keeper 2>/dev/null; renice_kworkers 0' EXIT
+        trap 'kill $keeper 2>/dev/null; renice_kworkers "$kworker_nice" 0' EXIT
     else
         echo "cannot renice the kernel's workqueue workers here: left at nice 0"
         kworker_nice=off
