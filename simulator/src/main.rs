@@ -5,9 +5,10 @@ use clap::Parser;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use shared_types::transport::iceoryx2::prelude::CallbackProgression;
-use shared_types::transport::{monotonic_ns, run_until_stopped};
+use shared_types::transport::monotonic_ns;
 use shared_types::{ActuatorState, Control, ControlCommand, JointRates, ScenarioStage};
 use simulator::SimulatorCore;
+use startup::spin::Wake;
 use startup::{esay, say, RefusalLog};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -34,6 +35,8 @@ struct Args {
     rig: Option<PathBuf>,
     #[command(flatten)]
     run: startup::RunArgs,
+    #[command(flatten)]
+    spin: startup::spin::SpinArgs,
 }
 
 fn main() -> ExitCode {
@@ -53,6 +56,7 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let scenario = Scenario::load(&args.scenario, &rig)?;
     let wall_period = args.run.wall_period(rig.control.period_s)?;
     let config = args.run.id.ipc_config(wall_period)?;
+    let spinner = args.spin.spinner(wall_period)?;
     let node = startup::open_node(&config, "simulator")?;
     // Only the proxy's states: they say what it executed, which is what the next step
     // starts from.
@@ -83,28 +87,36 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let mut failure: Option<String> = None;
     let mut announced = false;
     let mut refusals = RefusalLog::default();
-    run_until_stopped(&waitset, |id| {
-        if id.has_event_from(&control_guard) {
-            let _ = control.take_events();
-            while let Ok(Some(c)) = control.receive() {
-                if matches!(c.payload().command(), Ok(ControlCommand::Shutdown)) {
-                    let why = c.payload().reasons().unwrap_or_default();
-                    tracing::info!(reasons = %why, "shutdown requested");
-                    return CallbackProgression::Stop;
+    let started = std::time::Instant::now();
+    let ready = || states.subscriber().has_samples().unwrap_or(false);
+    startup::spin::run(&waitset, &spinner, ready, |wake| {
+        // Wake::Spun: a state was seen while spinning; its event comes with a later wake-up.
+        if let Wake::Event(id) = wake {
+            if id.has_event_from(&control_guard) {
+                let _ = control.take_events();
+                while let Ok(Some(c)) = control.receive() {
+                    if matches!(c.payload().command(), Ok(ControlCommand::Shutdown)) {
+                        let why = c.payload().reasons().unwrap_or_default();
+                        tracing::info!(reasons = %why, "shutdown requested");
+                        return CallbackProgression::Stop;
+                    }
                 }
             }
+            if id.has_missed_deadline(&state_guard) {
+                missed += 1;
+                tracing::warn!(missed, "no actuator state within two periods");
+            }
+            if !id.has_event_from(&state_guard) {
+                return CallbackProgression::Continue;
+            }
+            let _ = states.take_events();
         }
-        if id.has_missed_deadline(&state_guard) {
-            missed += 1;
-            tracing::warn!(missed, "no actuator state within two periods");
-        }
-        if !id.has_event_from(&state_guard) {
-            return CallbackProgression::Continue;
-        }
-        let _ = states.take_events();
         loop {
             let state = match states.receive() {
-                Ok(Some(s)) => *s.payload(),
+                Ok(Some(s)) => {
+                    spinner.arrived(std::time::Instant::now());
+                    *s.payload()
+                }
                 Ok(None) => break,
                 Err(e) => {
                     refusals.log("actuator state", &e);
@@ -160,7 +172,11 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     if let Some(f) = failure {
         return Err(f.into());
     }
-    tracing::info!(missed_deadlines = missed, "simulator stopped");
+    tracing::info!(
+        missed_deadlines = missed,
+        spin = %startup::spin::report(&spinner, started.elapsed()),
+        "simulator stopped"
+    );
     Ok(match core.outcome() {
         Some(o) if !o.is_success() => ExitCode::from(1),
         _ => ExitCode::SUCCESS,

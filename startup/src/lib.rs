@@ -28,8 +28,11 @@
 //! - [`say!`] and [`esay!`]: `println!`/`eprintln!` that ignore a closed pipe (a launcher
 //!   that died is no reason for a process to panic);
 //! - [`Repeats`]: a flood of identical events logged once, then as a count once a second;
-//!   [`RefusalLog`] does it for refused and rejected samples.
+//!   [`RefusalLog`] does it for refused and rejected samples;
+//! - [`spin`]: the spin option (`--spin-us`) of the simulator and the supervisor.
 #![deny(missing_docs)]
+
+pub mod spin;
 
 use shared_types::transport::iceoryx2::prelude::{set_log_level, LogLevel};
 use shared_types::transport::{CleanupScope, IpcConfig, IpcNode, Origin, TransportError};

@@ -7,6 +7,7 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Instant;
 
 use clap::Parser;
 use controller::rig::Rig;
@@ -16,13 +17,14 @@ use shared_types::transport::iceoryx2::prelude::{
 };
 use shared_types::transport::iceoryx2::waitset::{WaitSetRunError, WaitSetRunResult};
 use shared_types::transport::{
-    monotonic_ns, run_until_stopped, ContractPublisher, ContractSubscriber, EmergencyStopNotifier,
-    Ipc, IpcConfig, TransportError,
+    monotonic_ns, ContractPublisher, ContractSubscriber, EmergencyStopNotifier, Ipc, IpcConfig,
+    TransportError,
 };
 use shared_types::{
     ActuatorState, Control, ControlCommand, JointRates, Reasons, SupervisorStatus, Verdict,
     VerdictKind,
 };
+use startup::spin::{Spinner, Wake};
 use startup::{say, RefusalLog};
 use std::time::Duration;
 use tracing::{debug, error, info, warn};
@@ -68,6 +70,8 @@ struct Cli {
     rig: Option<PathBuf>,
     #[command(flatten)]
     run: startup::RunArgs,
+    #[command(flatten)]
+    spin: startup::spin::SpinArgs,
 }
 
 /// Why the loop stopped with an error.
@@ -98,7 +102,14 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match run(&rig, &config, cli.run.time_scale) {
+    let spinner = match cli.spin.spinner(config.period()) {
+        Ok(s) => s,
+        Err(e) => {
+            error!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&rig, &config, cli.run.time_scale, &spinner) {
         Ok(None) => ExitCode::SUCCESS,
         Ok(Some(reasons)) => {
             say!("run ended: {reasons}: a latch held the run for supervisor.latch_timeout_s without a reset");
@@ -185,26 +196,19 @@ impl Outputs {
         Ok(())
     }
 
-    /// Publishes the status when it changed (or `force`: once per period).
+    /// Publishes the status when its mode or latched faults changed (what an operator's
+    /// reset or emergency stop waits for), or `force`: once per period, with the counters.
+    /// Not after every verdict: the proxy, waiting for the verdict, may share the core.
     fn publish_status(&mut self, sup: &Supervisor, force: bool) -> Result<(), TransportError> {
-        let now = monotonic_ns()?;
-        let status = sup.status(now);
-        let changed = match &self.last_status {
-            Some(last) => {
-                let mut same = *last;
-                same.header = status.header;
-                same != status
-            }
-            None => true,
-        };
+        let changed = self
+            .last_status
+            .is_none_or(|s| s.mode != sup.mode().raw() || s.latched_faults != sup.latched().bits());
         if !(changed || force) {
             return Ok(());
         }
-        if changed {
-            let last_mode = self.last_status.map(|s| s.mode);
-            if last_mode != Some(status.mode) {
-                info!(mode = %sup.mode(), latched = %sup.latched(), "mode");
-            }
+        let status = sup.status(monotonic_ns()?);
+        if self.last_status.map(|s| s.mode) != Some(status.mode) {
+            info!(mode = %sup.mode(), latched = %sup.latched(), "mode");
         }
         self.status.publish(&status)?;
         self.last_status = Some(status);
@@ -252,16 +256,24 @@ struct Inputs<'w, 'a> {
     command_guard: WaitSetGuard<'w, 'a, Ipc>,
     control_guard: WaitSetGuard<'w, 'a, Ipc>,
     tick: WaitSetGuard<'w, 'static, Ipc>,
+    /// The spin option: the commands are the input it spins for.
+    spinner: &'a Spinner,
 }
 
 impl Inputs<'_, '_> {
-    /// Handles one WaitSet attachment; true: stop (shutdown requested).
+    /// Handles one WaitSet attachment, or an input seen while spinning (`None`: its event
+    /// is taken by a later wake-up); true: stop (shutdown requested).
     fn on_wake(
         &self,
-        id: &WaitSetAttachmentId<Ipc>,
+        id: Option<&WaitSetAttachmentId<Ipc>>,
         sup: &mut Supervisor,
         out: &mut Outputs,
     ) -> Result<bool, TransportError> {
+        let Some(id) = id else {
+            self.drain_states(sup, out)?;
+            self.drain_commands(sup, out)?;
+            return Ok(false);
+        };
         // Take the events of the listener that woke the WaitSet (only that one: the WaitSet
         // resets a deadline when its listener wakes it).
         if id.has_event_from(&self.control_guard) {
@@ -366,7 +378,10 @@ impl Inputs<'_, '_> {
             // in our queue by now even if it arrived after this wake's state drain.
             self.drain_states(sup, out)?;
             let effects = match self.commands.receive() {
-                Ok(Some(sample)) => sup.on_command(sample.payload(), monotonic_ns()?),
+                Ok(Some(sample)) => {
+                    self.spinner.arrived(Instant::now());
+                    sup.on_command(sample.payload(), monotonic_ns()?)
+                }
                 Ok(None) => break,
                 Err(e @ TransportError::ForeignPublisher { .. }) => {
                     out.refusals.log("command", &e);
@@ -386,7 +401,12 @@ impl Inputs<'_, '_> {
 }
 
 /// Runs until a stop; `Some(reasons)` when a latch that outlived its timeout ended the run.
-fn run(rig: &Rig, config: &IpcConfig, time_scale: f64) -> Result<Option<Reasons>, RunError> {
+fn run(
+    rig: &Rig,
+    config: &IpcConfig,
+    time_scale: f64,
+    spinner: &Spinner,
+) -> Result<Option<Reasons>, RunError> {
     let node = startup::open_node(config, "supervisor")?;
     // Held open so that the simulator's checkpoint outlives a simulator that dies. A
     // checkpoint on it already: the simulator has planned steps, so this supervisor was
@@ -422,6 +442,7 @@ fn run(rig: &Rig, config: &IpcConfig, time_scale: f64) -> Result<Option<Reasons>
         tick: waitset
             .attach_interval(config.period())
             .map_err(TransportError::Attach)?,
+        spinner,
     };
     let limits = Limits::from_rig(rig);
     let mut sup = Supervisor::new(limits);
@@ -445,8 +466,19 @@ fn run(rig: &Rig, config: &IpcConfig, time_scale: f64) -> Result<Option<Reasons>
     );
 
     let mut failure = None;
-    let result = run_until_stopped(&waitset, |id| {
-        match inputs.on_wake(&id, &mut sup, &mut out) {
+    let started = Instant::now();
+    // The commands come a few tens of microseconds after the states: a window around the
+    // command's due instant catches both.
+    let ready = || {
+        states.subscriber().has_samples().unwrap_or(false)
+            || commands.subscriber().has_samples().unwrap_or(false)
+    };
+    let result = startup::spin::run(&waitset, spinner, ready, |wake| {
+        let id = match &wake {
+            Wake::Event(id) => Some(id),
+            Wake::Spun => None,
+        };
+        match inputs.on_wake(id, &mut sup, &mut out) {
             Ok(false) => CallbackProgression::Continue,
             Ok(true) => CallbackProgression::Stop,
             Err(e) => {
@@ -478,6 +510,7 @@ fn run(rig: &Rig, config: &IpcConfig, time_scale: f64) -> Result<Option<Reasons>
         missed_deadlines_proxy = s.missed_deadlines_proxy,
         contract_violations = s.contract_violations,
         resets = s.resets,
+        spin = %startup::spin::report(spinner, started.elapsed()),
         "supervisor stopped"
     );
     if let Some(e) = failure {
