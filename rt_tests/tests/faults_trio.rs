@@ -237,13 +237,14 @@ fn a_silent_simulator_holds_the_axes() {
 }
 
 #[test]
-fn a_process_dying_under_launch_stops_the_run_and_names_it() {
+fn a_process_that_cannot_be_restarted_dying_under_launch_stops_the_run_and_names_it() {
     let (mut launch, prefix, _) = launch_vgt("die", &["--timeout-s", "60"]);
     launch
         .expect_line(Duration::from_secs(30), |l| l.starts_with("launched"))
         .unwrap();
     std::thread::sleep(Duration::from_secs(3));
-    // Find the supervisor of this run and kill it hard.
+    // A dead simulator, supervisor or proxy is restarted (operate_faults.rs); the rig
+    // emulator (the rig itself) is not. Find this run's and kill it hard.
     let pid = std::fs::read_dir("/proc")
         .unwrap()
         .flatten()
@@ -254,13 +255,13 @@ fn a_process_dying_under_launch_stops_the_run_and_names_it() {
                 .split(|b| *b == 0)
                 .map(|a| String::from_utf8_lossy(a).into_owned())
                 .collect();
-            (args[0].ends_with("/supervisor")
+            (args[0].ends_with("/rig_emulator")
                 && args
                     .windows(2)
                     .any(|w| w[0] == "--prefix" && w[1] == prefix))
             .then_some(pid)
         })
-        .expect("the run's supervisor");
+        .expect("the run's rig emulator");
     unsafe {
         libc::kill(pid, libc::SIGKILL);
     }
@@ -273,7 +274,7 @@ fn a_process_dying_under_launch_stops_the_run_and_names_it() {
         lines.push(l);
     }
     let text = lines.join("\n");
-    assert!(text.contains("supervisor exited unexpectedly"), "{text}");
+    assert!(text.contains("rig_emulator exited unexpectedly"), "{text}");
 }
 
 #[test]
