@@ -17,15 +17,23 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 use test_support::ChildGuard;
 
-/// A docking run takes about 90 s: slower than the launcher's 3.5 so that the drives'
-/// watchdog (0.5 s rig, 0.25 s wall) survives the stalls of a loaded 2-core host.
+/// Slower than the launcher's 3.5 so that the drives' watchdog (0.5 s rig, 0.25 s wall)
+/// survives the stalls of a loaded 2-core host. The short docking (both stages, 20 mm) takes
+/// about 15 s; the paper's docking, about 90 s, is kept for the simulator's restart, where
+/// the attitude estimate it resumes from has drifted the most.
 const SCALE: f64 = 2.0;
 /// Generous for a loaded 2-core machine: a docking run plus its holds.
 const DOCK_WAIT: Duration = Duration::from_secs(360);
 const WAIT: Duration = Duration::from_secs(60);
 
+/// The short docking scenario's file (rt_tests/data).
+fn short() -> String {
+    rt_tests::operate::short_scenario().display().to_string()
+}
+
 fn opts() -> TrioOptions {
     TrioOptions {
+        scenario: short(),
         time_scale: SCALE,
         ..TrioOptions::default()
     }
@@ -90,7 +98,7 @@ fn all_alive(trio: &mut Trio) {
 }
 
 /// Waits for the docking, every process alive, and judges the run by the truth.
-fn docks(trio: &mut Trio, w: &mut Watch, what: &str) {
+fn docks(trio: &mut Trio, w: &mut Watch, scenario: &str, what: &str) {
     let start = Instant::now();
     let docked = w.until(trio, DOCK_WAIT, |w| w.docked);
     all_alive(trio);
@@ -106,7 +114,7 @@ fn docks(trio: &mut Trio, w: &mut Watch, what: &str) {
     w.during(trio, Duration::from_secs(1));
     let rig = rig();
     let audit = w.audit(&rig).unwrap_or_else(|e| panic!("{what}: {e}"));
-    let scenario = Scenario::load("docking", &rig).unwrap();
+    let scenario = Scenario::load(scenario, &rig).unwrap();
     let error = w.true_docking_error_m(&rig, &scenario);
     let held = w.status().map_or(0, |s| s.held);
     eprintln!(
@@ -148,7 +156,12 @@ fn pause(role: Option<Role>) {
     signal(&mut trio, libc::SIGSTOP);
     w.during(&trio, Duration::from_secs(2));
     signal(&mut trio, libc::SIGCONT);
-    docks(&mut trio, &mut w, &format!("{name} paused for 2 s"));
+    docks(
+        &mut trio,
+        &mut w,
+        &short(),
+        &format!("{name} paused for 2 s"),
+    );
 }
 
 #[test]
@@ -269,7 +282,7 @@ fn rogues_started_mid_run_are_refused_at_open_and_the_run_docks() {
             .map_or(0, |s| s.foreign_samples + s.proxy_foreign_verdicts),
         0
     );
-    docks(&mut trio, &mut w, "rogues refused at open");
+    docks(&mut trio, &mut w, &short(), "rogues refused at open");
 }
 
 /// Every path under `dir` (files and directories).
@@ -421,13 +434,18 @@ fn a_dead_supervisor_holds_the_axes_refuses_a_rogue_in_its_place_and_a_restarted
     docks(
         &mut trio,
         &mut w,
+        &short(),
         "supervisor killed, rogue refused, restarted and reset",
     );
 }
 
 #[test]
 fn a_killed_simulator_restarts_from_its_checkpoint_and_the_run_docks() {
-    let (mut trio, mut w) = moving("deadsim", &opts(), 10);
+    let full = TrioOptions {
+        scenario: "docking".into(),
+        ..opts()
+    };
+    let (mut trio, mut w) = moving("deadsim", &full, 10);
     // Into stage 2, where the free endplane's attitude estimate matters.
     assert!(
         w.until(&trio, DOCK_WAIT, |w| w.stage
@@ -474,6 +492,7 @@ fn a_killed_simulator_restarts_from_its_checkpoint_and_the_run_docks() {
     docks(
         &mut trio,
         &mut w,
+        "docking",
         "simulator killed in stage 2 and restarted",
     );
     let log = trio.simulator.stderr();
@@ -570,7 +589,7 @@ fn a_killed_proxy_leaves_the_axes_to_the_watchdog_and_a_restarted_one_moves_noth
         stop_s,
         watchdog_wall
     );
-    docks(&mut trio, &mut w, "proxy killed and restarted");
+    docks(&mut trio, &mut w, &short(), "proxy killed and restarted");
 }
 
 /// Waits for the proxy's latch in the supervisor's status; the time it took.
@@ -626,6 +645,7 @@ fn crc_errors_latch_the_proxy_visibly_and_after_a_reset_the_run_docks() {
     docks(
         &mut trio,
         &mut w,
+        &short(),
         "CRC errors at 30 % for 10 s, then a reset",
     );
 }
@@ -715,7 +735,7 @@ fn bus_faults_at_one_percent_throughout_dock_with_the_retries_counted() {
         w.during(&trio, Duration::from_millis(200));
         all_alive(&mut trio);
     }
-    docks(&mut trio, &mut w, "bus faults at 1 % throughout");
+    docks(&mut trio, &mut w, &short(), "bus faults at 1 % throughout");
     let bus = w.states.last().unwrap().bus;
     assert!(
         bus.retries > 0 && bus.crc_errors > 0 && bus.timeouts > 0,
