@@ -112,9 +112,16 @@ fn a_model_error_is_reported_as_not_docked() {
         truth.position_m > scenario.tolerance.position_m,
         "the heavier structure still ended {truth:?} from the port"
     );
-    // The log carries both: the estimate inside the final tolerance (at its last row with
-    // an estimate), the truth outside (there, and at the end).
-    let estimate = run.at_last_estimate("pos_err_m");
+    // The log carries both: the estimate inside the final tolerance at the step the
+    // controller declared docked from (the first row of the contract's stage 4, docked; the
+    // drives' last ramp may move the estimate a micrometre after it), the truth outside
+    // (at the last estimate, and at the end).
+    let stages = run.log.values("stage").unwrap();
+    let docked = stages
+        .iter()
+        .position(|&s| s == f64::from(controller::record::STAGE_DOCKED))
+        .expect("a row of the docking step");
+    let estimate = run.log.values("pos_err_m").unwrap()[docked];
     assert!(
         estimate <= scenario.final_docking.unwrap().position_m,
         "{estimate}"
