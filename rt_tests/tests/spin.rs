@@ -208,3 +208,49 @@ fn a_spin_window_too_wide_for_the_period_is_refused() {
         assert!(err.contains("quarter of the wall period"), "{bin}: {err}");
     }
 }
+
+#[test]
+fn vgt_launch_passes_the_spin_option_on_and_refuses_a_bad_one_before_anything_starts() {
+    let prefix = unique_prefix("spin-launch").to_string();
+    let domain = unique_domain();
+    let launch = |extra: &[&str]| {
+        let mut cmd = Command::new(binary("vgt"));
+        cmd.args(["launch", "--prefix", &prefix, "--domain", &domain])
+            .args(extra)
+            .env("RUST_LOG", "info");
+        cmd
+    };
+    let out = launch(&["--spin-us", "99999"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--spin-us 99999"), "{err}");
+    assert!(
+        !String::from_utf8_lossy(&out.stdout).contains("launched"),
+        "nothing starts on a bad window"
+    );
+
+    // A short run (its time limit ends it): both peers spin and say so when they stop.
+    let mut run = ChildGuard::spawn(
+        "vgt launch",
+        &mut launch(&["--spin-us", &SPIN_US.to_string(), "--timeout-s", "8"]),
+    )
+    .unwrap();
+    let status = run
+        .wait_timeout(Duration::from_secs(180))
+        .expect("the launcher stops at its time limit");
+    let err = run.stderr();
+    assert_eq!(status.code(), Some(1), "{err}");
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains(&format!("spin ±{SPIN_US} µs")))
+        .collect();
+    assert_eq!(
+        lines.len(),
+        2,
+        "one stop line each, simulator and supervisor:\n{err}"
+    );
+    for l in &lines {
+        let (windows, caught, _) = spin_figures(l).unwrap_or_else(|| panic!("{l}"));
+        assert!(windows > 0 && caught > 0, "{l}");
+    }
+}

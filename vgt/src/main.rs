@@ -130,6 +130,9 @@ enum Command {
         #[arg(long, value_name = "N", allow_negative_numbers = true,
               value_parser = clap::value_parser!(i32).range(-20..=19))]
         nice: Option<i32>,
+        /// Passed on to the simulator and the supervisor ("Latency benchmarks" in the README).
+        #[command(flatten)]
+        spin: startup::spin::SpinArgs,
     },
     /// Classify a configuration as regular, kinematically or dynamically singular (§IV), and
     /// with --search find where the rig is dynamically singular.
@@ -303,6 +306,7 @@ fn main() -> ExitCode {
             run,
             timeout_s,
             nice,
+            spin,
         } => launch::run(&launch::LaunchArgs {
             scenario,
             rig,
@@ -315,6 +319,7 @@ fn main() -> ExitCode {
             baud,
             timeout_s,
             nice,
+            spin,
         })
         .map_err(Into::into),
         Command::Singularity {

@@ -98,6 +98,8 @@ pub struct LaunchArgs {
     pub timeout_s: Option<f64>,
     /// The nice value of the run's processes (`None`: the default).
     pub nice: Option<i32>,
+    /// The simulator's and the supervisor's spin window (`startup::spin`).
+    pub spin: startup::spin::SpinArgs,
 }
 
 /// How to start one of the run's processes (again).
@@ -217,6 +219,8 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
     let line = checks::line(baud)?;
     let wall_period =
         checks::wall_period(rig.control.period_s, scale, &line, rig.actuator_count())?;
+    // Refused here, not by the children once the run is half started.
+    args.spin.spinner(wall_period).map_err(|e| e.to_string())?;
     if let Some(t) = args.timeout_s {
         if !(t.is_finite() && t > 0.0) {
             return Err(format!("--timeout-s {t}: must be a duration > 0 s"));
@@ -422,9 +426,14 @@ impl Run<'_> {
                 path
             }
         };
+        let spin = ["--spin-us".to_string(), self.args.spin.spin_us.to_string()];
+        let mut peers = common.clone();
+        if self.args.spin.spin_us > 0 {
+            peers.extend(spin);
+        }
         self.spawn(Spec {
             name: "supervisor",
-            args: common.clone(),
+            args: peers.clone(),
             core: Some(0),
             tie: Tie::ParentDeath,
             nice: self.args.nice,
@@ -436,7 +445,7 @@ impl Run<'_> {
         // Core 1 for the simulator's computation; the bus and the checks share core 0.
         self.spawn(Spec {
             name: "simulator",
-            args: with(&["--scenario", &self.args.scenario]),
+            args: [peers, vec!["--scenario".into(), self.args.scenario.clone()]].concat(),
             core: Some(1),
             tie: Tie::ParentDeath,
             nice: self.args.nice,
