@@ -663,15 +663,22 @@ fn ground_truth_matches_the_measured_lengths_at_the_launchers_time_scale() {
     );
 }
 
-#[test]
-fn sigterm_exits_cleanly_with_the_axes_commanded_to_stop() {
-    let mut run = Run::start("sigterm", 1.0);
+/// A run at time scale 1 whose axes move: six steps approved at the test rates, the last two
+/// states a few pulses apart.
+fn moving(test: &str) -> Run {
+    let mut run = Run::start(test, 1.0);
     let rates = test_rates();
     let mut truths = Vec::new();
     let s = run.states(6, &mut truths, |s| {
         Some(approved(s.header.step + 1, &rates))
     });
     assert!(largest_change_pulses(&s[4], &s[5]) >= 5.0, "not moving");
+    run
+}
+
+#[test]
+fn sigterm_exits_cleanly_with_the_axes_commanded_to_stop() {
+    let mut run = moving("sigterm");
     run.signal(&run.proxy, libc::SIGTERM);
     let status = run.proxy.wait_timeout(Duration::from_secs(5));
     assert_eq!(
@@ -776,13 +783,7 @@ fn proxy_executes_only_its_supervisors_verdicts_and_reports_what_it_ran() {
 fn sigterm_to_the_proxy_and_the_emulator_at_once_stops_the_axes_before_the_emulator_exits() {
     // A launcher that dies takes both down at once (their parent-death signal): the
     // emulator serves the line until the proxy's DECEL_STOP has stopped every axis.
-    let mut run = Run::start("sigterm-both", 1.0);
-    let rates = test_rates();
-    let mut truths = Vec::new();
-    let s = run.states(6, &mut truths, |s| {
-        Some(approved(s.header.step + 1, &rates))
-    });
-    assert!(largest_change_pulses(&s[4], &s[5]) >= 5.0, "not moving");
+    let mut run = moving("sigterm-both");
     run.signal(&run.proxy, libc::SIGTERM);
     run.signal(&run.emulator, libc::SIGTERM);
     for child in [&mut run.proxy, &mut run.emulator] {

@@ -126,16 +126,15 @@ impl RunLock {
     /// Leaves the run's last words where `vgt status` and `vgt monitor` find them once its
     /// processes are gone ([`last_run`]), so that a run that ended is told from one that
     /// never started.
-    pub fn record_end(&self, config: &IpcConfig, line: &str) {
-        let written = create_run_file(config, "last").and_then(|p| {
-            // Written whole then renamed: a reader never sees half a line.
-            let tmp = p.with_extension("last.tmp");
-            std::fs::write(&tmp, format!("{line}\n"))
-                .and_then(|_| std::fs::rename(&tmp, &p))
-                .map_err(|e| format!("{}: {e}", p.display()))
-        });
+    pub fn record_end(&self, line: &str) {
+        // Beside the lock, in the folder it created: [`last_run_file`].
+        let path = self.path.with_extension("last");
+        // Written whole then renamed: a reader never sees half a line.
+        let tmp = path.with_extension("last.tmp");
+        let written =
+            std::fs::write(&tmp, format!("{line}\n")).and_then(|_| std::fs::rename(&tmp, &path));
         if let Err(e) = written {
-            tracing::warn!("cannot record how the run ended: {e}");
+            tracing::warn!("cannot record how the run ended in {}: {e}", path.display());
         }
     }
 }

@@ -346,20 +346,17 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         other_restarts: [run.restarted[1], run.restarted[2]],
     };
     print_report(&report);
-    lock.record_end(
-        &config,
-        &format!(
-            "ended {}: {}, {}{}",
-            runlog::utc(runlog::unix_now_ns()),
-            scenario.name,
-            report::ending_text(&report),
-            record.as_deref().map_or(String::new(), |p| format!(
-                "; run log {} ({} rows)",
-                p.display(),
-                report.counts.rows
-            ))
-        ),
-    );
+    lock.record_end(&format!(
+        "ended {}: {}, {}{}",
+        runlog::utc(runlog::unix_now_ns()),
+        scenario.name,
+        report::ending_text(&report),
+        record.as_deref().map_or(String::new(), |p| format!(
+            "; run log {} ({} rows)",
+            p.display(),
+            report.counts.rows
+        ))
+    ));
     Ok(ExitCode::from(match ending {
         Ending::Scenario if summary.outcome.is_success() => EXIT_DOCKED,
         Ending::Scenario | Ending::Timeout(_) | Ending::Ended(_) => EXIT_STOPPED,
@@ -426,10 +423,9 @@ impl Run<'_> {
                 path
             }
         };
-        let spin = ["--spin-us".to_string(), self.args.spin.spin_us.to_string()];
         let mut peers = common.clone();
         if self.args.spin.spin_us > 0 {
-            peers.extend(spin);
+            peers.extend(["--spin-us".to_string(), self.args.spin.spin_us.to_string()]);
         }
         self.spawn(Spec {
             name: "supervisor",
