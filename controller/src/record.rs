@@ -67,7 +67,9 @@ pub struct Row<'a> {
     /// `t_s`: the start of the step, s since the run's start.
     pub t_s: f64,
     /// `stage`: the contract's scenario stage code ([`STAGE_IDLE`] ..= [`STAGE_ABORTED`],
-    /// [`stage_code`]).
+    /// [`stage_code`]) the step's rates were planned in: the first docked row is the step
+    /// the controller found itself docked at the start of (offline from its start, on the
+    /// trio from its prediction of it).
     pub stage: u8,
     /// `len_K_J_m`: actuator lengths at the step's start, bay-major, m.
     pub lengths_m: &'a [f64],

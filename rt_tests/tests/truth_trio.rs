@@ -112,20 +112,20 @@ fn a_model_error_is_reported_as_not_docked() {
         truth.position_m > scenario.tolerance.position_m,
         "the heavier structure still ended {truth:?} from the port"
     );
-    // The log carries both: the estimate inside the final tolerance at the step the
-    // controller declared docked from (the first row of the contract's stage 4, docked; the
-    // drives' last ramp may move the estimate a micrometre after it), the truth outside
-    // (at the last estimate, and at the end).
+    // The log carries both: the estimate well inside [tolerance] over every docked row
+    // (the last, at rest, may have none), the truth outside it (at the last estimate, and
+    // at the end).
     let stages = run.log.values("stage").unwrap();
-    let docked = stages
+    let estimates = run.log.values("pos_err_m").unwrap();
+    let docked: Vec<f64> = stages
         .iter()
-        .position(|&s| s == f64::from(controller::record::STAGE_DOCKED))
-        .expect("a row of the docking step");
-    let estimate = run.log.values("pos_err_m").unwrap()[docked];
-    assert!(
-        estimate <= scenario.final_docking.unwrap().position_m,
-        "{estimate}"
-    );
+        .zip(&estimates)
+        .filter(|(&s, e)| s == f64::from(controller::record::STAGE_DOCKED) && !e.is_nan())
+        .map(|(_, &e)| e)
+        .collect();
+    assert!(!docked.is_empty(), "no row of the docking step");
+    let worst = docked.iter().fold(0.0f64, |m, &e| m.max(e));
+    assert!(worst <= scenario.tolerance.position_m / 2.0, "{worst}");
     assert!(run.at_last_estimate("true_pos_err_m") > scenario.tolerance.position_m);
     let last = |c: &str| *run.log.values(c).unwrap().last().unwrap();
     assert!(last("true_pos_err_m") > scenario.tolerance.position_m);

@@ -193,10 +193,6 @@ impl Watch {
             let own = row.step == r.source_step;
             let mut estimate = None;
             if own {
-                row.stage = r.stage as u8;
-                row.sigma_min = unbounded(r.sigma_min_task);
-                row.sigma_min_fixed = unbounded(r.sigma_min_jd);
-                row.manipulability = r.manipulability;
                 estimate = self.estimate(r);
                 row.estimate = estimate.map_or(Errors::UNKNOWN, |e| e.errors);
             }
@@ -277,6 +273,14 @@ impl Watch {
         self.summary.steps = k + self.step_offset;
         self.summary.simulated_s = t_s;
         let code = verdict.map_or(VERDICT_NONE, |v| v.kind as u8);
+        // The step's stage and Jacobian figures are those its command was planned with (from
+        // the predicted start of this step), as the offline run's row has them from the
+        // step's own start; a step with no command of its own (held) keeps the stage of the
+        // last one (and no Jacobian figures).
+        let command = Self::of_step(&self.rates, k);
+        let stage = command
+            .or(self.last_rates.filter(|r| r.header.step < k))
+            .map_or(controller::record::STAGE_IDLE, |r| r.stage as u8);
         self.counts.rows += 1;
         self.counts.by_verdict[usize::from(code).min(4)] += 1;
         self.pending.push_back(StepRow {
@@ -286,12 +290,11 @@ impl Watch {
             rates,
             nodes: self.nodes.clone(),
             truth_t_s: self.truth.map(|t| t.time_s),
-            stage: Self::of_step(&self.rates, k)
-                .map_or(controller::record::STAGE_IDLE, |r| r.stage as u8),
+            stage,
             estimate: Errors::UNKNOWN,
-            sigma_min: f64::NAN,
-            sigma_min_fixed: f64::NAN,
-            manipulability: f64::NAN,
+            sigma_min: command.map_or(f64::NAN, |r| unbounded(r.sigma_min_task)),
+            sigma_min_fixed: command.map_or(f64::NAN, |r| unbounded(r.sigma_min_jd)),
+            manipulability: command.map_or(f64::NAN, |r| r.manipulability),
             verdict: code,
             reasons: verdict.map_or(0, |v| v.reasons),
         });
@@ -338,5 +341,51 @@ impl Watch {
         self.summary
             .judged(&self.judge, self.finished.unwrap_or(Outcome::Timeout));
         self.summary
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use controller::record::{STAGE_APPROACH, STAGE_DOCKED, STAGE_IDLE};
+
+    fn command(step: u64, stage: ScenarioStage, sigma: f64) -> JointRates {
+        let mut r = JointRates::new(step, 0, 12);
+        r.source_step = step - 1;
+        r.stage = stage.raw();
+        r.sigma_min_task = sigma;
+        r
+    }
+
+    /// A row's stage and Jacobian figures are its own command's (planned from the
+    /// predicted start of its step), not those of the command planned from its state for
+    /// the next step; a held step keeps the stage and has no figures.
+    #[test]
+    fn a_row_is_staged_by_the_command_of_its_own_step() {
+        let rig = Rig::paper_default();
+        let scenario = Scenario::load("docking", &rig).unwrap();
+        let mut w = Watch::new(&rig, &scenario, Duration::from_millis(70));
+        let mut rows = Vec::new();
+        w.state(&ActuatorState::new(0, 0, 12));
+        rows.extend(w.rates(&command(1, ScenarioStage::Approach, 0.5)));
+        w.state(&ActuatorState::new(1, 0, 12));
+        rows.extend(w.rates(&command(2, ScenarioStage::Docked, 0.25)));
+        // Step 2's command came; step 3 had none (held).
+        w.state(&ActuatorState::new(2, 0, 12));
+        w.state(&ActuatorState::new(3, 0, 12));
+        rows.extend(w.flush());
+        let stages: Vec<(u64, u8)> = rows.iter().map(|r| (r.step, r.stage)).collect();
+        assert_eq!(
+            stages,
+            [
+                (0, STAGE_IDLE),
+                (1, STAGE_APPROACH),
+                (2, STAGE_DOCKED),
+                (3, STAGE_DOCKED)
+            ]
+        );
+        let sigmas: Vec<f64> = rows.iter().map(|r| r.sigma_min).collect();
+        assert!(sigmas[0].is_nan() && sigmas[3].is_nan(), "{sigmas:?}");
+        assert_eq!(sigmas[1..3], [0.5, 0.25]);
     }
 }
