@@ -55,6 +55,17 @@ fn launch_docks_and_its_log_passes_the_checks() {
             }
         }
     }
+    // Stage 1 is planned apart while the structure holds still: step 1's command (planned
+    // from step 0's state) came in time, a hold in stage idle that the supervisor approved,
+    // instead of a plan later than the period.
+    let row1 = |c: &str| log.values(c).unwrap()[1];
+    assert_eq!(row1("stage"), f64::from(controller::record::STAGE_IDLE));
+    assert_eq!(row1("verdict"), 1.0, "step 1 had no approved command");
+    assert!((1..=rig.bays).all(|k| (0..3).all(|j| row1(&format!("rate_{k}_{j}_m_per_s")) == 0.0)));
+    assert!(log
+        .values("stage")
+        .unwrap()
+        .contains(&f64::from(controller::record::STAGE_APPROACH)));
     // Docked, by the emulator's true nodes, with margin: inside half the tolerance.
     let truth = run.final_truth(&scenario);
     assert!(

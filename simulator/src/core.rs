@@ -41,6 +41,9 @@ pub struct SimulatorCore {
     last_step: Option<u64>,
     last_stage: ScenarioStage,
     outcome: Option<Outcome>,
+    /// Planning apart ([`SimulatorCore::plan_apart`]): the lengths the first plan is to be
+    /// made from, once the first state came, until [`SimulatorCore::install`].
+    apart: Option<Option<[f64; MAX_JOINTS]>>,
 }
 
 impl SimulatorCore {
@@ -55,7 +58,39 @@ impl SimulatorCore {
             last_step: None,
             last_stage: ScenarioStage::Idle,
             outcome: None,
+            apart: None,
         }
+    }
+
+    /// The first plan is made apart from the steps: the controller's construction plans
+    /// stage 1 (tens of milliseconds, longer than a time-scaled period), so instead of
+    /// making the first step's command late, [`SimulatorCore::on_state`] answers every state
+    /// with a hold (zero rates, stage idle: the structure stays where it is) until the
+    /// caller made the controller from [`SimulatorCore::plan_request`]'s lengths (e.g. on
+    /// another thread) and [`SimulatorCore::install`]ed it. Without this the first state
+    /// plans in line.
+    pub fn plan_apart(mut self) -> Self {
+        if self.controller.is_none() {
+            self.apart = Some(None);
+        }
+        self
+    }
+
+    /// Planning apart: the lengths to make the controller from (those at the start of the
+    /// step after the first state; the structure holds still there), once the first state
+    /// came and until a controller is installed.
+    pub fn plan_request(&self) -> Option<&[f64]> {
+        let n = self.rig.actuator_count();
+        match (&self.controller, &self.apart) {
+            (None, Some(Some(l))) => Some(&l[..n]),
+            _ => None,
+        }
+    }
+
+    /// Planning apart: the controller made from [`SimulatorCore::plan_request`]'s lengths;
+    /// the next state is planned from by it.
+    pub fn install(&mut self, controller: Controller) {
+        self.controller = Some(controller);
     }
 
     /// A simulator that goes on from `checkpoint`, written by an earlier simulator of the
@@ -136,9 +171,13 @@ impl SimulatorCore {
                 got: measured.len(),
             })?;
         let predicted = ahead.next;
-        let controller = match &mut self.controller {
-            Some(c) => c,
-            None => {
+        let controller = match (&mut self.controller, &mut self.apart) {
+            (Some(c), _) => c,
+            (None, Some(request)) => {
+                request.get_or_insert(predicted);
+                return Ok(Some(self.hold(k, stamp_ns, &predicted[..n])));
+            }
+            (None, None) => {
                 self.controller
                     .insert(Controller::new(&self.rig, &self.scenario, &predicted[..n])?)
             }
@@ -172,6 +211,20 @@ impl SimulatorCore {
         out.sigma_min_jd = finite_or(cmd.sigma_min_fixed, f64::MAX);
         out.manipulability = finite_or(cmd.manipulability, 0.0);
         Ok(Some(out))
+    }
+
+    /// The command of a step while the first plan is made: no motion, stage idle, no
+    /// estimate (the task error zero) and no Jacobian (its figures unconstrained, as in
+    /// stage 1).
+    fn hold(&self, k: u64, stamp_ns: u64, start: &[f64]) -> JointRates {
+        let n = start.len();
+        let mut out = JointRates::new(k + 1, stamp_ns, n as u32);
+        out.source_step = k;
+        out.period_s = self.rig.control.period_s;
+        out.predicted_lengths_m[..n].copy_from_slice(start);
+        out.sigma_min_task = f64::MAX;
+        out.sigma_min_jd = f64::MAX;
+        out
     }
 
     /// The checkpoint after the last planned step (`None` before the first).

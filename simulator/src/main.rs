@@ -2,6 +2,7 @@
 //! answered with the joint rates for step k+1, computed one step ahead of execution.
 
 use clap::Parser;
+use controller::control::{ControlError, Controller};
 use controller::rig::Rig;
 use controller::scenario::Scenario;
 use shared_types::transport::iceoryx2::prelude::CallbackProgression;
@@ -19,6 +20,10 @@ use std::process::ExitCode;
 /// the lengths at the end of step k from what the proxy says it executed in step k,
 /// computes the rates for step k+1 and publishes them for the supervisor to check. Only the
 /// proxy's states are taken (a second process publishing states is refused and logged).
+///
+/// Stage 1's plan is made from the first state on a thread of its own; until it is ready
+/// every state is answered at once with a hold (zero rates, stage idle), so no command is
+/// late however long the plan takes.
 ///
 /// After every step it leaves a checkpoint (its model of the structure and its progress) in
 /// the run's shared memory; a simulator started into a running trio, after one died, goes
@@ -78,8 +83,11 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
             );
             core
         }
-        None => SimulatorCore::new(&rig, &scenario),
+        // Stage 1's plan is made on a thread of its own while the structure holds still
+        // (SimulatorCore::plan_apart): the first commands come in time however long it takes.
+        None => SimulatorCore::new(&rig, &scenario).plan_apart(),
     };
+    let mut planning: Option<std::thread::JoinHandle<Result<Controller, ControlError>>> = None;
     let mut resumed_at = core.last_step();
     tracing::info!(scenario = %scenario.name, prefix = %config.prefix(), period_ms = wall_period.as_secs_f64() * 1e3, "simulator ready");
 
@@ -136,6 +144,22 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
                     "resumed at step {k}: the steps since the checkpoint were held"
                 );
             }
+            if planning.as_ref().is_some_and(|p| p.is_finished()) {
+                match planning.take().map(std::thread::JoinHandle::join) {
+                    Some(Ok(Ok(controller))) => {
+                        tracing::info!(step = k, "stage 1 planned: the run starts moving");
+                        core.install(controller);
+                    }
+                    Some(Ok(Err(e))) => {
+                        failure = Some(format!("controller: {e}"));
+                        return CallbackProgression::Stop;
+                    }
+                    _ => {
+                        failure = Some("the stage-1 planning thread panicked".into());
+                        return CallbackProgression::Stop;
+                    }
+                }
+            }
             let stamp = monotonic_ns().unwrap_or(0);
             let out = match core.on_state(&state, stamp) {
                 Ok(Some(out)) => out,
@@ -148,6 +172,23 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
             if let Err(e) = rates.publish(&out) {
                 failure = Some(format!("publishing joint rates: {e}"));
                 return CallbackProgression::Stop;
+            }
+            if let (None, Some(lengths)) = (&planning, core.plan_request()) {
+                let (rig, scenario, lengths) = (rig.clone(), scenario.clone(), lengths.to_vec());
+                tracing::info!(
+                    step = k,
+                    "planning stage 1 from the first state; holding still meanwhile"
+                );
+                let spawned = std::thread::Builder::new()
+                    .name("stage-1 plan".into())
+                    .spawn(move || Controller::new(&rig, &scenario, &lengths));
+                match spawned {
+                    Ok(handle) => planning = Some(handle),
+                    Err(e) => {
+                        failure = Some(format!("starting the stage-1 planning thread: {e}"));
+                        return CallbackProgression::Stop;
+                    }
+                }
             }
             if let Some(cp) = core.checkpoint(stamp) {
                 if let Err(e) = board.write(&cp) {

@@ -6,9 +6,10 @@
 // Index loops compare several arrays axis by axis; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
 
+use controller::control::Controller;
 use controller::rig::Rig;
 use controller::scenario::Scenario;
-use shared_types::{ActuatorState, JointRates, Payload};
+use shared_types::{ActuatorState, JointRates, Payload, ScenarioStage};
 use simulator::{SimulatorCore, SimulatorError};
 #[global_allocator]
 static ALLOCATOR: test_support::CountingAllocator = test_support::CountingAllocator;
@@ -88,6 +89,45 @@ fn the_next_step_starts_where_what_the_proxy_executed_ends() {
         let expect = on_grid(&rig, l1[i]) + out.rates_mps[i] * t;
         assert!((out.predicted_lengths_m[i] - expect).abs() < 1e-12);
     }
+}
+
+#[test]
+fn planning_apart_holds_still_until_the_plan_is_installed_then_plans_what_in_line_would() {
+    let rig = Rig::paper_default();
+    let scenario = Scenario::load("docking", &rig).unwrap(); // stage 1 is planned
+    let l0 = vec![on_grid(&rig, 0.51); 12];
+    let mut in_line = SimulatorCore::new(&rig, &scenario);
+    let planned = rates(&mut in_line, &state(0, &l0, None));
+    assert_eq!(planned.stage(), Ok(ScenarioStage::Approach));
+
+    let mut apart = SimulatorCore::new(&rig, &scenario).plan_apart();
+    assert_eq!(
+        apart.plan_request(),
+        None,
+        "nothing to plan from before a state"
+    );
+    for k in 0..3 {
+        let hold = rates(&mut apart, &state(k, &l0, None));
+        assert_eq!((hold.header.step, hold.source_step), (k + 1, k));
+        assert_eq!(hold.stage(), Ok(ScenarioStage::Idle));
+        assert!(hold.rates().iter().all(|&r| r == 0.0));
+        assert_eq!(&hold.predicted_lengths_m[..12], &l0[..]);
+        hold.validate().expect("a hold is a valid command");
+        // The request stays the first state's lengths (where the structure holds).
+        assert_eq!(apart.plan_request(), Some(&l0[..]));
+    }
+    assert!(
+        apart.checkpoint(0).is_none(),
+        "no checkpoint before a controller"
+    );
+    let lengths = apart.plan_request().unwrap().to_vec();
+    apart.install(Controller::new(&rig, &scenario, &lengths).unwrap());
+    assert_eq!(apart.plan_request(), None);
+    let first = rates(&mut apart, &state(3, &l0, None));
+    assert_eq!((first.header.step, first.source_step), (4, 3));
+    assert_eq!(first.stage, planned.stage);
+    assert_eq!(first.rates_mps, planned.rates_mps);
+    assert_eq!(first.task_error, planned.task_error);
 }
 
 #[test]

@@ -231,15 +231,32 @@ fn docking_keeps_clear_of_the_obstacle() {
         closest >= o.clearance_m * 0.95,
         "a plane came within {closest} m of the obstacle"
     );
-    // Plain docking to the same port lets plane 2 pass through where the obstacle is.
-    let plain = simulate(&["--scenario", "docking"], Some("plain-for-obstacle"))
-        .log
-        .unwrap()
-        .nodes()
-        .unwrap();
+    // The same run with the sphere far away (no avoidance) takes a plane inside the
+    // clearance where the sphere is: the obstacle is in the way.
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/docking-obstacle.toml"
+    );
+    let text = std::fs::read_to_string(file).unwrap();
+    let (head, obstacle) = text.split_once("[[obstacle]]").unwrap();
+    let (_, after) = obstacle.split_once("centre_m = [").unwrap();
+    let (_, rest) = after.split_once(']').unwrap();
+    let away = format!("{head}[[obstacle]]\ncentre_m = [5.0, 5.0, 5.0]{rest}");
+    let path = std::env::temp_dir().join(format!("vgt-{}-no-obstacle.toml", std::process::id()));
+    std::fs::write(&path, away).unwrap();
+    let plain = simulate(
+        &["--scenario", path.to_str().unwrap()],
+        Some("plain-for-obstacle"),
+    );
+    let _ = std::fs::remove_file(&path);
+    let plain = plain.log.unwrap().nodes().unwrap();
     let plain_closest = plain
         .iter()
-        .map(|x| (centroid(x, 4) - Vector3::from(o.centre_m)).norm() - o.radius_m)
+        .flat_map(|x| {
+            (0..=4).map(|plane| {
+                (centroid(x, 2 * plane) - Vector3::from(o.centre_m)).norm() - o.radius_m
+            })
+        })
         .fold(f64::INFINITY, f64::min);
     assert!(
         plain_closest < o.clearance_m,

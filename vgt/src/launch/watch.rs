@@ -205,6 +205,10 @@ impl Watch {
     /// The simulator's estimate in a command: its docking plane at the start of the step
     /// the command was planned from (none without a docking port).
     fn estimate(&self, r: &JointRates) -> Option<Estimate> {
+        // The holds while stage 1 is planned carry no estimate.
+        if r.stage() == Ok(ScenarioStage::Idle) {
+            return None;
+        }
         let port = self.scenario.docking_port?.port();
         let plane = PlanePose::from_task_error(&port, &r.task_error);
         Some(Estimate {
@@ -318,13 +322,14 @@ impl Watch {
     /// The newest command's stage and the simulator's docking error, m.
     pub fn stage_and_model_error(&self) -> (Option<ScenarioStage>, f64) {
         match &self.last_rates {
-            Some(r) => {
+            Some(r) if r.stage() != Ok(ScenarioStage::Idle) => {
                 let e = r.task_error;
                 (
                     r.stage().ok(),
                     (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt(),
                 )
             }
+            Some(r) => (r.stage().ok(), f64::NAN),
             None => (None, f64::NAN),
         }
     }
