@@ -33,7 +33,12 @@ cargo clippy --workspace --all-targets --all-features -- -D warnings
 RUSTDOCFLAGS=-Dwarnings cargo doc --workspace --no-deps --all-features --quiet
 # rt_tests launches the other crates' binaries: build them all first.
 cargo build --workspace --bins
-cargo test --workspace
+# cargo-nextest runs every test in a process of its own, the launched trios a few at a time
+# beside the other tests (.config/nextest.toml); a second cargo test runs the doc tests,
+# which nextest does not.
+command -v cargo-nextest >/dev/null 2>&1 || cargo install --locked cargo-nextest
+cargo nextest run --workspace
+cargo test --workspace --doc
 # The controller's examples, the programs a newcomer runs first: each must still
 # run to its end, not just compile.
 cargo run --quiet -p controller --example generalized_jacobian
