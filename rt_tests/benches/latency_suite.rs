@@ -21,7 +21,8 @@
 //!    missed deadline;
 //! 4. **compute inside the running processes**: the actuator proxy's bus cycle from its own
 //!    counter (`StepCounters::bus_cycle_ns` of every ActuatorState) in a `vgt launch` run,
-//!    with its step counters.
+//!    with its step counters, and the simulator's and the supervisor's step times from their
+//!    own counters (`startup::step_time`, in their stop lines).
 //!
 //! Every measuring process locks its memory (`mlockall`) and runs SCHED_FIFO 50 when the
 //! machine allows it (the output says when it does not); the simulator and supervisor get
@@ -1059,7 +1060,13 @@ fn trio_path(
             .find(|l| l.contains(" stopped") && l.contains("spin"))
         {
             let spin = line.split("spin=").nth(1).unwrap_or(line);
-            run.notes.push(format!("{}: {}", child.name(), spin.trim()));
+            let (spin, times) = spin.split_once(" step_times=").unwrap_or((spin, "?"));
+            run.notes.push(format!(
+                "{}: {}; step times {}",
+                child.name(),
+                spin.trim(),
+                times.trim()
+            ));
         }
     }
     Ok(())
@@ -1460,9 +1467,13 @@ fn launched(r: &mut Report) -> Result<()> {
             period.as_secs_f64() * 1e3
         ));
     }
-    r.say(
-        "  (the simulator and the supervisor keep no step-time counters of their own: their compute is the in-process figure of the decision path)",
-    );
+    // The simulator's and the supervisor's own step-time counters, from their stop lines
+    // in the launcher's summary.
+    for line in launch.stdout_lines() {
+        if line.contains("stopped; step times") {
+            r.say(format!("  {}", line.trim()));
+        }
+    }
     Ok(())
 }
 

@@ -55,6 +55,27 @@ fn launch_docks_and_its_log_passes_the_checks() {
             }
         }
     }
+    // The simulator's and the supervisor's own step times, one a command, in the summary.
+    for who in ["simulator", "supervisor"] {
+        let line = stdout
+            .lines()
+            .find(|l| {
+                l.trim()
+                    .starts_with(&format!("{who}: stopped; step times: compute p50"))
+            })
+            .unwrap_or_else(|| panic!("no step times of the {who}: {stdout}"));
+        let steps: usize = line
+            .rsplit(';')
+            .next()
+            .and_then(|t| t.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{line}"));
+        assert!(
+            steps + 5 >= log.rows.len() && steps <= log.rows.len() + 5,
+            "{who}: {steps} steps timed, {} rows",
+            log.rows.len()
+        );
+    }
     // Stage 1 is planned apart while the structure holds still: step 1's command (planned
     // from step 0's state) came in time, a hold in stage idle that the supervisor approved,
     // instead of a plan later than the period.

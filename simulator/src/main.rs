@@ -10,6 +10,7 @@ use shared_types::transport::monotonic_ns;
 use shared_types::{ActuatorState, Control, ControlCommand, JointRates, ScenarioStage};
 use simulator::SimulatorCore;
 use startup::spin::Wake;
+use startup::step_time::StepTimes;
 use startup::{esay, say, RefusalLog};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -95,6 +96,7 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let mut failure: Option<String> = None;
     let mut announced = false;
     let mut refusals = RefusalLog::default();
+    let mut times = StepTimes::new();
     let started = std::time::Instant::now();
     let ready = || states.subscriber().has_samples().unwrap_or(false);
     startup::spin::run(&waitset, &spinner, ready, |wake| {
@@ -161,6 +163,7 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 }
             }
             let stamp = monotonic_ns().unwrap_or(0);
+            let taken = std::time::Instant::now();
             let out = match core.on_state(&state, stamp) {
                 Ok(Some(out)) => out,
                 Ok(None) => continue,
@@ -169,10 +172,12 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
                     return CallbackProgression::Stop;
                 }
             };
+            let computed = taken.elapsed();
             if let Err(e) = rates.publish(&out) {
                 failure = Some(format!("publishing joint rates: {e}"));
                 return CallbackProgression::Stop;
             }
+            times.record(computed, taken.elapsed());
             if let (None, Some(lengths)) = (&planning, core.plan_request()) {
                 let (rig, scenario, lengths) = (rig.clone(), scenario.clone(), lengths.to_vec());
                 tracing::info!(
@@ -216,8 +221,11 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     tracing::info!(
         missed_deadlines = missed,
         spin = %startup::spin::report(&spinner, started.elapsed()),
+        step_times = %times,
         "simulator stopped"
     );
+    // For the launcher's summary.
+    say!("simulator: stopped; step times: {times}");
     Ok(match core.outcome() {
         Some(o) if !o.is_success() => ExitCode::from(1),
         _ => ExitCode::SUCCESS,

@@ -29,10 +29,12 @@
 //!   that died is no reason for a process to panic);
 //! - [`Repeats`]: a flood of identical events logged once, then as a count once a second;
 //!   [`RefusalLog`] does it for refused and rejected samples;
-//! - [`spin`]: the spin option (`--spin-us`) of the simulator and the supervisor.
+//! - [`spin`]: the spin option (`--spin-us`) of the simulator and the supervisor;
+//! - [`step_time`]: their step-time counters, reported when they stop.
 #![deny(missing_docs)]
 
 pub mod spin;
+pub mod step_time;
 
 use shared_types::transport::iceoryx2::prelude::{set_log_level, LogLevel};
 use shared_types::transport::{CleanupScope, IpcConfig, IpcNode, Origin, TransportError};

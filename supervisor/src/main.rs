@@ -25,6 +25,7 @@ use shared_types::{
     VerdictKind,
 };
 use startup::spin::{Spinner, Wake};
+use startup::step_time::StepTimes;
 use startup::{say, RefusalLog};
 use std::time::Duration;
 use tracing::{debug, error, info, warn};
@@ -141,6 +142,8 @@ struct Outputs {
     proxy_latched: Reasons,
     /// Refused and rejected samples, logged once and then as a count a second.
     refusals: RefusalLog,
+    /// From taking a command to its verdict judged and published.
+    times: StepTimes,
 }
 
 impl Outputs {
@@ -379,8 +382,13 @@ impl Inputs<'_, '_> {
             self.drain_states(sup, out)?;
             let effects = match self.commands.receive() {
                 Ok(Some(sample)) => {
-                    self.spinner.arrived(Instant::now());
-                    sup.on_command(sample.payload(), monotonic_ns()?)
+                    let taken = Instant::now();
+                    self.spinner.arrived(taken);
+                    let effects = sup.on_command(sample.payload(), monotonic_ns()?);
+                    let computed = taken.elapsed();
+                    out.apply(sup, effects)?;
+                    out.times.record(computed, taken.elapsed());
+                    continue;
                 }
                 Ok(None) => break,
                 Err(e @ TransportError::ForeignPublisher { .. }) => {
@@ -430,6 +438,7 @@ fn run(
         latch_timeout: Duration::from_secs_f64(rig.supervisor.latch_timeout_s / time_scale),
         proxy_latched: Reasons::EMPTY,
         refusals: RefusalLog::default(),
+        times: StepTimes::new(),
     };
     let waitset = node.waitset()?;
     let inputs = Inputs {
@@ -511,8 +520,11 @@ fn run(
         contract_violations = s.contract_violations,
         resets = s.resets,
         spin = %startup::spin::report(spinner, started.elapsed()),
+        step_times = %out.times,
         "supervisor stopped"
     );
+    // For the launcher's summary.
+    say!("supervisor: stopped; step times: {}", out.times);
     if let Some(e) = failure {
         return Err(e.into());
     }

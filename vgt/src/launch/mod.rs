@@ -188,6 +188,8 @@ struct Run<'a> {
     progress: Progress,
     proxy_summary: Option<String>,
     emulator_summary: Option<String>,
+    /// The simulator's and the supervisor's stop lines (their step times).
+    step_times: [Option<String>; 2],
     /// The supervisor's "run ended: REASONS" (a latch held the run for
     /// `supervisor.latch_timeout_s`): why the trio shut itself down.
     run_ended: Option<String>,
@@ -298,6 +300,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         progress: Progress::new(),
         proxy_summary: None,
         emulator_summary: None,
+        step_times: [None, None],
         run_ended: None,
     };
     let started = Instant::now();
@@ -340,6 +343,7 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         supervisor: run.watch.status,
         proxy: run.proxy_summary.clone(),
         emulator: run.emulator_summary.clone(),
+        step_times: run.step_times.clone(),
         counts: run.watch.counts,
         record: record.as_deref(),
         simulator_restarts: run.info.info.simulator_restarts,
@@ -609,6 +613,8 @@ impl Run<'_> {
             match name {
                 "actuator_proxy" => self.proxy_summary = Some(line),
                 "rig_emulator" => self.emulator_summary = Some(line),
+                "simulator" => self.step_times[0] = Some(line),
+                "supervisor" => self.step_times[1] = Some(line),
                 _ => {}
             }
             return;

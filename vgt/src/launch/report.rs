@@ -102,6 +102,8 @@ pub struct Report<'a> {
     pub proxy: Option<String>,
     /// The emulator's own stop summary, as it printed it.
     pub emulator: Option<String>,
+    /// The simulator's and the supervisor's stop lines, with their step times.
+    pub step_times: [Option<String>; 2],
     pub counts: RowCounts,
     pub record: Option<&'a Path>,
     pub simulator_restarts: u32,
@@ -146,6 +148,9 @@ pub fn print_report(r: &Report<'_>) {
     );
     if let Some(e) = &r.emulator {
         println!("  {e}");
+    }
+    for line in r.step_times.iter().flatten() {
+        println!("  {line}");
     }
     let c = &r.counts;
     println!(
