@@ -349,7 +349,7 @@ class RunJudgement(ctypes.Structure):
 
 
 class RunInfo(ctypes.Structure):
-    """`{prefix}/run_info`, 1064 bytes. Text fields: UTF-8, zero padded (`text()`)."""
+    """`{prefix}/run_info`, 1072 bytes. Text fields: UTF-8, zero padded (`text()`)."""
 
     SERVICE = "run_info"
     _fields_ = [
@@ -377,6 +377,8 @@ class RunInfo(ctypes.Structure):
         ("record", u8 * 256),
         ("software", u8 * 32),
         ("judgement", RunJudgement),
+        ("supervisor_restarts", u32),
+        ("proxy_restarts", u32),
     ]
 
     @staticmethod

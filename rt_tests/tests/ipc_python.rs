@@ -268,7 +268,9 @@ fn check_layout(layout: &Value) {
                 bus,
                 record,
                 software,
-                judgement
+                judgement,
+                supervisor_restarts,
+                proxy_restarts
             ]
         ),
         rust_layout!(

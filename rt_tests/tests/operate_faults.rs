@@ -600,8 +600,13 @@ fn bus_faults_at_one_percent_throughout_a_launched_run_dock_with_the_retries_in_
 }
 
 /// SIGKILL of the run's `role` (its pid from the run's own info) once the run moves; the
-/// launcher restarts it (a new pid); returns the status then.
+/// launcher restarts it (a new pid) and `vgt status` counts it (JSON and text); returns the
+/// status then.
 fn kill_and_await_restart(run: &Launched, role: &str) -> serde_json::Value {
+    let (counter, said) = match role {
+        "supervisor" => ("supervisor_restarts", "supervisor 1, actuator proxy 0"),
+        _ => ("proxy_restarts", "supervisor 0, actuator proxy 1"),
+    };
     let s = run.status_until(Duration::from_secs(30), |s| {
         s["supervisor"]["mode"] == "running" && s["actuators"]["step"].as_u64() > Some(8)
     });
@@ -610,11 +615,18 @@ fn kill_and_await_restart(run: &Launched, role: &str) -> serde_json::Value {
     unsafe {
         libc::kill(pid, libc::SIGKILL);
     }
-    run.status_until(Duration::from_secs(30), |s| {
+    let after = run.status_until(Duration::from_secs(30), |s| {
         s["run"]["pids"][role]
             .as_i64()
             .is_some_and(|p| p != 0 && p as i32 != pid && alive(p as i32))
-    })
+            && s["run"][counter].as_u64() == Some(1)
+    });
+    let status = text(&run.tool("status", &[]));
+    assert!(
+        status.contains(&format!("restarts: simulator 0, {said}")),
+        "{status}"
+    );
+    after
 }
 
 #[test]

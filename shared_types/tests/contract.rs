@@ -162,7 +162,7 @@ fn layout_matches_docs() {
         ("Control", 48, 8),
         ("EmulatorFaults", 56, 8),
         ("RunJudgement", 112, 8),
-        ("RunInfo", 1064, 8),
+        ("RunInfo", 1072, 8),
         ("FaultRequest", 72, 8),
         ("SimulatorCheckpoint", 904, 8),
     ];

@@ -206,6 +206,8 @@ impl Snapshot {
                     "actuator_proxy": i.pids[2], "rig_emulator": i.pids[3],
                 },
                 "simulator_restarts": i.simulator_restarts,
+                "supervisor_restarts": i.supervisor_restarts,
+                "proxy_restarts": i.proxy_restarts,
                 "faults_in_force": faults_in_force(&i),
                 "faults_injected": i.faults_injected,
                 "last_fault_outcome": i.last_fault_outcome().ok().flatten().map(|o| o.as_str()),
@@ -366,7 +368,10 @@ impl Snapshot {
                     i.faults_injected
                 );
             }
-            println!("  simulator restarts: {}", i.simulator_restarts);
+            println!(
+                "  restarts: simulator {}, supervisor {}, actuator proxy {}",
+                i.simulator_restarts, i.supervisor_restarts, i.proxy_restarts
+            );
             for line in judgement_lines(&i.judgement) {
                 println!("  {line}");
             }

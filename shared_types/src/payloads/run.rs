@@ -259,6 +259,10 @@ pub struct RunInfo {
     pub software: [u8; 32],
     /// The run judged by the truth where there is one.
     pub judgement: RunJudgement,
+    /// Times the launcher restarted a dead supervisor.
+    pub supervisor_restarts: u32,
+    /// Times the launcher restarted a dead actuator proxy.
+    pub proxy_restarts: u32,
 }
 
 impl_payload!(RunInfo, RunInfo, "vgt::RunInfo");
@@ -301,6 +305,8 @@ impl RunInfo {
             record: [0; 256],
             software: [0; 32],
             judgement: RunJudgement::EMPTY,
+            supervisor_restarts: 0,
+            proxy_restarts: 0,
         }
     }
 
@@ -502,12 +508,13 @@ assert_layout!(RunJudgement, size = 112, align = 8, {
     truth_position_m @ 24, truth_angle_rad @ 32, gap_position_m @ 40, gap_angle_rad @ 48,
     step_gap_m @ 56, fastest_true_m_per_s @ 64, gap_bound_m @ 72, outcome @ 80,
 });
-assert_layout!(RunInfo, size = 1064, align = 8, {
+assert_layout!(RunInfo, size = 1072, align = 8, {
     header @ 0, launcher_pid @ 32, state @ 36, axis_count @ 40, bus_kind @ 44, baud @ 48,
     simulator_restarts @ 52, time_scale @ 56, period_s @ 64, wall_period_ns @ 72,
     started_unix_ns @ 80, pids @ 88, faults_injected @ 104, last_fault_stamp_ns @ 112,
     last_fault_origin_pid @ 120, last_fault_outcome @ 124, faults @ 128, scenario @ 184,
     rig @ 248, rig_sha256 @ 504, bus @ 536, record @ 664, software @ 920, judgement @ 952,
+    supervisor_restarts @ 1064, proxy_restarts @ 1068,
 });
 assert_layout!(FaultRequest, size = 72, align = 8, {
     header @ 0, kind @ 32, origin_pid @ 36, target @ 40, on @ 44, rate @ 48, seconds @ 56,

@@ -183,8 +183,6 @@ struct Run<'a> {
     children: Vec<Process>,
     specs: Vec<Spec>,
     restarts: Vec<Instant>,
-    /// Restarts by process: simulator, supervisor, actuator proxy.
-    restarted: [u32; 3],
     progress: Progress,
     proxy_summary: Option<String>,
     emulator_summary: Option<String>,
@@ -296,7 +294,6 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         children: Vec::new(),
         specs: Vec::new(),
         restarts: Vec::new(),
-        restarted: [0; 3],
         progress: Progress::new(),
         proxy_summary: None,
         emulator_summary: None,
@@ -346,8 +343,11 @@ pub fn run(args: &LaunchArgs) -> Result<ExitCode, String> {
         step_times: run.step_times.clone(),
         counts: run.watch.counts,
         record: record.as_deref(),
-        simulator_restarts: run.info.info.simulator_restarts,
-        other_restarts: [run.restarted[1], run.restarted[2]],
+        restarts: [
+            run.info.info.simulator_restarts,
+            run.info.info.supervisor_restarts,
+            run.info.info.proxy_restarts,
+        ],
     };
     print_report(&report);
     lock.record_end(&format!(
@@ -700,10 +700,12 @@ impl Run<'_> {
         match respawned {
             Ok(p) => {
                 self.restarts.push(Instant::now());
-                self.restarted[role] += 1;
-                if role == 0 {
-                    self.info.info.simulator_restarts += 1;
-                }
+                let counter = match role {
+                    0 => &mut self.info.info.simulator_restarts,
+                    1 => &mut self.info.info.supervisor_restarts,
+                    _ => &mut self.info.info.proxy_restarts,
+                };
+                *counter += 1;
                 self.info.set_pid(name, p.pid());
                 let after = match role {
                     0 => "it resumes from the checkpoint",

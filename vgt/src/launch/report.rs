@@ -106,9 +106,8 @@ pub struct Report<'a> {
     pub step_times: [Option<String>; 2],
     pub counts: RowCounts,
     pub record: Option<&'a Path>,
-    pub simulator_restarts: u32,
-    /// Restarts of the supervisor and of the actuator proxy.
-    pub other_restarts: [u32; 2],
+    /// Restarts of the simulator, the supervisor and the actuator proxy (RunInfo's).
+    pub restarts: [u32; 3],
 }
 
 /// The summary's outcome line: how the run ended.
@@ -161,9 +160,9 @@ pub fn print_report(r: &Report<'_>) {
         c.by_verdict[3],
         c.by_verdict[4],
         c.by_verdict[0],
-        r.simulator_restarts,
-        r.other_restarts[0],
-        r.other_restarts[1]
+        r.restarts[0],
+        r.restarts[1],
+        r.restarts[2]
     );
     if let Some(p) = r.record {
         println!("  run log: {} ({} rows)", p.display(), c.rows);
