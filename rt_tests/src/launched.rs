@@ -30,7 +30,8 @@ pub struct Launched {
 /// Launches `scenario` (with `extra` arguments) in a run of its own, one at a time in the
 /// test binary, waits for the launcher to end and reads its log.
 pub fn launch(test: &str, scenario: &str, extra: &[&str]) -> Launched {
-    let record = std::env::temp_dir().join(format!("vgt-{test}-{}.csv", std::process::id()));
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let record = dir.path().join(format!("{test}.csv"));
     let mut args = vec![
         "--scenario",
         scenario,
@@ -46,7 +47,6 @@ pub fn launch(test: &str, scenario: &str, extra: &[&str]) -> Launched {
     let stderr = run.launcher.stderr();
     let text = std::fs::read_to_string(&record)
         .unwrap_or_else(|e| panic!("{scenario}: no log ({e})\n{stdout}\n{stderr}"));
-    let _ = std::fs::remove_file(&record);
     Launched {
         code,
         stdout,

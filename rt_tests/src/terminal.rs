@@ -3,7 +3,6 @@
 //! with `capture-pane`, keys are typed with `send-keys`. Dropping the guard kills that
 //! server and so the program in it.
 
-use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -102,21 +101,10 @@ impl Drop for Tmux {
     }
 }
 
-/// A fresh temporary directory, removed on drop.
-pub struct TempDir(pub PathBuf);
-
-impl TempDir {
-    /// `$TMPDIR/vgt-{name}-{pid}`, emptied.
-    pub fn new(name: &str) -> TempDir {
-        let dir = std::env::temp_dir().join(format!("vgt-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("a temporary directory");
-        TempDir(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// A fresh temporary directory `$TMPDIR/vgt-{name}-…`, removed on drop.
+pub fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("vgt-{name}-"))
+        .tempdir()
+        .expect("a temporary directory")
 }

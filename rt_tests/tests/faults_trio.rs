@@ -10,13 +10,13 @@ use shared_types::transport::monotonic_ns;
 use shared_types::{ActuatorState, JointRates, Reasons, SupervisorMode, Verdict, VerdictKind};
 use std::process::Command;
 use std::time::Duration;
+use tempfile::TempPath;
+use test_support::rigs;
 
 const WAIT: Duration = Duration::from_secs(40);
 
-fn rig_file(test: &str, from: &str, to: &str) -> std::path::PathBuf {
-    assert!(PAPER_RIG_TOML.contains(from), "fixture: {from}");
-    let path = std::env::temp_dir().join(format!("rig-{test}-{}.toml", std::process::id()));
-    std::fs::write(&path, PAPER_RIG_TOML.replacen(from, to, 1)).unwrap();
+fn rig_file(from: &str, to: &str) -> TempPath {
+    let path = rigs::written(&rigs::edited(PAPER_RIG_TOML, from, to));
     Rig::load(&path).expect("the edited rig is valid");
     path
 }
@@ -29,7 +29,6 @@ fn kind(v: &Verdict) -> VerdictKind {
 fn rates_over_the_supervisors_rated_speed_are_scaled_and_the_bus_obeys() {
     // The supervisor believes the motors are rated at half the speed the simulator plans for.
     let rig = rig_file(
-        "rate",
         "rated_speed_rad_per_s = 5.759586531581287",
         "rated_speed_rad_per_s = 2.8797932657906435",
     );
@@ -37,7 +36,7 @@ fn rates_over_the_supervisors_rated_speed_are_scaled_and_the_bus_obeys() {
     let trio = Trio::start(
         "rate",
         &TrioOptions {
-            supervisor_rig: Some(rig.clone()),
+            supervisor_rig: Some(rig.to_path_buf()),
             ..Default::default()
         },
     );
@@ -76,20 +75,15 @@ fn rates_over_the_supervisors_rated_speed_are_scaled_and_the_bus_obeys() {
         false
     });
     assert!(steps > 10);
-    let _ = std::fs::remove_file(rig);
 }
 
 #[test]
 fn a_command_beyond_the_supervisors_stroke_is_held_and_the_axis_stays_inside() {
-    let rig = rig_file(
-        "stroke",
-        "soft_max_length_m = 0.620",
-        "soft_max_length_m = 0.540",
-    );
+    let rig = rig_file("soft_max_length_m = 0.620", "soft_max_length_m = 0.540");
     let trio = Trio::start(
         "stroke",
         &TrioOptions {
-            supervisor_rig: Some(rig.clone()),
+            supervisor_rig: Some(rig.to_path_buf()),
             ..Default::default()
         },
     );
@@ -106,7 +100,6 @@ fn a_command_beyond_the_supervisors_stroke_is_held_and_the_axis_stays_inside() {
         longest < 0.540 + 2e-3,
         "an axis reached {longest} m past the held command"
     );
-    let _ = std::fs::remove_file(rig);
 }
 
 #[test]
@@ -282,16 +275,21 @@ fn a_task_jacobian_near_its_singularity_is_slowed() {
     // The supervisor is told the docking task's Jacobian gets too weak already at σ 0.5
     // (stopping at 0.2): the real one runs at 0.23..0.34 in stage 2, so the commands are
     // scaled, by (σ − 0.2)/0.3.
-    let text = PAPER_RIG_TOML
-        .replacen("sigma_task_slow = 0.02", "sigma_task_slow = 0.5", 1)
-        .replacen("sigma_task_stop = 0.004", "sigma_task_stop = 0.2", 1);
-    let rig = std::env::temp_dir().join(format!("rig-sigma-{}.toml", std::process::id()));
-    std::fs::write(&rig, text).unwrap();
+    let text = rigs::edited(
+        &rigs::edited(
+            PAPER_RIG_TOML,
+            "sigma_task_slow = 0.02",
+            "sigma_task_slow = 0.5",
+        ),
+        "sigma_task_stop = 0.004",
+        "sigma_task_stop = 0.2",
+    );
+    let rig = rigs::written(&text);
     Rig::load(&rig).expect("the edited rig is valid");
     let trio = Trio::start(
         "sigma",
         &TrioOptions {
-            supervisor_rig: Some(rig.clone()),
+            supervisor_rig: Some(rig.to_path_buf()),
             time_scale: 3.5,
             ..Default::default()
         },
@@ -306,5 +304,4 @@ fn a_task_jacobian_near_its_singularity_is_slowed() {
         scaled
     });
     assert!(found, "no verdict scaled for a weak task Jacobian");
-    let _ = std::fs::remove_file(rig);
 }

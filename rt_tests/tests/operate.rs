@@ -63,13 +63,12 @@ fn a_second_launch_of_a_live_run_is_refused_and_runs_side_by_side_both_dock() {
 }
 
 /// A rig file like the paper's with another control period.
-fn rig_with_period(period_s: f64) -> std::path::PathBuf {
-    let text = PAPER_RIG_TOML.replacen("period_s = 0.25 ", &format!("period_s = {period_s} "), 1);
-    assert_ne!(text, PAPER_RIG_TOML, "fixture: the rig's period line");
-    let path =
-        std::env::temp_dir().join(format!("rig-period-{period_s}-{}.toml", std::process::id()));
-    std::fs::write(&path, text).unwrap();
-    path
+fn rig_with_period(period_s: f64) -> tempfile::TempPath {
+    test_support::rigs::written(&test_support::rigs::edited(
+        PAPER_RIG_TOML,
+        "period_s = 0.25 ",
+        &format!("period_s = {period_s} "),
+    ))
 }
 
 #[test]
@@ -187,7 +186,6 @@ fn status_reads_the_runs_own_settings_at_time_scales_1_3_5_and_7() {
         let (code, out) = run.finish(Duration::from_secs(60));
         assert_eq!(code, Some(130), "{out}");
     }
-    let _ = std::fs::remove_file(slow);
 }
 
 #[test]
@@ -274,7 +272,8 @@ fn bad_inputs_are_refused_before_anything_starts() {
 #[test]
 fn sigint_stops_the_run_in_order_and_leaves_a_complete_self_describing_log() {
     let _serial = one_at_a_time();
-    let record = std::env::temp_dir().join(format!("vgt-sigint-{}.csv", std::process::id()));
+    let dir = tempfile::tempdir().unwrap();
+    let record = dir.path().join("sigint.csv");
     let record_text = record.display().to_string();
     let mut run = Launched::start("sigint", &["--record", &record_text], &[]);
     let pids = run.child_pids();
@@ -368,14 +367,14 @@ fn sigint_stops_the_run_in_order_and_leaves_a_complete_self_describing_log() {
     assert_eq!(v["rows"].as_u64(), Some(rows as u64));
     assert_eq!(v["metadata"]["scenario"], "docking");
     assert_eq!(v["columns"].as_array().unwrap().len(), log.columns.len());
-    let _ = std::fs::remove_file(record);
 }
 
 #[test]
 fn a_clean_launch_is_quiet_and_its_summary_agrees_with_the_processes() {
     let _serial = one_at_a_time();
     let sc = scenario();
-    let record = std::env::temp_dir().join(format!("vgt-clean-{}.csv", std::process::id()));
+    let dir = tempfile::tempdir().unwrap();
+    let record = dir.path().join("clean.csv");
     let record_text = record.display().to_string();
     // At time scale 1 the 250 ms period leaves a loaded host room; INFO shows the
     // processes' own stop lines.
@@ -441,7 +440,6 @@ fn a_clean_launch_is_quiet_and_its_summary_agrees_with_the_processes() {
     assert!(stages.contains(&2.0) && stages.contains(&3.0), "{stages:?}");
     assert!(matches!(stages.last(), Some(&(3.0 | 4.0))), "{stages:?}");
     assert!(!out.contains("NaN"), "{out}");
-    let _ = std::fs::remove_file(record);
 }
 
 #[test]

@@ -307,7 +307,8 @@ fn inject_reaches_the_emulator_for_every_fault_kind_and_is_refused_on_real_drive
 #[test]
 fn a_killed_launcher_loses_no_row_and_its_children_stop_in_order_without_panicking() {
     let _serial = one_at_a_time();
-    let record = std::env::temp_dir().join(format!("vgt-kill-{}.csv", std::process::id()));
+    let dir = tempfile::tempdir().unwrap();
+    let record = dir.path().join("kill.csv");
     let record_text = record.display().to_string();
     let mut run = Launched::start("kill", &["--record", &record_text], &[("RUST_LOG", "info")]);
     let pids = run.child_pids();
@@ -350,7 +351,6 @@ fn a_killed_launcher_loses_no_row_and_its_children_stop_in_order_without_panicki
         last_row_step + 2 >= last_seen,
         "the log ends at step {last_row_step}, the run was at {last_seen}"
     );
-    let _ = std::fs::remove_file(record);
 }
 
 #[test]
@@ -410,7 +410,8 @@ fn a_dead_simulator_is_restarted_and_counted() {
 fn a_paused_launcher_is_not_a_stopped_one_and_the_run_docks() {
     let _serial = one_at_a_time();
     let sc = short_scenario().display().to_string();
-    let record = std::env::temp_dir().join(format!("vgt-pause-{}.csv", std::process::id()));
+    let dir = tempfile::tempdir().unwrap();
+    let record = dir.path().join("pause.csv");
     let record_text = record.display().to_string();
     let mut run = Launched::start("pause", &["--scenario", &sc, "--record", &record_text], &[]);
     run.status_until(Duration::from_secs(30), |s| {
@@ -446,22 +447,15 @@ fn a_paused_launcher_is_not_a_stopped_one_and_the_run_docks() {
     }
     let err = run.launcher.stderr();
     assert!(!err.contains("panicked"), "{err}");
-    let _ = std::fs::remove_file(record);
 }
 
 /// The paper's rig with `supervisor.latch_timeout_s` = `timeout_s`, in a file of its own.
-fn rig_with_latch_timeout(timeout_s: f64) -> std::path::PathBuf {
-    let from = "latch_timeout_s = 60.0";
-    assert!(PAPER_RIG_TOML.contains(from));
-    let path = std::env::temp_dir().join(format!(
-        "vgt-latch-rig-{}-{timeout_s}.toml",
-        std::process::id()
+fn rig_with_latch_timeout(timeout_s: f64) -> tempfile::TempPath {
+    let path = test_support::rigs::written(&test_support::rigs::edited(
+        PAPER_RIG_TOML,
+        "latch_timeout_s = 60.0",
+        &format!("latch_timeout_s = {timeout_s}"),
     ));
-    std::fs::write(
-        &path,
-        PAPER_RIG_TOML.replacen(from, &format!("latch_timeout_s = {timeout_s}"), 1),
-    )
-    .unwrap();
     Rig::load(&path).unwrap();
     path
 }
@@ -514,7 +508,6 @@ fn a_bus_latch_nobody_resets_ends_the_launched_run_with_its_reason_in_time() {
     let latched = Instant::now();
     let (code, out) = run.finish(Duration::from_secs(120));
     let took = latched.elapsed();
-    let _ = std::fs::remove_file(&rig);
     assert_eq!(code, Some(1), "ended with the latch's reason: {out}");
     let ending = out
         .lines()
@@ -664,7 +657,8 @@ fn a_dead_supervisor_is_restarted_latched_and_after_a_reset_the_run_docks() {
 fn a_dead_proxy_is_restarted_reads_back_and_the_run_docks_with_its_log_going_on() {
     let _serial = one_at_a_time();
     let sc = short_scenario().display().to_string();
-    let record = std::env::temp_dir().join(format!("vgt-proxydead-{}.csv", std::process::id()));
+    let dir = tempfile::tempdir().unwrap();
+    let record = dir.path().join("proxydead.csv");
     let record_text = record.display().to_string();
     let mut run = Launched::start(
         "proxydead",
@@ -695,5 +689,4 @@ fn a_dead_proxy_is_restarted_reads_back_and_the_run_docks_with_its_log_going_on(
         err.contains("restarted it") && !err.contains("panicked"),
         "{err}"
     );
-    let _ = std::fs::remove_file(record);
 }

@@ -653,17 +653,14 @@ fn crc_errors_latch_the_proxy_visibly_and_after_a_reset_the_run_docks() {
 #[test]
 fn a_latch_nobody_resets_ends_the_run_with_its_reason_in_time() {
     let timeout_s = 20.0;
-    let path = std::env::temp_dir().join(format!("rig-latch-{}.toml", std::process::id()));
-    let from = "latch_timeout_s = 60.0";
-    assert!(PAPER_RIG_TOML.contains(from));
-    std::fs::write(
-        &path,
-        PAPER_RIG_TOML.replacen(from, &format!("latch_timeout_s = {timeout_s}"), 1),
-    )
-    .unwrap();
+    let path = test_support::rigs::written(&test_support::rigs::edited(
+        PAPER_RIG_TOML,
+        "latch_timeout_s = 60.0",
+        &format!("latch_timeout_s = {timeout_s}"),
+    ));
     Rig::load(&path).unwrap();
     let opts = TrioOptions {
-        supervisor_rig: Some(path.clone()),
+        supervisor_rig: Some(path.to_path_buf()),
         ..opts()
     };
     let (mut trio, mut w) = moving("latchtimeout", &opts, 20);
@@ -677,7 +674,6 @@ fn a_latch_nobody_resets_ends_the_run_with_its_reason_in_time() {
         .wait_timeout(wall + WAIT)
         .expect("the supervisor ends the run");
     let took = latched.elapsed();
-    let _ = std::fs::remove_file(&path);
     assert_eq!(status.code(), Some(3), "{}", trio.supervisor.stderr());
     let line = trio
         .supervisor

@@ -91,15 +91,12 @@ fn self_motion_holds_both_endplanes_in_the_truth() {
 fn a_model_error_is_reported_as_not_docked() {
     // The emulated structure (the truth) heavier at its hinges and motors than the rig file
     // the controller models: its estimate docks, the true plane does not.
-    let heavy = test_support::rigs::heavier_structure(PAPER_RIG_TOML);
-    let path = std::env::temp_dir().join(format!("vgt-heavy-{}.toml", std::process::id()));
-    std::fs::write(&path, heavy).unwrap();
+    let heavy = test_support::rigs::written(&test_support::rigs::heavier_structure(PAPER_RIG_TOML));
     let run = run(
         "model-error",
         "docking",
-        &["--emulator-rig", path.to_str().unwrap()],
+        &["--emulator-rig", heavy.to_str().unwrap()],
     );
-    let _ = std::fs::remove_file(&path);
     assert_eq!(run.code, Some(1), "{}\n{}", run.stdout, run.stderr);
     assert!(
         run.stdout.contains("scenario docking: not docked"),

@@ -5,7 +5,7 @@
 
 use rt_tests::ipc::{unique_domain, unique_prefix};
 use rt_tests::process::ChildGuard;
-use rt_tests::terminal::{TempDir, Tmux};
+use rt_tests::terminal::{temp_dir, Tmux};
 use rt_tests::trio::launch_vgt;
 use rt_tests::workspace::binary;
 use std::collections::HashSet;
@@ -107,10 +107,10 @@ fn screenshot(url: &str, dir: &Path, name: &str) -> Shot {
 
 #[test]
 fn the_report_of_a_recorded_docking_run_shows_its_figures_in_a_browser() {
-    let dir = TempDir::new("report-browser");
-    let log = dir.0.join("docking.csv");
+    let dir = temp_dir("report-browser");
+    let log = dir.path().join("docking.csv");
     record_docking(&log);
-    let out_dir = dir.0.join("docking-report");
+    let out_dir = dir.path().join("docking-report");
     let out = Command::new(binary("vgt"))
         .arg("report")
         .arg(&log)
@@ -138,9 +138,9 @@ fn the_report_of_a_recorded_docking_run_shows_its_figures_in_a_browser() {
     }
     assert!(figures >= 11, "{figures} figures on the page");
 
-    let blank = screenshot("about:blank", &dir.0, "blank");
+    let blank = screenshot("about:blank", dir.path(), "blank");
     let url = format!("file://{}", index.display());
-    let page = screenshot(&url, &dir.0, "report");
+    let page = screenshot(&url, dir.path(), "report");
     assert_eq!((page.width, page.height), (blank.width, blank.height));
     assert!(
         blank.colours <= 2 && blank.ink < 0.01 && blank.warm == 0,
@@ -164,7 +164,7 @@ fn the_report_of_a_recorded_docking_run_shows_its_figures_in_a_browser() {
     // The same page without its figures would not pass: the images are what is counted.
     let bare = out_dir.join("bare.html");
     std::fs::write(&bare, html.replace("<img src=\"", "<img data-src=\"")).unwrap();
-    let without = screenshot(&format!("file://{}", bare.display()), &dir.0, "bare");
+    let without = screenshot(&format!("file://{}", bare.display()), dir.path(), "bare");
     eprintln!(
         "report page: {} colours, {:.1} % ink, {} orange-red pixels in {} colours; without \
          figures: {} orange-red pixels",
@@ -184,8 +184,8 @@ fn the_report_of_a_recorded_docking_run_shows_its_figures_in_a_browser() {
 
 #[test]
 fn broken_logs_are_refused_with_status_2_naming_row_and_column() {
-    let dir = TempDir::new("broken-logs");
-    let good = dir.0.join("good.csv");
+    let dir = temp_dir("broken-logs");
+    let good = dir.path().join("good.csv");
     record_docking(&good);
     // The broken copies below count rows from the header: they leave out the metadata lines.
     let text = without_metadata(&std::fs::read_to_string(&good).unwrap());
@@ -205,7 +205,7 @@ fn broken_logs_are_refused_with_status_2_naming_row_and_column() {
                 + "\n"
         })
         .collect();
-    let missing = dir.0.join("missing.csv");
+    let missing = dir.path().join("missing.csv");
     std::fs::write(&missing, dropped).unwrap();
 
     // A non-numeric cell in row 12 and a short row 20.
@@ -214,7 +214,7 @@ fn broken_logs_are_refused_with_status_2_naming_row_and_column() {
     let mut cells: Vec<String> = lines[12].split(',').map(str::to_string).collect();
     cells[len_col] = "oops".into();
     lines[12] = cells.join(",");
-    let broken = dir.0.join("broken.csv");
+    let broken = dir.path().join("broken.csv");
     std::fs::write(&broken, lines.join("\n")).unwrap();
     let mut short_lines: Vec<String> = text.lines().map(str::to_string).collect();
     short_lines[20] = short_lines[20]
@@ -222,7 +222,7 @@ fn broken_logs_are_refused_with_status_2_naming_row_and_column() {
         .take(40)
         .collect::<Vec<_>>()
         .join(",");
-    let short = dir.0.join("short.csv");
+    let short = dir.path().join("short.csv");
     std::fs::write(&short, short_lines.join("\n")).unwrap();
 
     let cases = [
@@ -231,7 +231,7 @@ fn broken_logs_are_refused_with_status_2_naming_row_and_column() {
         (&short, vec!["row 20", header[40]]),
     ];
     for (log, words) in cases {
-        let out_dir = dir.0.join("never-written");
+        let out_dir = dir.path().join("never-written");
         for sub in ["report", "replay"] {
             let mut cmd = Command::new(binary("vgt"));
             cmd.arg(sub).arg(log);
@@ -255,7 +255,7 @@ fn broken_logs_are_refused_with_status_2_naming_row_and_column() {
         }
         assert!(!out_dir.exists(), "a broken log left a report behind");
     }
-    let leftovers: Vec<_> = std::fs::read_dir(&dir.0)
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .filter(|n| n.contains("partial") || n.contains("never"))
@@ -302,8 +302,8 @@ fn quit(tmux: &Tmux, key: &str) {
 
 #[test]
 fn the_monitor_follows_a_replay_from_before_its_start_to_after_its_end() {
-    let dir = TempDir::new("monitor-replay");
-    let log = dir.0.join("docking.csv");
+    let dir = temp_dir("monitor-replay");
+    let log = dir.path().join("docking.csv");
     record_docking(&log);
     let prefix = unique_prefix("monitor-replay").to_string();
     let domain = unique_domain();
@@ -450,8 +450,8 @@ fn after_a_run_ended_the_monitor_and_status_say_how_it_ended() {
 fn the_python_subscriber_reads_a_replay_as_a_live_run() {
     use rt_tests::python;
     python::check_bindings().expect("iceoryx2's Python bindings (scripts/test.sh installs them)");
-    let dir = TempDir::new("replay-python");
-    let log_path = dir.0.join("docking.csv");
+    let dir = temp_dir("replay-python");
+    let log_path = dir.path().join("docking.csv");
     record_docking(&log_path);
     let text = without_metadata(&std::fs::read_to_string(&log_path).unwrap());
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
