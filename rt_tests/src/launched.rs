@@ -27,8 +27,8 @@ pub struct Launched {
     pub log: Log,
 }
 
-/// Launches `scenario` (with `extra` arguments) in a run of its own, one at a time in the
-/// test binary, waits for the launcher to end and reads its log.
+/// Launches `scenario` (with `extra` arguments) in a run of its own (one at a time in the
+/// test binary under `cargo test`), waits for the launcher to end and reads its log.
 pub fn launch(test: &str, scenario: &str, extra: &[&str]) -> Launched {
     let dir = tempfile::tempdir().expect("a temporary directory");
     let record = dir.path().join(format!("{test}.csv"));

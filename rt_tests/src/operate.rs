@@ -20,6 +20,8 @@ pub fn short_scenario() -> PathBuf {
 /// One launching test at a time in a test binary: every launched run is four processes on a
 /// 2-core host, and a run starved by its neighbours stalls (its bus times out, the proxy
 /// latches) for reasons that are not the test's. Hold the guard for the test's length.
+/// (Under cargo-nextest, the test command, every test is a process of its own and the
+/// `launched-trio` test group of `.config/nextest.toml` bounds them instead: three at once.)
 pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock().unwrap_or_else(|p| p.into_inner())

@@ -5,8 +5,9 @@
 //! rig file says is reported as not docked rather than docked. (The docking scenario
 //! itself is `trio.rs`'s.)
 //!
-//! The runs go one at a time (each is a trio of its own): at time scale 2 a loaded host
-//! rarely cuts a step short, which four trios at once would.
+//! Each run is a trio of its own, at time scale 2: a loaded host rarely cuts a step short.
+//! The test command runs at most three launched trios at once (`.config/nextest.toml`);
+//! four at once did cut steps short.
 
 use controller::rig::{Rig, PAPER_RIG_TOML};
 use controller::scenario::Scenario;
