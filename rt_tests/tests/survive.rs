@@ -313,32 +313,18 @@ fn trio_pty(trio: &Trio) -> String {
     args[i + 1].clone()
 }
 
-/// `vgt reset` of the trio's run.
-fn vgt_reset(trio: &Trio) {
+/// `vgt TOOL` (`reset`, `status`) of the trio's run, which must succeed; its standard
+/// output. (No flag must match the run: `vgt status` reads its period from the services,
+/// and shows what a run without a launcher has.)
+fn vgt(tool: &str, trio: &Trio) -> String {
     let out = Command::new(binary("vgt"))
-        .args(["reset", "--prefix", trio.config.prefix().as_str()])
+        .args([tool, "--prefix", trio.config.prefix().as_str()])
         .args(["--domain", trio.config.domain().unwrap()])
         .output()
         .unwrap();
     assert!(
         out.status.success(),
-        "vgt reset: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// `vgt status` of the trio's run (no flag must match the run: it reads its period from the
-/// services, and shows what a run without a launcher has).
-fn vgt_status(trio: &Trio) -> String {
-    let out = Command::new(binary("vgt"))
-        .args(["status", "--prefix", trio.config.prefix().as_str()])
-        .args(["--domain", trio.config.domain().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "vgt status: {}{}",
+        "vgt {tool}: {}{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
@@ -421,7 +407,7 @@ fn a_dead_supervisor_holds_the_axes_refuses_a_rogue_in_its_place_and_a_restarted
         .last_reasons()
         .unwrap()
         .contains(Reasons::FOREIGN_PUBLISHER));
-    let status = vgt_status(&trio);
+    let status = vgt("status", &trio);
     assert!(
         status.contains("restarted") && status.contains("foreign_publisher"),
         "{status}"
@@ -430,7 +416,7 @@ fn a_dead_supervisor_holds_the_axes_refuses_a_rogue_in_its_place_and_a_restarted
         "dead supervisor: axes still within 1 s; rogue: {sent} verdicts sent, {refused} refused; restarted latched {:.1} s after the kill",
         killed.elapsed().as_secs_f64()
     );
-    vgt_reset(&trio);
+    vgt("reset", &trio);
     docks(
         &mut trio,
         &mut w,
@@ -612,7 +598,7 @@ fn crc_errors_latch_the_proxy_visibly_and_after_a_reset_the_run_docks() {
     trio.emulator.send_line("crc 0.3").unwrap();
     let start = Instant::now();
     let seen = latch_seen(&trio, &mut w, start);
-    let status = vgt_status(&trio);
+    let status = vgt("status", &trio);
     assert!(
         status.contains("latched faults [") && status.contains("bus_fault"),
         "{status}"
@@ -630,7 +616,7 @@ fn crc_errors_latch_the_proxy_visibly_and_after_a_reset_the_run_docks() {
         .proxy_latched()
         .unwrap()
         .contains(Reasons::BUS_FAULT));
-    vgt_reset(&trio);
+    vgt("reset", &trio);
     assert!(
         w.until(&trio, WAIT, |w| w
             .status()

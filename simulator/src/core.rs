@@ -184,9 +184,7 @@ impl SimulatorCore {
         };
         let cmd = controller.step(&predicted[..n])?;
         self.outcome = cmd.finished;
-        let mut out = JointRates::new(k + 1, stamp_ns, n as u32);
-        out.source_step = k;
-        out.period_s = period;
+        let mut out = command(k, stamp_ns, n, period);
         let stage = match (cmd.finished, cmd.stage) {
             (Some(o), _) if o.is_success() => ScenarioStage::Docked,
             (Some(_), _) => ScenarioStage::Aborted,
@@ -218,9 +216,7 @@ impl SimulatorCore {
     /// stage 1).
     fn hold(&self, k: u64, stamp_ns: u64, start: &[f64]) -> JointRates {
         let n = start.len();
-        let mut out = JointRates::new(k + 1, stamp_ns, n as u32);
-        out.source_step = k;
-        out.period_s = self.rig.control.period_s;
+        let mut out = command(k, stamp_ns, n, self.rig.control.period_s);
         out.predicted_lengths_m[..n].copy_from_slice(start);
         out.sigma_min_task = f64::MAX;
         out.sigma_min_jd = f64::MAX;
@@ -262,6 +258,15 @@ impl SimulatorCore {
     pub fn last_step(&self) -> Option<u64> {
         self.last_step
     }
+}
+
+/// A zero command for step k + 1 of `n` axes lasting `period_s`, planned from step k's
+/// state.
+fn command(k: u64, stamp_ns: u64, n: usize, period_s: f64) -> JointRates {
+    let mut out = JointRates::new(k + 1, stamp_ns, n as u32);
+    out.source_step = k;
+    out.period_s = period_s;
+    out
 }
 
 /// A scenario's identity for checkpoints: FNV-1a over its full description.

@@ -420,9 +420,9 @@ fn a_model_error_is_reported_as_not_docked() {
     // The structure (the plant, the truth) heavier at its hinges and motors than the
     // controller's rig file says: the free endplane turns differently from the model, and
     // the model's docking is not the truth's.
-    let heavy = test_support::rigs::heavier_structure(controller::rig::PAPER_RIG_TOML);
-    let path = temp_path("heavy").with_extension("toml");
-    std::fs::write(&path, heavy).unwrap();
+    let path = test_support::rigs::written(&test_support::rigs::heavier_structure(
+        controller::rig::PAPER_RIG_TOML,
+    ));
     let run = simulate(
         &[
             "--scenario",
@@ -432,7 +432,6 @@ fn a_model_error_is_reported_as_not_docked() {
         ],
         Some("heavy"),
     );
-    let _ = std::fs::remove_file(&path);
     assert_eq!(run.status, 1, "{}\n{}", run.stdout, run.stderr);
     assert!(
         run.stdout.contains("scenario docking: not docked"),
