@@ -2,7 +2,8 @@
 //! say why not), the structure check separates a port some in-stroke shape could hold from
 //! one none can, and the rotation that separates the two in practice is measured: a
 //! free-floating truss turns about a horizontal axis only by a fraction of a degree per
-//! bending loop, about its own axis quickly.
+//! bending loop, about its own axis quickly (the loops that change the halves' inertia as
+//! well, which stage 1 swims, turn it some ten times more: `controller/tests/swim.rs`).
 
 use controller::analysis::reach::{run_cell, structure_reach, ReachSearch};
 use controller::model::momentum::MassProperties;
@@ -17,7 +18,14 @@ fn named_cells_dock_inside_the_stroke_and_the_speed_or_say_why_not() {
     let rig = Rig::paper_default();
     let base = Scenario::load("docking", &rig).unwrap();
     let limit = rig.commanded_speed_limit_m_per_s();
-    for (offset, tilt) in [(0.10, 5.0), (0.20, 40.0), (0.30, 35.0)] {
+    // The last two only after swimming (one loop, two).
+    for (offset, tilt) in [
+        (0.10, 5.0),
+        (0.20, 40.0),
+        (0.30, 35.0),
+        (0.30, 30.0),
+        (0.25, 20.0),
+    ] {
         let cell = run_cell(&rig, &base, offset, tilt).unwrap();
         let s = &cell.summary;
         assert!(cell.docked(), "{offset} m {tilt}°: {:?}", s.outcome);
@@ -36,8 +44,9 @@ fn named_cells_dock_inside_the_stroke_and_the_speed_or_say_why_not() {
         );
         assert!(cell.structure.is_none());
     }
-    // Far to the side with little tilt: not docked, within the stroke all the same, and a
-    // limit of the strategy (shapes that could hold the plane there exist).
+    // Far to the side with little tilt: not docked even after the swimming loops allowed,
+    // within the stroke all the same, and a limit of the strategy (shapes that could hold
+    // the plane there exist).
     let cell = run_cell(&rig, &base, 0.40, 5.0).unwrap();
     assert!(!cell.docked());
     assert!(cell.summary.tightest_stroke_margin_m >= 0.0);

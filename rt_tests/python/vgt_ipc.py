@@ -407,7 +407,7 @@ class FaultRequest(ctypes.Structure):
 
 
 class SimulatorCheckpoint(ctypes.Structure):
-    """`{prefix}/simulator_checkpoint` (a blackboard, key 0), 904 bytes."""
+    """`{prefix}/simulator_checkpoint` (a blackboard, key 0), 912 bytes."""
 
     SERVICE = "simulator_checkpoint"
     _fields_ = [
@@ -424,6 +424,8 @@ class SimulatorCheckpoint(ctypes.Structure):
         ("progress_at_s", f64),
         ("model_lengths_m", f64 * MAX_AXES),
         ("start_lengths_m", f64 * MAX_AXES),
+        ("approach_leg", u32),
+        ("_reserved", u32),
     ]
 
     @staticmethod

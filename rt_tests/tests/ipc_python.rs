@@ -312,7 +312,9 @@ fn check_layout(layout: &Value) {
                 progress_best,
                 progress_at_s,
                 model_lengths_m,
-                start_lengths_m
+                start_lengths_m,
+                approach_leg,
+                _reserved
             ]
         ),
     ];

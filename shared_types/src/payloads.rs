@@ -893,6 +893,11 @@ pub struct SimulatorCheckpoint {
     /// The lengths the scenario started from, m (positive): the resumed controller plans
     /// and holds exactly what the first one did from them.
     pub start_lengths_m: [f64; MAX_AXES],
+    /// Stage 1's leg under way: its swimming loops' corners (four a loop), then the
+    /// approach (contract 3, appended).
+    pub approach_leg: u32,
+    /// Zero.
+    pub _reserved: u32,
 }
 
 impl_payload!(
@@ -924,6 +929,8 @@ impl SimulatorCheckpoint {
         progress_at_s: 0.0,
         model_lengths_m: [0.0; MAX_AXES],
         start_lengths_m: [0.0; MAX_AXES],
+        approach_leg: 0,
+        _reserved: 0,
     };
 
     /// A checkpoint of `axis_count` axes at the identity attitude, with a current-version
@@ -971,7 +978,8 @@ impl SimulatorCheckpoint {
         check_scalar("progress_best", self.progress_best, non_negative)?;
         check_scalar("progress_at_s", self.progress_at_s, non_negative)?;
         check_f64s("model_lengths_m", &self.model_lengths_m, n, positive)?;
-        check_f64s("start_lengths_m", &self.start_lengths_m, n, positive)
+        check_f64s("start_lengths_m", &self.start_lengths_m, n, positive)?;
+        check_reserved("_reserved", self._reserved)
     }
 }
 
@@ -1022,10 +1030,11 @@ assert_layout!(GroundTruth, size = 2424, align = 8, {
 assert_layout!(Control, size = 48, align = 8, {
     header @ 0, command @ 32, origin_pid @ 36, reasons @ 40, _reserved @ 44,
 });
-assert_layout!(SimulatorCheckpoint, size = 904, align = 8, {
+assert_layout!(SimulatorCheckpoint, size = 912, align = 8, {
     header @ 0, axis_count @ 32, stage @ 36, scenario_id @ 40, controller_steps @ 48,
     singular_steps @ 56, outcome @ 60, attitude @ 64, centre_m @ 96, progress_best @ 120,
-    progress_at_s @ 128, model_lengths_m @ 136, start_lengths_m @ 520,
+    progress_at_s @ 128, model_lengths_m @ 136, start_lengths_m @ 520, approach_leg @ 904,
+    _reserved @ 908,
 });
 
 mod run;

@@ -164,7 +164,7 @@ fn layout_matches_docs() {
         ("RunJudgement", 112, 8),
         ("RunInfo", 1072, 8),
         ("FaultRequest", 72, 8),
-        ("SimulatorCheckpoint", 904, 8),
+        ("SimulatorCheckpoint", 912, 8),
     ];
     assert_eq!(table, expected);
 
@@ -196,6 +196,7 @@ fn layout_matches_docs() {
     assert_eq!(offset_of!(SimulatorCheckpoint, attitude), 64);
     assert_eq!(offset_of!(SimulatorCheckpoint, model_lengths_m), 136);
     assert_eq!(offset_of!(SimulatorCheckpoint, start_lengths_m), 520);
+    assert_eq!(offset_of!(SimulatorCheckpoint, approach_leg), 904);
     // Every payload starts with the header.
     assert_eq!(offset_of!(ActuatorState, header), 0);
     assert_eq!(offset_of!(JointRates, header), 0);
@@ -710,6 +711,11 @@ fn rejects_out_of_range_and_inconsistent_values() {
     assert_eq!(bad.outcome(), Ok(Some(RunOutcome::Docked)));
     let mut bad = cp;
     bad.start_lengths_m[3] = 0.0;
+    assert!(bad.validate().is_err());
+    let mut bad = cp;
+    bad.approach_leg = 7;
+    assert_eq!(bad.validate(), Ok(()));
+    bad._reserved = 1;
     assert!(bad.validate().is_err());
     let mut r = rates();
     r.period_s = 0.0;

@@ -125,6 +125,7 @@ impl SimulatorCore {
                 Ok(ScenarioStage::Approach) => Stage::Approach,
                 _ => Stage::InverseKinematics,
             },
+            approach_leg: checkpoint.approach_leg,
             progress: (checkpoint.progress_best, checkpoint.progress_at_s),
             singular_steps: checkpoint.singular_steps as usize,
             finished: outcome,
@@ -237,6 +238,7 @@ impl SimulatorCore {
         out.scenario_id = self.scenario_id;
         out.controller_steps = s.steps;
         out.singular_steps = u32::try_from(s.singular_steps).unwrap_or(u32::MAX);
+        out.approach_leg = s.approach_leg;
         out.outcome = s.finished.and_then(run_outcome).map_or(0, RunOutcome::raw);
         let q = s.attitude.quaternion();
         out.attitude = [q.w, q.i, q.j, q.k];

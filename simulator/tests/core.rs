@@ -151,6 +151,19 @@ fn replayed_restarted_and_malformed_states() {
     ));
 }
 
+/// The resumed simulator's command for step `k` is the first one's.
+fn assert_same_command(a: &JointRates, b: &JointRates, k: u64) {
+    assert_eq!(a.stage, b.stage, "step {k}");
+    for i in 0..12 {
+        assert!(
+            (a.rates_mps[i] - b.rates_mps[i]).abs() < 1e-12,
+            "step {k} axis {i}: {} vs {}",
+            a.rates_mps[i],
+            b.rates_mps[i]
+        );
+    }
+}
+
 #[test]
 fn a_resumed_simulator_plans_what_the_first_would_have() {
     let rig = Rig::paper_default();
@@ -165,15 +178,7 @@ fn a_resumed_simulator_plans_what_the_first_would_have() {
         let a = rates(&mut first, &s);
         if let Some(r) = resumed.as_mut() {
             let b = rates(r, &s);
-            assert_eq!(a.stage, b.stage, "step {k}");
-            for i in 0..12 {
-                assert!(
-                    (a.rates_mps[i] - b.rates_mps[i]).abs() < 1e-12,
-                    "step {k} axis {i}: {} vs {}",
-                    a.rates_mps[i],
-                    b.rates_mps[i]
-                );
-            }
+            assert_same_command(&a, &b, k);
         }
         if k == 60 {
             // Through the contract, as a restarted process reads it.
@@ -219,4 +224,51 @@ fn a_step_after_the_first_allocates_nothing() {
         }
         executed.copy_from_slice(&out.rates_mps[..12]);
     }
+}
+
+#[test]
+fn a_simulator_resumed_in_the_middle_of_a_swim_goes_on_with_the_same_loop() {
+    let rig = Rig::paper_default();
+    // A port the approach alone does not dock to: stage 1 swims a loop first.
+    let mut scenario = Scenario::load("docking", &rig).unwrap();
+    let height = rig.model().straight(0.51).unwrap().plane_origin(4).z;
+    scenario.docking_port = Some(controller::analysis::reach::cell_port(height, 0.30, 30.0));
+    scenario.approach.as_mut().unwrap().swim_loops_max = 4;
+    scenario.time_limit_s = 3000.0;
+    let t = rig.control.period_s;
+    let mut first = SimulatorCore::new(&rig, &scenario);
+    let mut l = vec![0.51; 12];
+    let mut executed: Option<Vec<f64>> = None;
+    let mut resumed: Option<(SimulatorCore, u64)> = None;
+    for k in 0..2000u64 {
+        let s = state(k, &l, executed.as_deref());
+        let a = rates(&mut first, &s);
+        if let Some((r, from)) = resumed.as_mut() {
+            let b = rates(r, &s);
+            assert_same_command(&a, &b, k);
+            if k > *from + 300 {
+                break;
+            }
+        } else {
+            let cp = first.checkpoint(7).expect("a checkpoint");
+            // Past the loop's second corner: a controller restarted at stage 1's first
+            // leg would bend the chain back instead of going on.
+            if cp.approach_leg == 2 {
+                cp.validate().unwrap();
+                resumed = Some((SimulatorCore::resume(&rig, &scenario, &cp).unwrap(), k));
+            }
+        }
+        if let Some(r) = &executed {
+            for (x, v) in l.iter_mut().zip(r) {
+                *x += v * t;
+            }
+        }
+        executed = Some(a.rates_mps[..12].to_vec());
+    }
+    let (_, from) = resumed.expect("the swim reached its second corner");
+    assert_eq!(
+        ScenarioStage::from_raw(first.checkpoint(0).unwrap().stage).unwrap(),
+        ScenarioStage::Approach,
+        "still swimming at step {from} + 300"
+    );
 }

@@ -50,8 +50,10 @@ enum Command {
         /// Run only these cells: offset in m and tilt in degrees, e.g. 0.30:35,0.10:5.
         #[arg(long, value_name = "OFFSET:TILT,...", value_delimiter = ',', value_parser = parse_cell)]
         cells: Option<Vec<(f64, f64)>>,
-        /// Put the map into this Markdown file's first ```text block (docs/reach.md).
-        #[arg(long, value_name = "FILE.md", conflicts_with = "cells")]
+        /// Put what this run prints (the map, or the named cells' lines) into this Markdown
+        /// file's first ```text block: `vgt reach --write docs/reach.md` regenerates the
+        /// shipped map.
+        #[arg(long, value_name = "FILE.md")]
         write: Option<PathBuf>,
     },
     /// Run a scenario offline (controller and simulated structure in one process) and print

@@ -61,11 +61,51 @@ fn describe(cell: &Cell, position_m: f64, angle_rad: f64) -> String {
     if cell.docked() {
         return format!("{:.0} s", cell.summary.simulated_s);
     }
+    if cell.summary.outcome.is_success() {
+        // Docked, but not inside the stroke range and the commanded speed all the way.
+        return format!("{:.0} s!", cell.summary.simulated_s);
+    }
     let why = cell.summary.outcome.as_str();
     match &cell.structure {
         Some(s) if s.within(position_m, angle_rad) => format!("{why} R"),
         Some(_) | None => format!("{why} S"),
     }
+}
+
+/// A map worker's stack, bytes.
+const STACK_BYTES: usize = 8 << 20;
+
+/// Every cell of the map, row after row, run on as many threads as the host has cores
+/// (the cells are independent offline runs).
+fn run_all(
+    rig: &controller::rig::Rig,
+    base: &Scenario,
+) -> Result<Vec<Cell>, controller::control::ControlError> {
+    let all: Vec<(f64, f64)> = OFFSETS_M
+        .iter()
+        .flat_map(|&d| TILTS_DEG.iter().map(move |&t| (d, t)))
+        .collect();
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done = std::sync::Mutex::new(Vec::with_capacity(all.len()));
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            // The main thread's stack: a controller and its rehearsals keep their
+            // fixed-capacity matrices there.
+            let worker = std::thread::Builder::new().stack_size(STACK_BYTES);
+            let _ = worker.spawn_scoped(s, || loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&(d, t)) = all.get(i) else { break };
+                let cell = run_cell(rig, base, d, t);
+                done.lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((i, cell));
+            });
+        }
+    });
+    let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, c)| c).collect()
 }
 
 /// The whole map as text.
@@ -81,16 +121,17 @@ fn map(rig: &controller::rig::Rig, base: &Scenario) -> Result<String, Box<dyn st
         let _ = write!(out, "{:>9}", format!("{t}°"));
     }
     let _ = writeln!(out);
+    let cells = run_all(rig, base)?;
     let (mut docked, mut strategy, mut structure) = (0, 0, 0);
-    for d in OFFSETS_M {
+    for (d, row) in OFFSETS_M.iter().zip(cells.chunks(TILTS_DEG.len())) {
         let _ = write!(out, "{d:>10.2}");
-        for t in TILTS_DEG {
-            let cell = run_cell(rig, base, d, t)?;
-            let word = describe(&cell, tol.position_m, tol.angle_rad);
-            match word.chars().last() {
-                Some('R') => strategy += 1,
-                Some('S') => structure += 1,
-                _ => docked += 1,
+        for cell in row {
+            let word = describe(cell, tol.position_m, tol.angle_rad);
+            match (cell.docked(), word.chars().last()) {
+                (true, _) => docked += 1,
+                (false, Some('R')) => strategy += 1,
+                (false, Some('S')) => structure += 1,
+                _ => {}
             }
             let _ = write!(out, "{word:>9}");
         }
@@ -99,7 +140,7 @@ fn map(rig: &controller::rig::Rig, base: &Scenario) -> Result<String, Box<dyn st
     let _ = writeln!(
         out,
         "(cells: simulated time to dock within tolerance, or why not; R: some shape inside the \
-         stroke has the port's invariants, S: none has)"
+         stroke has the port's invariants, S: none has; s!: docked outside the stroke or speed)"
     );
     let _ = writeln!(
         out,

@@ -454,22 +454,53 @@ fn a_model_error_is_reported_as_not_docked() {
     assert!(own.stdout.contains("scenario docking: docked"));
 }
 
+/// The word docs/reach.md's map shows for the cell (`offset`, `tilt`), e.g. "0.30", "30°".
+fn shipped_cell(offset: &str, tilt: &str) -> String {
+    let doc = include_str!("../../docs/reach.md");
+    let map = &doc[doc.find("```text\n").unwrap()..];
+    let header = map.lines().nth(2).unwrap();
+    let column = header
+        .split_whitespace()
+        .skip(2)
+        .position(|t| t == tilt)
+        .unwrap();
+    let row = map
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(offset))
+        .unwrap();
+    // Every cell is two words ("108 s", "limit R").
+    let words: Vec<&str> = row.split_whitespace().skip(1).collect();
+    format!("{} {}", words[2 * column], words[2 * column + 1])
+}
+
 #[test]
-fn reach_runs_named_cells_and_writes_the_map_into_a_document() {
+fn reach_runs_named_cells_as_the_shipped_map_shows_them_and_writes_a_document() {
+    // Docked by the approach alone, docked after a swimming loop, not docked (R).
     let out = Command::new(env!("CARGO_BIN_EXE_vgt"))
-        .args(["reach", "--cells", "0.10:5,0.40:5"])
+        .args(["reach", "--cells", "0.10:5,0.30:30,0.40:5"])
         .env("RUST_LOG", "warn")
         .output()
         .expect("vgt runs");
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}");
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines.len(), 2, "{text}");
+    assert_eq!(lines.len(), 3, "{text}");
+    for (line, (offset, tilt)) in
+        lines
+            .iter()
+            .zip([("0.10", "5°"), ("0.30", "30°"), ("0.40", "5°")])
+    {
+        let word = shipped_cell(offset, tilt);
+        assert!(
+            line.starts_with(&format!("cell {offset} m {tilt}: {word};")),
+            "docs/reach.md shows {word} for {offset} m {tilt}, vgt reach: {line}"
+        );
+    }
     assert!(
-        lines[0].starts_with("cell 0.10 m 5°: ") && lines[0].contains(" s;"),
+        lines[0].contains(" s;") && lines[1].contains(" s;"),
         "{text}"
     );
-    assert!(lines[1].starts_with("cell 0.40 m 5°: limit R"), "{text}");
+    assert!(lines[2].contains("limit R"), "{text}");
     let bad = Command::new(env!("CARGO_BIN_EXE_vgt"))
         .args(["reach", "--cells", "0.10"])
         .output()
@@ -477,31 +508,31 @@ fn reach_runs_named_cells_and_writes_the_map_into_a_document() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("OFFSET_M:TILT_DEG"));
     // --write replaces the document's text block and keeps the rest.
-    let doc = temp_path("reach").with_extension("md");
+    let dir = tempfile::tempdir().unwrap();
+    let doc = dir.path().join("reach.md");
     std::fs::write(
         &doc,
         "# Reach\n\nbefore\n\n```text\nold map\n```\n\nafter\n",
     )
     .unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_vgt"))
-        .args(["reach", "--write", doc.to_str().unwrap()])
+        .args([
+            "reach",
+            "--cells",
+            "0.10:5",
+            "--write",
+            doc.to_str().unwrap(),
+        ])
         .env("RUST_LOG", "warn")
         .output()
         .expect("vgt runs");
     let written = std::fs::read_to_string(&doc).unwrap();
-    let _ = std::fs::remove_file(&doc);
     assert!(out.status.success());
-    assert!(
-        written.starts_with("# Reach\n\nbefore\n\n```text\ndocking from"),
-        "{written}"
-    );
-    assert!(written.contains("of 56 docked") && written.ends_with("```\n\nafter\n"));
-    assert!(!written.contains("old map"));
-    // The shipped document holds the map as vgt reach makes it.
-    let shipped = include_str!("../../docs/reach.md");
-    let map = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        shipped.contains(map.as_ref()),
-        "docs/reach.md is not `vgt reach`'s map:\n{map}"
+    assert_eq!(
+        written,
+        format!(
+            "# Reach\n\nbefore\n\n```text\n{}```\n\nafter\n",
+            String::from_utf8_lossy(&out.stdout)
+        )
     );
 }

@@ -206,17 +206,26 @@ pub struct Cell {
     /// For a cell not docked: whether some shape inside the soft stroke range has the
     /// port's invariants ([`structure_reach`]).
     pub structure: Option<StructureReach>,
+    /// Every actuator stayed inside the soft stroke range and at or under the commanded
+    /// speed (in the truth) all the way.
+    pub within_limits: bool,
 }
 
 impl Cell {
-    /// Docked, and inside the stroke range and the rated speed all the way.
+    /// Docked, and inside the stroke range and the commanded speed all the way.
     pub fn docked(&self) -> bool {
-        self.summary.outcome.is_success()
+        self.summary.outcome.is_success() && self.within_limits
     }
 }
 
-/// Runs the cell (`offset_m`, `tilt_deg`) of `base` (the docking scenario) on `rig`; for a
-/// cell that does not dock, samples the structure's reach.
+/// Swimming loops a reach-map cell's stage 1 may make (`approach.swim_loops_max`).
+pub const SWIM_LOOPS: u32 = 20;
+/// A reach-map cell's time limit per swimming loop allowed, s (a loop takes some 290 s).
+const SWIM_LOOP_ALLOWANCE_S: f64 = 300.0;
+
+/// Runs the cell (`offset_m`, `tilt_deg`) of `base` (the docking scenario) on `rig`, its
+/// stage 1 free to swim [`SWIM_LOOPS`] loops first (and its time limit longer by as many
+/// loops' time); for a cell that does not dock, samples the structure's reach.
 pub fn run_cell(
     rig: &crate::rig::Rig,
     base: &crate::scenario::Scenario,
@@ -231,7 +240,15 @@ pub fn run_cell(
         offset_m,
         tilt_deg,
     ));
+    if let Some(a) = &mut s.approach {
+        a.swim_loops_max = SWIM_LOOPS;
+        s.time_limit_s += f64::from(SWIM_LOOPS) * SWIM_LOOP_ALLOWANCE_S;
+    }
     let summary = crate::offline::simulate(rig, &s, usize::MAX, |_| {})?;
+    let within_limits = summary.tightest_stroke_margin_m >= 0.0
+        && summary
+            .fastest_true_m_per_s
+            .is_some_and(|v| v <= rig.commanded_speed_limit_m_per_s() * (1.0 + 1e-9));
     let structure = if summary.outcome.is_success() {
         None
     } else {
@@ -257,5 +274,6 @@ pub fn run_cell(
         tilt_deg,
         summary,
         structure,
+        within_limits,
     })
 }

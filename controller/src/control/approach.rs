@@ -42,6 +42,10 @@ pub struct ApproachPlan {
     pub joints: usize,
     /// The cost it reached (see `cost`): below ~1 the plane(s) end within ~10 cm and 6°.
     pub cost: f64,
+    /// The swimming loops stage 1 makes first, from the start lengths, when the approach
+    /// alone does not land ([`super::swim`]); the approach is then planned from where they
+    /// leave the structure.
+    pub swim: Option<super::swim::Swim>,
 }
 
 /// Limits a candidate must respect.
@@ -247,6 +251,7 @@ pub fn plan(
         lengths,
         joints: n,
         cost: c,
+        swim: None,
     })
 }
 

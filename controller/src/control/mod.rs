@@ -14,6 +14,7 @@ pub mod ahead;
 pub mod approach;
 pub mod resume;
 pub mod solve;
+pub mod swim;
 pub mod tasks;
 
 use crate::model::plant::Plant;
@@ -194,6 +195,9 @@ pub struct Controller {
     steps: u64,
     stage: Stage,
     plan: Option<ApproachPlan>,
+    /// Stage 1's leg under way: the swimming loops' corners first (four a loop), then the
+    /// approach to the plan's lengths.
+    approach_leg: u32,
     held: Holds,
     /// On the heap: a few hundred kB of capacity-sized matrices, allocated once here.
     workspace: Box<Workspace>,
@@ -245,9 +249,20 @@ impl Controller {
                 obstacles: &scenario.obstacles,
             };
             let start = Plant::new(&rig.model(), lengths)?;
-            let p =
-                approach::plan(&start, &goals, &approach_limits).ok_or(ControlError::NoApproach)?;
-            tracing::info!(cost = p.cost, "stage 1 planned");
+            let p = swim::plan_with_swim(
+                rig,
+                scenario,
+                &start,
+                &goals,
+                &approach_limits,
+                a.swim_loops_max,
+            )
+            .ok_or(ControlError::NoApproach)?;
+            tracing::info!(
+                cost = p.cost,
+                swim_loops = p.swim.map_or(0, |s| s.loops),
+                "stage 1 planned"
+            );
             plan = Some(p);
             stage = Stage::Approach;
         }
@@ -262,6 +277,7 @@ impl Controller {
             steps: 0,
             stage,
             plan,
+            approach_leg: 0,
             held,
             workspace: Box::default(),
             progress: (f64::INFINITY, 0.0),
@@ -292,9 +308,7 @@ impl Controller {
         let t = self.steps as f64 * self.limits.period_s;
         self.steps += 1;
         let n = self.model.lengths().len();
-        let chain = self.model.chain();
-        let free = self.model.free_floating();
-        let mut cmd = solve::assess(&self.scenario, chain, &self.held, t);
+        let mut cmd = solve::assess(&self.scenario, self.model.chain(), &self.held, t);
         cmd.joints = n;
         cmd.stage = self.stage;
         if let Some(o) = self.finished.or(cmd.finished) {
@@ -306,14 +320,14 @@ impl Controller {
             return Ok(self.finish(cmd, Outcome::Timeout));
         }
         if self.stage == Stage::Approach {
-            if let Some(plan) = &self.plan {
-                if self.approach_step(&plan.lengths[..n], &mut cmd) {
-                    return Ok(cmd);
-                }
+            if self.approach_step(&mut cmd) {
+                return Ok(cmd);
             }
             self.stage = Stage::InverseKinematics;
             cmd.stage = Stage::InverseKinematics;
         }
+        let chain = self.model.chain();
+        let free = self.model.free_floating();
         let pace = match &self.scenario.final_docking {
             Some(f) => {
                 self.captured |= cmd.position_error_m <= f.capture_position_m
@@ -353,15 +367,35 @@ impl Controller {
         self.watch(t, cmd)
     }
 
-    /// Stage 1: straight to the planned lengths at the commanded speed limit. False once
-    /// there.
-    fn approach_step(&self, target: &[f64], cmd: &mut Command) -> bool {
+    /// Stage 1: straight to each leg's end at the commanded speed limit, the swimming
+    /// loops' corners first, then the planned lengths. False once there.
+    fn approach_step(&mut self, cmd: &mut Command) -> bool {
+        let Some(plan) = self.plan else {
+            return false;
+        };
+        let n = plan.joints;
         let (v, dt) = (self.speed_limit(), self.limits.period_s);
+        let corners = plan.swim.map_or(0, |s| 4 * s.loops);
+        let mut target = [0.0; MAX_JOINTS];
+        loop {
+            let Some(swim) = plan.swim.filter(|_| self.approach_leg < corners) else {
+                target[..n].copy_from_slice(&plan.lengths[..n]);
+                break;
+            };
+            swim.corner(
+                &self.start_lengths[..n],
+                self.approach_leg as usize,
+                &mut target[..n],
+            );
+            let far = far_from(&target[..n], self.model.lengths());
+            // A corner is passed within one step's travel of it, like the plan's end.
+            if far > (v * dt).max(2.0 * self.limits.length_resolution_m) {
+                break;
+            }
+            self.approach_leg += 1;
+        }
         let l = self.model.lengths();
-        let far = target
-            .iter()
-            .zip(l)
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        let far = far_from(&target[..n], l);
         // Within one step's travel the plan is reached: stage 2's feedback takes it from
         // there (measured lengths come in encoder pulses, and chasing the last of them in
         // joint space would only dither).
@@ -369,7 +403,7 @@ impl Controller {
             return false;
         }
         let speed = (far / dt).min(v);
-        for (r, (a, b)) in cmd.rates.iter_mut().zip(target.iter().zip(l)) {
+        for (r, (a, b)) in cmd.rates.iter_mut().zip(target[..n].iter().zip(l)) {
             *r = (a - b) / far * speed;
         }
         cmd.speed_scale = 1.0;
@@ -431,6 +465,13 @@ impl Controller {
     pub fn plan(&self) -> Option<&ApproachPlan> {
         self.plan.as_ref()
     }
+}
+
+/// The largest length difference between `a` and `b`, m.
+fn far_from(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
 }
 
 /// The port goals of a scenario: (plane, port) for the docking plane and, for dual

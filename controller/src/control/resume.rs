@@ -27,6 +27,8 @@ pub struct Snapshot {
     pub steps: u64,
     /// The stage the next step starts in.
     pub stage: Stage,
+    /// Stage 1's leg under way (the swimming loops' corners, then the approach).
+    pub approach_leg: u32,
     /// The best error metric so far and when it was reached (s).
     pub progress: (f64, f64),
     /// Consecutive steps below the singular threshold.
@@ -48,6 +50,7 @@ impl Controller {
             centre: *self.model.centre_of_mass(),
             steps: self.steps,
             stage: self.stage,
+            approach_leg: self.approach_leg,
             progress: self.progress,
             singular_steps: self.singular_steps,
             finished: self.finished,
@@ -72,6 +75,7 @@ impl Controller {
         )?;
         c.steps = snapshot.steps;
         c.stage = snapshot.stage;
+        c.approach_leg = snapshot.approach_leg;
         c.progress = snapshot.progress;
         c.singular_steps = snapshot.singular_steps;
         c.finished = snapshot.finished;

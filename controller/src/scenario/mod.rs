@@ -192,6 +192,11 @@ pub struct IkSettings {
 pub struct Approach {
     /// Stage 1 aims at a point this far before the port along its axis, m.
     pub standoff_m: f64,
+    /// Swimming loops stage 1 may make first, to turn the structure toward a port the
+    /// approach alone does not reach (`control::swim`); each takes some 290 s on the
+    /// paper's rig. 0 (the default): none.
+    #[serde(default)]
+    pub swim_loops_max: u32,
 }
 
 /// A spherical obstacle that every passive plane's centroid must keep clear of.

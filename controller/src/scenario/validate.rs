@@ -4,6 +4,9 @@ use super::{FinalDocking, Kind, Scenario};
 use crate::keys::{self, positive, InvalidKey};
 use crate::rig::Rig;
 
+/// `approach.swim_loops_max` at most: more would take hours.
+const MAX_SWIM_LOOPS: u32 = 64;
+
 /// Why a scenario is refused.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
@@ -218,6 +221,12 @@ impl Scenario {
                 return Err(invalid(
                     "approach.standoff_m",
                     "must be a finite number >= 0",
+                ));
+            }
+            if a.swim_loops_max > MAX_SWIM_LOOPS {
+                return Err(invalid(
+                    "approach.swim_loops_max",
+                    "must be at most 64 (each loop takes minutes)",
                 ));
             }
         }
