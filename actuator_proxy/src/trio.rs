@@ -558,6 +558,11 @@ impl Trio {
         self.state.foreign_verdicts = self.counters.foreign_verdicts;
         self.state.executed_verdict = self.running_verdict;
         self.state.executed_rates_mps = self.running;
+        self.state.release_lead_s = if lead_s.is_finite() {
+            lead_s.max(0.0)
+        } else {
+            0.0
+        };
         for (i, a) in report.axes().iter().enumerate() {
             let mut s = AxisStatus::EMPTY;
             let valid = a.length_m.is_finite() && a.length_m > 0.0;

@@ -180,7 +180,7 @@ class StepCounters(ctypes.Structure):
 
 
 class ActuatorState(ctypes.Structure):
-    """`{prefix}/actuator_state`, 1136 bytes."""
+    """`{prefix}/actuator_state`, 1144 bytes."""
 
     SERVICE = "actuator_state"
     _fields_ = [
@@ -194,6 +194,7 @@ class ActuatorState(ctypes.Structure):
         ("axis_status", u32 * MAX_AXES),
         ("bus", BusHealth),
         ("counters", StepCounters),
+        ("release_lead_s", f64),
     ]
 
     @staticmethod
@@ -570,6 +571,8 @@ def validate(p):
         _bits("Reasons", p.latched, REASON_BITS)
         _finite("lengths_m", p.lengths_m, n, lambda v: v > 0.0)
         _finite("executed_rates_mps", p.executed_rates_mps, n)
+        if not math.isfinite(p.release_lead_s) or p.release_lead_s < 0.0:
+            raise ContractError("release_lead_s is NaN, infinite or negative")
         if p.executed_verdict == 0 and any(r != 0.0 for r in p.executed_rates_mps):
             raise ContractError("executed rates without an executed verdict")
         for i, raw in enumerate(p.axis_status):

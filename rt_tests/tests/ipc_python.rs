@@ -89,6 +89,7 @@ fn state_from(v: &Value) -> ActuatorState {
             max_bus_cycle_ns: u(c, "max_bus_cycle_ns"),
             bus_cycle_ns: u(c, "bus_cycle_ns"),
         },
+        release_lead_s: f(v, "release_lead_s"),
     }
 }
 
@@ -161,7 +162,8 @@ fn check_layout(layout: &Value) {
                 executed_rates_mps,
                 axis_status,
                 bus,
-                counters
+                counters,
+                release_lead_s
             ]
         ),
         rust_layout!(

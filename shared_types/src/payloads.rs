@@ -287,6 +287,10 @@ pub struct ActuatorState {
     pub bus: BusHealth,
     /// The proxy's step counters.
     pub counters: StepCounters,
+    /// Drive time from the step's boundary (the instant `lengths_m` are of) to the
+    /// release of its motion, s, ≥ 0; 0 when nothing was released (contract 3, appended).
+    /// The rig emulator samples its truth at the release: this is how far back to refer it.
+    pub release_lead_s: f64,
 }
 
 impl_payload!(ActuatorState, ActuatorState, "vgt::ActuatorState");
@@ -322,6 +326,7 @@ impl ActuatorState {
                 max_bus_cycle_ns: 0,
                 bus_cycle_ns: 0,
             },
+            release_lead_s: 0.0,
         }
     }
 
@@ -372,6 +377,7 @@ impl ActuatorState {
                 });
             }
         }
+        check_scalar("release_lead_s", self.release_lead_s, non_negative)?;
         self.counters.validate()
     }
 }
@@ -1005,9 +1011,10 @@ assert_layout!(StepCounters, size = 72, align = 8, {
     steps @ 0, executed @ 8, held @ 16, hold_episodes @ 24, missed_deadlines @ 32,
     overruns @ 40, skipped @ 48, max_bus_cycle_ns @ 56, bus_cycle_ns @ 64,
 });
-assert_layout!(ActuatorState, size = 1136, align = 8, {
+assert_layout!(ActuatorState, size = 1144, align = 8, {
     header @ 0, axis_count @ 32, latched @ 36, executed_verdict @ 40, foreign_verdicts @ 48,
     lengths_m @ 56, executed_rates_mps @ 440, axis_status @ 824, bus @ 1016, counters @ 1064,
+    release_lead_s @ 1136,
 });
 assert_layout!(JointRates, size = 888, align = 8, {
     header @ 0, axis_count @ 32, stage @ 36, source_step @ 40, period_s @ 48, rates_mps @ 56,

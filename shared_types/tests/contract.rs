@@ -154,7 +154,7 @@ fn layout_matches_docs() {
         ("Header", 32, 8),
         ("BusHealth", 48, 8),
         ("StepCounters", 72, 8),
-        ("ActuatorState", 1136, 8),
+        ("ActuatorState", 1144, 8),
         ("JointRates", 888, 8),
         ("Verdict", 448, 8),
         ("SupervisorStatus", 136, 8),

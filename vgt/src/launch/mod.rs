@@ -161,6 +161,21 @@ fn drain<T: Payload>(sub: &ContractSubscriber<T>, mut f: impl FnMut(&T)) {
     }
 }
 
+/// A command or an actuator state, to be handled in the order they were stamped.
+enum Sample {
+    Command(Box<JointRates>),
+    State(Box<ActuatorState>),
+}
+
+impl Sample {
+    fn stamp_ns(&self) -> u64 {
+        match self {
+            Sample::Command(r) => r.header.stamp_ns,
+            Sample::State(s) => s.header.stamp_ns,
+        }
+    }
+}
+
 /// Writes `row` to the log, if there is one; a failed write ends the log, not the run.
 fn write_row(recorder: &mut Option<Recorder<File>>, row: &StepRow, w: &Watch) {
     if let Some(r) = recorder.as_mut() {
@@ -576,19 +591,36 @@ impl Run<'_> {
     fn take_samples(&mut self) {
         let w = &mut self.watch;
         let recorder = &mut self.recorder;
+        // The commands and the states are handled in the order they were stamped, after
+        // everything they are paired with is in, however many steps came since the last
+        // call: a state takes its step's command (planned from the state before), verdict
+        // and the truth sampled at its release, all published before it; a command takes
+        // the estimate of the state it was planned from, published before it.
+        let mut samples = Vec::new();
         drain(&self.ports.rates, |r| {
-            for row in w.rates(r) {
-                write_row(recorder, &row, w);
-            }
+            samples.push(Sample::Command(Box::new(*r)))
+        });
+        drain(&self.ports.states, |s| {
+            samples.push(Sample::State(Box::new(*s)))
         });
         drain(&self.ports.verdicts, |v| w.verdict(v));
         drain(&self.ports.truth, |t| w.truth(t));
         drain(&self.ports.status, |s| w.status = Some(*s));
-        drain(&self.ports.states, |s| {
-            if let Some(row) = w.state(s) {
-                write_row(recorder, &row, w);
+        samples.sort_by_key(Sample::stamp_ns);
+        for sample in &samples {
+            match sample {
+                Sample::State(s) => {
+                    if let Some(row) = w.state(s) {
+                        write_row(recorder, &row, w);
+                    }
+                }
+                Sample::Command(r) => {
+                    for row in w.rates(r) {
+                        write_row(recorder, &row, w);
+                    }
+                }
             }
-        });
+        }
         let mut requests = Vec::new();
         drain(&self.ports.faults, |r| requests.push(*r));
         let axes = self.rig.actuator_count();

@@ -20,6 +20,9 @@ use std::time::{Duration, Instant};
 
 /// Verdicts and commands are kept for the last few steps, by step modulo this.
 const SLOTS: usize = 64;
+/// Truth samples kept for pairing with the states: more than come in the few periods a
+/// launcher busy elsewhere lets pass.
+const RECENT_TRUTHS: usize = 16;
 /// A step whose estimate has not come within this many steps is logged without it.
 const ESTIMATE_WAIT: usize = 4;
 
@@ -38,9 +41,17 @@ pub struct Watch {
     scenario: Scenario,
     auditor: Auditor,
     truth: Option<GroundTruth>,
+    /// The newest truth samples, oldest first: a step's row takes the one its release
+    /// sampled, however many came since.
+    recent_truths: VecDeque<GroundTruth>,
+    /// The newest actuator state's stamp (monotonic ns).
+    last_state_stamp_ns: Option<u64>,
+    /// The last truth paired with a state: its emulated time and nodes, as sampled.
+    last_truth: Option<(f64, Vec<Vector3<f64>>)>,
     rates: [Option<JointRates>; SLOTS],
     verdicts: [Option<Verdict>; SLOTS],
     last_rates: Option<JointRates>,
+    /// Scratch for a truth's nodes.
     nodes: Vec<Vector3<f64>>,
     /// Steps seen in their actuator state whose estimate has not come yet: the simulator
     /// reports its model of a step's start with the command it plans from that state.
@@ -134,6 +145,9 @@ impl Watch {
             scenario: scenario.clone(),
             auditor: Auditor::new(&rig.model().mass),
             truth: None,
+            recent_truths: VecDeque::with_capacity(RECENT_TRUTHS),
+            last_state_stamp_ns: None,
+            last_truth: None,
             rates: [None; SLOTS],
             verdicts: [None; SLOTS],
             last_rates: None,
@@ -236,6 +250,54 @@ impl Watch {
         }
         self.auditor.push(t.time_s, &self.nodes);
         self.truth = Some(*t);
+        if self.recent_truths.len() == RECENT_TRUTHS {
+            self.recent_truths.pop_front();
+        }
+        self.recent_truths.push_back(*t);
+    }
+
+    /// Refers the truth `t` (in `self.nodes`), sampled at a release `lead_s` of drive time
+    /// after its step's boundary, back to the boundary, and returns that instant (emulated
+    /// time). The model's estimate is of the boundary; the emulator samples its truth at the
+    /// release: normally a few milliseconds later, but a proxy that woke late under load
+    /// releases late, the structure moves on meanwhile, and model and truth would be
+    /// compared at different instants (0.1 mm apart for 30 ms at the docking scenario's
+    /// stage-1 speed). Until the release the drives ran the step before's command, so the
+    /// nodes go back along the motion between the last two releases' truths.
+    fn at_boundary(&mut self, t: &GroundTruth, lead_s: f64) -> f64 {
+        let raw = self.nodes.clone();
+        let mut at = t.time_s;
+        if let Some((before_s, before)) = self.last_truth.as_ref() {
+            let span = t.time_s - before_s;
+            if lead_s > 0.0 && span > lead_s {
+                let f = lead_s / span;
+                for (n, b) in self.nodes.iter_mut().zip(before) {
+                    *n -= f * (*n - b);
+                }
+                at -= lead_s;
+            }
+        }
+        self.last_truth = Some((t.time_s, raw));
+        at
+    }
+
+    /// The truth sampled at the release of the step whose state is stamped `stamp_ns`:
+    /// the emulator publishes it before it answers the read-back, and the proxy stamps the
+    /// state after it, so it is the newest truth stamped before the state and after the
+    /// state before (None when it did not come: a row without truth, rather than another
+    /// step's). A state without a stamp takes the newest truth.
+    fn truth_of_state(&self, stamp_ns: u64) -> Option<&GroundTruth> {
+        if stamp_ns == 0 {
+            return self.recent_truths.back();
+        }
+        self.recent_truths
+            .iter()
+            .rev()
+            .find(|t| t.header.stamp_ns <= stamp_ns)
+            .filter(|t| {
+                self.last_state_stamp_ns
+                    .is_none_or(|before| t.header.stamp_ns > before)
+            })
     }
 
     /// A slot's value if it is for step `k`.
@@ -255,6 +317,16 @@ impl Watch {
         }
         self.last_step = Some(k);
         let t_s = (k + self.step_offset) as f64 * self.rig.control.period_s;
+        let truth_t_s = self.truth_of_state(s.header.stamp_ns).copied().map(|t| {
+            for (n, p) in self.nodes.iter_mut().zip(t.nodes()) {
+                *n = Vector3::new(p[0], p[1], p[2]);
+            }
+            self.at_boundary(&t, s.release_lead_s)
+        });
+        if truth_t_s.is_none() {
+            self.nodes.fill(Vector3::repeat(f64::NAN));
+        }
+        self.last_state_stamp_ns = Some(s.header.stamp_ns);
         let n = self.rig.actuator_count();
         let lengths = s.lengths()[..n].to_vec();
         let (lo, hi) = (
@@ -293,7 +365,7 @@ impl Watch {
             lengths,
             rates,
             nodes: self.nodes.clone(),
-            truth_t_s: self.truth.map(|t| t.time_s),
+            truth_t_s,
             stage,
             estimate: Errors::UNKNOWN,
             sigma_min: command.map_or(f64::NAN, |r| unbounded(r.sigma_min_task)),
@@ -392,5 +464,55 @@ mod tests {
         let sigmas: Vec<f64> = rows.iter().map(|r| r.sigma_min).collect();
         assert!(sigmas[0].is_nan() && sigmas[3].is_nan(), "{sigmas:?}");
         assert_eq!(sigmas[1..3], [0.5, 0.25]);
+    }
+
+    /// However late the launcher takes them, a step's row has the truth sampled at its
+    /// release (the newest stamped before its state and after the state before), not the
+    /// newest there is, referred back to its boundary by the state's release lead; a step
+    /// with no truth of its own has none.
+    #[test]
+    fn a_row_takes_the_truth_of_its_own_release_at_its_boundary() {
+        let rig = Rig::paper_default();
+        let scenario = Scenario::load("docking", &rig).unwrap();
+        let mut w = Watch::new(&rig, &scenario, Duration::from_millis(70));
+        let nodes = shared_types::nodes_for_bays(rig.bays) as u32;
+        // Boundaries every 0.25 s from 0.25 s, releases 0.01 s after them but step 2's
+        // 0.06 s after; the structure moving 1 m/s along x; all in before any state is.
+        for (i, (stamp, time_s)) in [(100u64, 0.26), (300, 0.51), (500, 0.81)]
+            .into_iter()
+            .enumerate()
+        {
+            let mut t = GroundTruth::new(i as u64, stamp, nodes);
+            t.time_s = time_s;
+            for n in &mut t.nodes_m {
+                *n = [time_s, 0.0, 0.0];
+            }
+            w.truth(&t);
+        }
+        for (k, stamp, lead) in [
+            (1u64, 200u64, 0.01),
+            (2, 400, 0.01),
+            (3, 600, 0.06),
+            (4, 800, 0.0),
+        ] {
+            let mut s = ActuatorState::new(k, stamp, 12);
+            s.release_lead_s = lead;
+            w.state(&s);
+        }
+        let rows = w.flush();
+        let truths: Vec<Option<f64>> = rows.iter().map(|r| r.truth_t_s).collect();
+        let near = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() < 1e-12);
+        // The first has no truth before it to go back along.
+        assert!(
+            near(truths[0], 0.26) && near(truths[1], 0.50) && near(truths[2], 0.75),
+            "{truths:?}"
+        );
+        assert_eq!(truths[3], None);
+        let x: Vec<f64> = rows.iter().map(|r| r.nodes[0].x).collect();
+        assert!(
+            (x[1] - 0.50).abs() < 1e-12 && (x[2] - 0.75).abs() < 1e-12,
+            "{x:?}"
+        );
+        assert!(x[3].is_nan());
     }
 }
