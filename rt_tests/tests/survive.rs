@@ -364,10 +364,10 @@ fn a_dead_supervisor_holds_the_axes_refuses_a_rogue_in_its_place_and_a_restarted
     );
     rogue_says(&r, "publishing");
     assert_eq!(exit_code(&mut w, &trio, &mut r), Some(0));
-    let sent: u64 = r
-        .stdout_lines()
-        .iter()
-        .find_map(|l| l.strip_prefix("published ").and_then(|n| n.parse().ok()))
+    // Its last line may still be on its way from the pipe when it has exited: waited for.
+    let sent: u64 = rogue_says(&r, "published ")
+        .strip_prefix("published ")
+        .and_then(|n| n.parse().ok())
         .unwrap();
     w.during(&trio, Duration::from_millis(500));
     let refused = w.states.last().unwrap().foreign_verdicts;
