@@ -16,7 +16,7 @@
 //! `approach.swim_loops_max`.
 
 use super::approach::{self, ApproachGoal, ApproachLimits, ApproachPlan};
-use super::{Controller, Outcome, Stage};
+use super::{far_from, Controller, Outcome, Stage};
 use crate::model::plant::Plant;
 use crate::model::tracker::Tracker;
 use crate::rig::Rig;
@@ -29,9 +29,9 @@ const CLEARANCE_M: f64 = 0.005;
 /// turned the paper's rig fastest per second in a scan of bends, stretches and splits.
 const BEND_SHARE: f64 = 0.47;
 
-/// One swimming loop, repeated `loops` times from the start lengths: corner 1 bends every
-/// bay by `bend_m` toward `alpha`; corner 2 also stretches the upper half by `stretch_m` and
-/// shortens the lower half as much; corner 3 unbends; the loop closes at the start lengths.
+/// One swimming loop, repeated `loops` times from the start lengths: corner 0 bends every
+/// bay by `bend_m` toward `alpha`; corner 1 also stretches the upper half by `stretch_m` and
+/// shortens the lower half as much; corner 2 unbends; corner 3 is the start lengths again.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Swim {
     /// How many loops stage 1 swims before its approach.
@@ -69,7 +69,7 @@ impl Swim {
             .iter()
             .map(|l| (l - limits.soft_min_m - CLEARANCE_M).min(limits.soft_max_m - CLEARANCE_M - l))
             .fold(f64::INFINITY, f64::min);
-        // Corner 2 shortens a lower actuator by bend + stretch and lengthens an upper one
+        // Corner 1 shortens a lower actuator by bend + stretch and lengthens an upper one
         // by stretch + bend/2: bend + stretch = room keeps both inside.
         (start.len() >= 6 && room > 0.0).then_some(Self {
             loops: 0,
@@ -85,10 +85,7 @@ impl Swim {
         let mut corner = start.to_vec();
         for k in 0..4 {
             self.corner(start, k, &mut corner);
-            let far = corner
-                .iter()
-                .zip(plant.lengths())
-                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            let far = far_from(&corner, plant.lengths());
             plant.advance_to(far / speed_m_per_s, &corner).ok()?;
         }
         Some(())
