@@ -12,7 +12,9 @@
 //!    until it holds the verdict for step k + 1; against a bare three-process iceoryx2 chain
 //!    pinned the same way (736 B, 888 B, 448 B hops) plus the in-process compute of the
 //!    simulator (`SimulatorCore::on_state`) and the supervisor (`Supervisor::on_state` +
-//!    `on_command`) over the same steps;
+//!    `on_command`) over the same steps; and again with the simulator (the chain's b) on
+//!    core 0 too (`--placement`), each placement against its own floor: on a virtual host
+//!    a wake-up across cores can cost several times one on the same core;
 //! 3. **loop wake-up jitter**: a process waking on the proxy's fixed grid with the proxy's
 //!    mechanism (`actuator_proxy::trio::Schedule::wait_plan`: a WaitSet timeout in whole
 //!    milliseconds, the last one slept), at 1 ms and at the
@@ -31,7 +33,8 @@
 //!
 //! `cargo bench -p rt_tests --bench latency_suite -- [--label idle] [--out DIR]
 //! [--hops N] [--steps N] [--jitter-cycles N] [--rig-cycles N] [--skip-launch]
-//! [--only hop,decision,jitter,launch] [--spin-us N] [--rounds N] [--baseline DIR]`
+//! [--only hop,decision,jitter,launch] [--spin-us N] [--rounds N] [--baseline DIR]
+//! [--placement split,together]`
 //! (build the workspace's release binaries first). The decision path runs the bare chain
 //! and the real peers in `--rounds` rounds (default 3), each variant once a round: this
 //! build, this build with `--spin-us N` (default 200; 0: not) and, with `--baseline DIR`,
@@ -278,6 +281,8 @@ struct Opts {
     baseline: Option<PathBuf>,
     /// Rounds of the decision path's variants.
     rounds: u64,
+    /// Where the decision path's simulator runs, each placement measured in every round.
+    placements: Vec<Placement>,
     /// Role arguments.
     prefix: String,
     domain: String,
@@ -301,6 +306,7 @@ fn opts() -> Result<Opts> {
         spin_us: 200,
         baseline: None,
         rounds: 3,
+        placements: vec![Placement::Split, Placement::Together],
         prefix: String::new(),
         domain: String::new(),
         count: 0,
@@ -325,6 +331,12 @@ fn opts() -> Result<Opts> {
             "--spin-us" => o.spin_us = v()?.parse()?,
             "--baseline" => o.baseline = Some(v()?.into()),
             "--rounds" => o.rounds = v()?.parse()?,
+            "--placement" => {
+                o.placements = v()?
+                    .split(',')
+                    .map(Placement::parse)
+                    .collect::<Result<_>>()?
+            }
             "--prefix" => o.prefix = v()?,
             "--domain" => o.domain = v()?,
             "--count" => o.count = v()?.parse()?,
@@ -785,6 +797,42 @@ fn cpu_ns(pid: u32) -> Option<u64> {
         .ok()
 }
 
+/// Where the decision path's middle process (the simulator, the bare chain's b) runs; the
+/// proxy (this process) and the supervisor (c) are on `MEASURE_CORE` in both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Placement {
+    /// On `ECHO_CORE`, as `vgt launch` places it: the state and the rates cross cores.
+    Split,
+    /// On `MEASURE_CORE` with the other two: every hop a hand-off on one core.
+    Together,
+}
+
+impl Placement {
+    fn parse(s: &str) -> Result<Self> {
+        match s {
+            "split" => Ok(Self::Split),
+            "together" => Ok(Self::Together),
+            other => Err(format!("--placement takes split and together, not {other}").into()),
+        }
+    }
+
+    fn middle_core(self) -> usize {
+        match self {
+            Self::Split => ECHO_CORE,
+            Self::Together => MEASURE_CORE,
+        }
+    }
+
+    fn describe(self) -> String {
+        match self {
+            Self::Split => {
+                format!("simulator on core {ECHO_CORE}, the rest on core {MEASURE_CORE}")
+            }
+            Self::Together => format!("all on core {MEASURE_CORE}"),
+        }
+    }
+}
+
 /// One variant of the decision path, accumulated over the rounds: the path and its three
 /// hops, and the CPU its two middle processes used while measured.
 struct PathRun {
@@ -863,9 +911,9 @@ struct Peers {
     extra: Vec<String>,
 }
 
-/// The bare chain for `steps` steps: this process (core 0) -> b (core 1) -> c (core 0) ->
-/// this process.
-fn chain_path(steps: u64, period: Duration, run: &mut PathRun) -> Result<()> {
+/// The bare chain for `steps` steps: this process (core 0) -> b (the placement's middle
+/// core) -> c (core 0) -> this process.
+fn chain_path(steps: u64, period: Duration, placement: Placement, run: &mut PathRun) -> Result<()> {
     let prefix = unique_prefix("lat-chain").to_string();
     let domain = unique_domain();
     let cfg = IpcConfig::from_args(Some(&prefix), Some(&domain), period)?;
@@ -873,7 +921,7 @@ fn chain_path(steps: u64, period: Duration, run: &mut PathRun) -> Result<()> {
     let output = BareOut::<STATE_BYTES>::new(&node, &prefix, "chain1")?;
     let input = BareIn::<VERDICT_BYTES>::new(&node, &prefix, "chain3")?;
     let relays = role_args(&prefix, &domain, steps + WARM_UP);
-    let b = spawn_role("chain-b", ECHO_CORE, &relays)?;
+    let b = spawn_role("chain-b", placement.middle_core(), &relays)?;
     let c = spawn_role("chain-c", MEASURE_CORE, &relays)?;
     let pids = [b.pid().ok_or("no pid")?, c.pid().ok_or("no pid")?];
     std::thread::sleep(Duration::from_millis(300));
@@ -920,6 +968,7 @@ fn chain_path(steps: u64, period: Duration, run: &mut PathRun) -> Result<()> {
 fn trio_path(
     steps: u64,
     period: Duration,
+    placement: Placement,
     peers: &Peers,
     r: &mut Report,
     run: &mut PathRun,
@@ -949,7 +998,10 @@ fn trio_path(
             .args(&peers.extra),
     )?;
     let mut rt = Vec::new();
-    for (child, core) in [(&supervisor, MEASURE_CORE), (&simulator, ECHO_CORE)] {
+    for (child, core) in [
+        (&supervisor, MEASURE_CORE),
+        (&simulator, placement.middle_core()),
+    ] {
         let pid = child.pid().ok_or("child without a pid")? as i32;
         pin(pid, core);
         rt.push(match fifo(pid) {
@@ -1153,28 +1205,6 @@ fn decision(o: &Opts, r: &mut Report) -> Result<()> {
     }
     let rounds = o.rounds.max(1);
     let per_round = steps.div_ceil(rounds);
-    let mut chain = PathRun::new("bare 3-process chain (floor)");
-    let mut runs: Vec<PathRun> = variants
-        .iter()
-        .map(|p| {
-            PathRun::new(&if p.extra.is_empty() && o.baseline.is_none() {
-                "decision path".to_string()
-            } else {
-                format!("decision path, {}", p.name)
-            })
-        })
-        .collect();
-    for _ in 0..rounds {
-        chain_path(per_round, period, &mut chain)?;
-        for (peers, run) in variants.iter().zip(runs.iter_mut()) {
-            trio_path(per_round, period, peers, r, run)?;
-        }
-    }
-
-    let chain_s = Series::new(
-        "bare 3-process iceoryx2 chain, same pinning (floor)",
-        chain.path.clone(),
-    );
     let sim = Series::new(
         "simulator compute in process (SimulatorCore::on_state)",
         sim_h,
@@ -1182,6 +1212,73 @@ fn decision(o: &Opts, r: &mut Report) -> Result<()> {
     let supc = Series::new(
         "supervisor compute in process (on_state + on_command)",
         sup_h,
+    );
+    // Per placement: the bare chain, then each variant of the peers.
+    let mut placed: Vec<(Placement, PathRun, Vec<PathRun>)> = o
+        .placements
+        .iter()
+        .map(|&placement| {
+            let runs = variants
+                .iter()
+                .map(|p| {
+                    PathRun::new(&if p.extra.is_empty() && o.baseline.is_none() {
+                        "decision path".to_string()
+                    } else {
+                        format!("decision path, {}", p.name)
+                    })
+                })
+                .collect();
+            (
+                placement,
+                PathRun::new("bare 3-process chain (floor)"),
+                runs,
+            )
+        })
+        .collect();
+    for _ in 0..rounds {
+        for (placement, chain, runs) in &mut placed {
+            chain_path(per_round, period, *placement, chain)?;
+            for (peers, run) in variants.iter().zip(runs.iter_mut()) {
+                trio_path(per_round, period, *placement, peers, r, run)?;
+            }
+        }
+    }
+    let what = format!(
+        "{steps} steps of the docking scenario ({rounds} rounds), period {:.0} ms",
+        period.as_secs_f64() * 1e3
+    );
+    let mut medians = Vec::new();
+    for (placement, chain, runs) in &placed {
+        let median = report_placement(r, &what, *placement, chain, runs, &variants, [&sim, &supc]);
+        medians.push((*placement, median));
+    }
+    if let [(a, ma), (b, mb)] = medians[..] {
+        r.say(format!(
+            "\n  decision path median, {} / {}: {:.2} ({:.1} / {:.1} µs, measured in the same rounds)",
+            b.describe(),
+            a.describe(),
+            mb / ma,
+            mb / 1e3,
+            ma / 1e3
+        ));
+    }
+    Ok(())
+}
+
+/// The decision path's figures in one placement beside its floor: the group and its plot,
+/// the hops, the goals. Returns the first variant's median, ns.
+fn report_placement(
+    r: &mut Report,
+    what: &str,
+    placement: Placement,
+    chain: &PathRun,
+    runs: &[PathRun],
+    variants: &[Peers],
+    [sim, supc]: [&Series; 2],
+) -> f64 {
+    let chain_s = Series::new(
+        "bare 3-process iceoryx2 chain, same pinning (floor)",
+        chain.path.clone(),
     );
     let paths: Vec<Series> = runs
         .iter()
@@ -1193,17 +1290,17 @@ fn decision(o: &Opts, r: &mut Report) -> Result<()> {
         })
         .collect();
     let mut all: Vec<&Series> = paths.iter().collect();
-    all.extend([&chain_s, &sim, &supc]);
+    all.extend([&chain_s, sim, supc]);
     r.group(
-        &format!(
-            "decision path, {steps} steps of the docking scenario ({rounds} rounds), period {:.0} ms",
-            period.as_secs_f64() * 1e3
-        ),
-        "decision_path",
+        &format!("decision path, {what}, {}", placement.describe()),
+        match placement {
+            Placement::Split => "decision_path",
+            Placement::Together => "decision_path_together",
+        },
         &all,
     );
     r.say("  hop by hop (1: state published -> taken by the simulator or b; 2: -> taken by the supervisor or c, the simulator's compute included; 3: -> the verdict held, the supervisor's judging included), and the CPU of the middle two while measured:");
-    for run in std::iter::once(&chain).chain(&runs) {
+    for run in std::iter::once(chain).chain(runs) {
         r.say(format!("  {}", run.line()));
         for note in &run.notes {
             r.say(format!("      {note}"));
@@ -1239,7 +1336,7 @@ fn decision(o: &Opts, r: &mut Report) -> Result<()> {
             1.5,
         );
     }
-    Ok(())
+    paths.first().map_or(f64::NAN, |p| p.q(0.5) as f64)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1497,7 +1594,7 @@ fn suite(o: &Opts) -> Result<()> {
         text: String::new(),
     };
     r.say(format!(
-        "latency suite [{}]: {} cores; this process: {rt}; measuring processes pinned to core {MEASURE_CORE}, echoes and the simulator to core {ECHO_CORE}",
+        "latency suite [{}]: {} cores; this process: {rt}; measuring processes pinned to core {MEASURE_CORE}, echoes and the simulator to core {ECHO_CORE} (and to core {MEASURE_CORE} in the decision path's second placement)",
         o.label, cores
     ));
     let started = Instant::now();

@@ -64,6 +64,8 @@ fn launch_docks_and_its_log_passes_the_checks() {
                     .starts_with(&format!("{who}: stopped; step times: compute p50"))
             })
             .unwrap_or_else(|| panic!("no step times of the {who}: {stdout}"));
+        // Each answer's publish notified its listeners, and that is counted apart.
+        assert!(line.contains("; of which notify p50 "), "{line}");
         let steps: usize = line
             .rsplit(';')
             .next()

@@ -173,9 +173,12 @@ fn run(args: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 }
             };
             let computed = taken.elapsed();
-            if let Err(e) = rates.publish(&out) {
-                failure = Some(format!("publishing joint rates: {e}"));
-                return CallbackProgression::Stop;
+            match rates.publish(&out) {
+                Ok(published) => times.record_notify(published.notify),
+                Err(e) => {
+                    failure = Some(format!("publishing joint rates: {e}"));
+                    return CallbackProgression::Stop;
+                }
             }
             times.record(computed, taken.elapsed());
             if let (None, Some(lengths)) = (&planning, core.plan_request()) {

@@ -1,6 +1,7 @@
 //! The step-time counters of a running process: how long it took, inside the process, from
 //! taking an input to having computed (`compute`) and published (`handled`) its answer,
-//! one HDR histogram each (`hdrhistogram`), reported when the process stops.
+//! and how much of publishing went to notifying the listeners (`notify`), one HDR histogram
+//! each (`hdrhistogram`), reported when the process stops.
 //!
 //! ```
 //! use startup::step_time::StepTimes;
@@ -8,9 +9,11 @@
 //!
 //! let mut t = StepTimes::new();
 //! t.record(Duration::from_micros(12), Duration::from_micros(30));
+//! t.record_notify(Duration::from_micros(8));
 //! t.record(Duration::from_micros(9), Duration::from_micros(25));
 //! assert_eq!(t.steps(), 2);
 //! assert!(t.to_string().starts_with("compute p50 9 µs"));
+//! assert!(t.to_string().contains("of which notify p50 8 µs"));
 //! ```
 //!
 //! These are what the decision path's in-process figures (the latency suite's
@@ -26,11 +29,13 @@ use std::time::Duration;
 /// The longest step time recorded, µs (longer ones are counted at this value).
 const MAX_US: u64 = 10_000_000;
 
-/// A process's step times: compute alone, and through publishing the answer.
+/// A process's step times: compute alone, through publishing the answer, and the
+/// publish's notification.
 #[derive(Debug, Clone)]
 pub struct StepTimes {
     compute: Histogram<u64>,
     handled: Histogram<u64>,
+    notify: Histogram<u64>,
 }
 
 impl Default for StepTimes {
@@ -57,6 +62,7 @@ impl StepTimes {
         Self {
             compute: bounded(),
             handled: bounded(),
+            notify: bounded(),
         }
     }
 
@@ -65,6 +71,12 @@ impl StepTimes {
         // In bounds by `micros`, so neither can fail.
         let _ = self.compute.record(micros(compute));
         let _ = self.handled.record(micros(handled));
+    }
+
+    /// One publish's notification of its listeners (`Published::notify`), a part of
+    /// `handled`.
+    pub fn record_notify(&mut self, notify: Duration) {
+        let _ = self.notify.record(micros(notify));
     }
 
     /// Steps recorded.
@@ -80,6 +92,11 @@ impl StepTimes {
     /// Times until the answer was published, µs.
     pub fn handled(&self) -> &Histogram<u64> {
         &self.handled
+    }
+
+    /// Times the publishes spent notifying their listeners, µs.
+    pub fn notify(&self) -> &Histogram<u64> {
+        &self.notify
     }
 }
 
@@ -98,10 +115,13 @@ impl fmt::Display for StepTimes {
         };
         write!(
             f,
-            "compute {}; published {}; {} steps",
+            "compute {}; published {}; ",
             line(&self.compute),
-            line(&self.handled),
-            self.steps()
-        )
+            line(&self.handled)
+        )?;
+        if !self.notify.is_empty() {
+            write!(f, "of which notify {}; ", line(&self.notify))?;
+        }
+        write!(f, "{} steps", self.steps())
     }
 }

@@ -27,7 +27,17 @@ fn percentiles_are_those_recorded_and_a_step_beyond_the_bound_saturates() {
     assert_eq!(t.handled().min(), 1, "a zero time counts as 1 µs");
     let line = t.to_string();
     assert!(line.starts_with("compute p50 51 µs, p99 100 µs"), "{line}");
+    assert!(!line.contains("notify"), "no notification recorded: {line}");
     assert!(line.ends_with("101 steps"), "{line}");
+    for us in [3, 5, 40] {
+        t.record_notify(Duration::from_micros(us));
+    }
+    assert_eq!(t.notify().value_at_quantile(0.5), 5);
+    let line = t.to_string();
+    assert!(
+        line.contains("; of which notify p50 5 µs, p99 40 µs, max 40 µs; 101 steps"),
+        "{line}"
+    );
 }
 
 #[test]
@@ -36,6 +46,7 @@ fn recording_allocates_nothing() {
     let made = allocations_in(|| {
         for us in [1, 10, 1_000, 1_000_000, 50_000_000] {
             t.record(Duration::from_micros(us), Duration::from_micros(us + 5));
+            t.record_notify(Duration::from_micros(us / 2));
         }
     });
     assert_eq!(made, 0);

@@ -165,6 +165,7 @@ impl Outputs {
 
     fn publish_verdict(&mut self, sup: &mut Supervisor, v: &Verdict) -> Result<(), TransportError> {
         let published = self.verdicts.publish(v)?;
+        self.times.record_notify(published.notify);
         sup.on_published(v, published.sequence);
         self.verdict_since_tick = true;
         let kind = v.kind().unwrap_or(VerdictKind::Held);

@@ -1,5 +1,8 @@
 //! [`ContractPublisher`]: publishes validated, sequence-stamped samples and notifies them.
 
+use core::time::Duration;
+use std::time::Instant;
+
 use iceoryx2::port::notifier::{Notifier, NotifierNotifyError};
 use iceoryx2::port::publisher::Publisher;
 
@@ -15,6 +18,10 @@ pub struct Published {
     pub subscribers: usize,
     /// The notification came later than the service's deadline (it was delivered anyway).
     pub missed_deadline: bool,
+    /// How long notifying the listeners took. Waking a listener asleep on another core can
+    /// cost the publisher far more than writing and sending the sample (README, "Latency
+    /// benchmarks"), so the processes count it apart.
+    pub notify: Duration,
 }
 
 /// A publisher of payload `T` and the notifier that announces each sample.
@@ -55,18 +62,13 @@ impl<T: Payload> ContractPublisher<T> {
         let sample = self.publisher.loan_uninit()?.write_payload(value);
         let subscribers = sample.send()?;
         self.sequence = sequence;
-        let missed_deadline = match self.notifier.notify() {
-            Ok(_) => false,
-            Err(NotifierNotifyError::MissedDeadline) => {
-                self.missed_deadlines = self.missed_deadlines.saturating_add(1);
-                true
-            }
-            Err(e) => return Err(TransportError::Notify(e)),
-        };
+        let notifying = Instant::now();
+        let missed_deadline = self.heartbeat()?;
         Ok(Published {
             sequence,
             subscribers,
             missed_deadline,
+            notify: notifying.elapsed(),
         })
     }
 
