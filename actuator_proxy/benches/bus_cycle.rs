@@ -1,7 +1,7 @@
 //! One whole bus cycle (12 axes commanded, started together, read back) against the
 //! emulator's honest line timing over a pseudo-terminal, at 115200 and 1,000,000 baud, as a
 //! ratio to the minimum that the bytes on the wire and the required silences allow; the
-//! proxy's cycle (map 1.1: one broadcast step table, one status read per processor) beside
+//! proxy's cycle (map 1.2: one broadcast step table, one status read per processor) beside
 //! the map 1.0 cycle it replaced (one acknowledged load per processor, a broadcast release,
 //! one status read per processor), measured in the same run on the same line.
 //!
@@ -47,7 +47,7 @@ fn two_phase_cycle(units: usize) -> Cycle {
     }
 }
 
-/// Map 1.1: the step table (release + one slice per processor, split every 7 processors),
+/// Map 1.2: the step table (release + one slice per processor, split every 7 processors),
 /// then per processor a status read and its reply.
 fn step_table_cycle(units: usize) -> Cycle {
     let per = holding::STEP_SLICES_PER_FRAME;
@@ -55,7 +55,7 @@ fn step_table_cycle(units: usize) -> Cycle {
     let frames = units.div_ceil(per);
     let table_bytes = frames * 9 + 2 * (1 + units * slice);
     Cycle {
-        name: "map 1.1: step table, read x6",
+        name: "map 1.2: step table, read x6",
         bytes: table_bytes + units * (READ_REQ + READ_RESP),
         frames: frames + 2 * units,
         replies: units,
@@ -112,7 +112,7 @@ fn bench(rig: &Rig, baud: u32, turnaround_s: f64, cycles: usize) {
         for (i, t) in targets.iter_mut().enumerate() {
             *t = start[i] + 1e-5 * ((k + i) % 7) as f64;
         }
-        // The proxy's step (map 1.1).
+        // The proxy's step (map 1.2).
         let r = proxy.step_lengths(&targets[..n]).expect("step");
         assert!(!r.has_fatal(), "{:?}", r.faults);
         let cycle_s = r.bus_cycle_s;

@@ -176,6 +176,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                         status: st.axes[k],
                         fresh: true,
                         since_release_s: 0.0,
+                        release_late_s: 0.0,
                     };
                 }
             }
@@ -467,6 +468,9 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             Expect::Released(seq) => Some(seq),
             _ => None,
         };
+        let mut broadcast_late: f64 = 0.0;
+        // Processors whose release was repeated to them on its own (bit u).
+        let mut repeated = 0u64;
         for u in 0..self.n_units {
             let unit = registers::unit_id(u);
             // The encoders were read at some moment between asking and getting the reply:
@@ -506,9 +510,17 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 });
             }
             let now = self.acted_s();
-            let since = match (applied, released_at_s) {
-                (Some(_), Some(t)) => (now - t).max(0.0),
-                _ => 0.0,
+            let (since, late) = match (applied, released_at_s) {
+                (Some(_), Some(t)) => {
+                    let sent = (now - t).max(0.0);
+                    // The processor's count, if it has one, of the release it acted on (its
+                    // RELEASE_SEQ is the step's by now).
+                    match st.release_age_s().filter(|a| *a <= sent + self.period_s) {
+                        Some(age) => (age, sent - age),
+                        None => (sent, 0.0),
+                    }
+                }
+                _ => (0.0, 0.0),
             };
             for k in 0..AXES_PER_UNIT {
                 let i = u * AXES_PER_UNIT + k;
@@ -518,6 +530,20 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 self.check_axis(i, &st.axes[k], applied, now);
                 self.last_read_s[i] = asked;
                 self.report.axes[i].since_release_s = since;
+                self.report.axes[i].release_late_s = late;
+            }
+            if released_at_s == self.released_at_s {
+                broadcast_late = broadcast_late.max(late);
+            } else {
+                repeated |= 1 << u;
+            }
+        }
+        // One broadcast started every processor that took it at the same instant, but each
+        // read only bounds how late that was from below (a read held up behind the release
+        // finds it young): the largest bound is every one's.
+        for (i, a) in self.report.axes[..self.n_axes].iter_mut().enumerate() {
+            if repeated & (1 << (i / AXES_PER_UNIT)) == 0 {
+                a.release_late_s = a.release_late_s.max(broadcast_late);
             }
         }
     }
@@ -630,6 +656,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
             status: *s,
             fresh: true,
             since_release_s: 0.0,
+            release_late_s: 0.0,
         };
     }
 
@@ -771,7 +798,8 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
 }
 
 /// A processor speaks a compatible map when its major version is ours and its minor version
-/// is at least ours (minor versions only add registers; the step needs 1.1's step table).
+/// is at least ours (minor versions only add registers; the step needs 1.1's step table and
+/// 1.2's release age).
 fn map_compatible(major: u8, minor: u8) -> bool {
     major == MAP_VERSION_MAJOR && minor >= MAP_VERSION_MINOR
 }
@@ -844,9 +872,10 @@ mod tests {
     use super::map_compatible;
 
     #[test]
-    fn the_step_needs_map_1_1_or_a_later_minor() {
-        assert!(map_compatible(1, 1));
+    fn the_step_needs_map_1_2_or_a_later_minor() {
+        assert!(map_compatible(1, 2));
         assert!(map_compatible(1, 7));
+        assert!(!map_compatible(1, 1), "1.1 has no release age");
         assert!(!map_compatible(1, 0), "1.0 has no step table");
         assert!(!map_compatible(2, 1));
         assert!(!map_compatible(0, 1));

@@ -139,8 +139,13 @@ pub struct AxisReport {
     pub status: AxisStatusRegs,
     /// Read back in this step.
     pub fresh: bool,
-    /// Drive time from this step's release to this read, s (0 when nothing was released).
+    /// Drive time from this step's release to this read, s (0 when nothing was released):
+    /// the processor's own count (its release age) where it has one.
     pub since_release_s: f64,
+    /// How much later than the proxy's clock says its processor started the release, drive
+    /// time, s (its release age against the proxy's count; 0 without one): a line, adapter
+    /// or processor that held the frame up.
+    pub release_late_s: f64,
 }
 
 impl AxisReport {

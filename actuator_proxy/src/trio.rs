@@ -225,6 +225,10 @@ pub struct Trio {
     running: [f64; MAX_AXES],
     running_verdict: u64,
     previous: [f64; MAX_AXES],
+    /// Drive time from this step's boundary to the moment each axis started it, and the
+    /// same of the step before (0 when it was not released).
+    lead: [f64; MAX_AXES],
+    previous_lead: [f64; MAX_AXES],
     /// The loop's counters published with the states: overruns, skipped boundaries.
     overruns: u64,
     skipped: u64,
@@ -257,6 +261,8 @@ impl Trio {
             state,
             running: [0.0; MAX_AXES],
             previous: [0.0; MAX_AXES],
+            lead: [0.0; MAX_AXES],
+            previous_lead: [0.0; MAX_AXES],
             overruns: 0,
             skipped: 0,
             max_bus_cycle_s: 0.0,
@@ -331,6 +337,7 @@ impl Trio {
         let mut hold = decision.err();
         let mut executed = false;
         self.previous = self.running;
+        self.previous_lead = self.lead;
         self.running = [0.0; MAX_AXES];
         self.running_verdict = 0;
         if let Ok(rates) = &decision {
@@ -409,10 +416,20 @@ impl Trio {
         }
         let report = proxy.report();
         let bus_cycle_s = report.bus_cycle_s;
-        // Drive time from the boundary to the release (the wake-up and the line).
-        let lead_s = report.released_at.map_or(0.0, |r| {
+        // Drive time from the boundary to the release (the wake-up and the line), and on to
+        // when the processors say they started it.
+        let sent_s = report.released_at.map_or(0.0, |r| {
             r.saturating_duration_since(boundary).as_secs_f64() * proxy.time_scale()
         });
+        let mut lead_s: f64 = 0.0;
+        for (l, a) in self.lead.iter_mut().zip(report.axes()) {
+            *l = if executed {
+                (sent_s + a.release_late_s).max(0.0)
+            } else {
+                0.0
+            };
+            lead_s = lead_s.max(*l);
+        }
         self.fill_state(report, k, stamp_ns(), executed, lead_s);
         TrioStep {
             step: k,
@@ -570,11 +587,15 @@ impl Trio {
                 // The bus reads an axis some way into the step it just released; the state
                 // is that of the step's start, its boundary (the simulator plans one step
                 // ahead from it), so the reading is referred back along the command being
-                // executed to its release, and from there along the previous step's
-                // command to the boundary: how late the proxy woke does not move the
-                // state. What the axis did differently from the commands stays in it.
+                // executed to its release (the processor's own count), and from there along
+                // the previous step's command to the boundary, for as long as that command
+                // still ran after it (a MOVE stops on its target one period after its own
+                // release; a later release finds the axis standing): how late the proxy
+                // woke or the line delivered does not move the state. What the axis did
+                // differently from the commands stays in it.
+                let before_release = self.lead[i].min(self.previous_lead[i]).min(self.period_s);
                 let travelled = self.running[i] * a.since_release_s.min(self.period_s)
-                    + self.previous[i] * lead_s.min(self.period_s);
+                    + self.previous[i] * before_release;
                 self.state.lengths_m[i] = a.length_m - travelled;
                 let f = a.status.flags;
                 let has = |bit| f & bit != 0;

@@ -173,7 +173,7 @@ fn identify_prints_every_processor_and_axis() {
     for unit in 1..=6 {
         assert!(
             out.contains(&format!(
-                "processor {unit}: PMC-2(98)H id 0x2098, register map 1.1"
+                "processor {unit}: PMC-2(98)H id 0x2098, register map 1.2"
             )),
             "{out}"
         );

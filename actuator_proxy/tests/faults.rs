@@ -564,3 +564,51 @@ fn a_broadcast_hit_by_noise_is_repeated_to_every_processor() {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+/// A line that delivers the step's broadcast late (a USB adapter's latency, a stalled
+/// host): the processors start the axes when it arrives, not when the proxy sent it. The
+/// proxy counts the step from the processors' release age, and the trio's state refers
+/// its read-back to the boundary along the lead they say, not the proxy's clock.
+#[test]
+fn a_release_the_line_holds_up_is_counted_from_when_the_processors_started_it() {
+    use actuator_proxy::trio::Trio;
+    use shared_types::{Reasons, Verdict, VerdictKind};
+
+    let emu = spawn(&emu_config(115_200));
+    let pcfg = proxy_config(115_200);
+    let tap = LineTap::new(&emu.slave_path, &pcfg.bus);
+    let port = line::open(&tap.path, &pcfg.bus).unwrap();
+    let mut proxy = ActuatorProxy::connect(port, &rig(), &pcfg).expect("connects through the tap");
+    let mut trio = Trio::new(&proxy, proxy.period_s());
+    let mut approved = Verdict::new(0, 1, 12, VerdictKind::Approved, Reasons::EMPTY);
+    for (i, r) in approved.rates_mps[..12].iter_mut().enumerate() {
+        *r = if i % 2 == 0 { 0.0004 } else { -0.0004 };
+    }
+    let mut step = |k: u64, trio: &mut Trio, proxy: &mut Proxy| {
+        approved.header.step = k;
+        trio.offer_verdict(&approved);
+        let done = trio.step(proxy, k, Instant::now(), || k + 1);
+        assert!(done.executed, "step {k}: {:?}", proxy.report().faults);
+        let late: Vec<f64> = proxy
+            .report()
+            .axes()
+            .iter()
+            .map(|a| a.release_late_s)
+            .collect();
+        (late, trio.state().release_lead_s)
+    };
+    let (late, lead_on_time) = step(0, &mut trio, &mut proxy);
+    assert!(late.iter().all(|l| l.abs() < 0.03), "on time: {late:?}");
+    // The step table goes by broadcast (unit 0, function 16); the line holds it 80 ms.
+    tap.hold_next(&[0x00, 0x10], 1, Duration::from_millis(80));
+    let (late, lead_held) = step(1, &mut trio, &mut proxy);
+    // At least the hold (the time scale is 1), and not a period more.
+    assert!(
+        late.iter().all(|l| (0.075..0.25).contains(l)),
+        "held 80 ms: {late:?}"
+    );
+    assert!(
+        lead_held >= lead_on_time + 0.075,
+        "the state's lead {lead_held} s counts the hold (on time {lead_on_time} s)"
+    );
+}

@@ -107,10 +107,11 @@ fn proxy_drives_a_pymodbus_server() {
 
 #[test]
 fn proxy_refuses_a_processor_with_another_map_version() {
-    // Another major version; and 1.0, which has no step table.
+    // Another major version; 1.0, which has no step table; 1.1, which has no release age.
     for (version, name) in [
         ("0x0200", "register map 2.0"),
         ("0x0100", "register map 1.0"),
+        ("0x0101", "register map 1.1"),
     ] {
         let (bridge, _py) = pymodbus_server(&["--map-version", version]);
         let cfg = python_peer_config();
@@ -119,7 +120,7 @@ fn proxy_refuses_a_processor_with_another_map_version() {
             Ok(_) => panic!("connected to an incompatible map {version}"),
             Err(e @ StartError::ProcessorIncompatible { unit: 1, .. }) => {
                 let m = e.to_string();
-                assert!(m.contains(name) && m.contains("1.1"), "{m}");
+                assert!(m.contains(name) && m.contains("1.2"), "{m}");
             }
             Err(e) => panic!("unexpected error: {e}"),
         }

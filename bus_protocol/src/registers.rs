@@ -11,12 +11,17 @@ pub const PROCESSOR_ID: u16 = 0x2098;
 /// Major version of this register map: a master refuses any other major version.
 pub const MAP_VERSION_MAJOR: u8 = 1;
 /// Minor version: additions that keep every documented register where it is. 1.1 added
-/// the step table ([`holding::STEP_RELEASE`]).
-pub const MAP_VERSION_MINOR: u8 = 1;
+/// the step table ([`holding::STEP_RELEASE`]), 1.2 the release age
+/// ([`input::RELEASE_AGE`]) at the end of the status block.
+pub const MAP_VERSION_MINOR: u8 = 2;
 /// The map version as it appears in input register [`input::MAP_VERSION`].
 pub const MAP_VERSION: u16 = ((MAP_VERSION_MAJOR as u16) << 8) | MAP_VERSION_MINOR as u16;
 /// Axes per control processor.
 pub const AXES_PER_UNIT: usize = 2;
+/// Seconds per count of [`input::RELEASE_AGE`] (0.1 ms).
+pub const RELEASE_AGE_UNIT_S: f64 = 1e-4;
+/// [`input::RELEASE_AGE`] with no release since boot, or one longer ago than it counts.
+pub const RELEASE_AGE_NONE: u16 = u16::MAX;
 /// Modbus broadcast address: every processor executes the write, none replies.
 pub const BROADCAST_UNIT: u8 = 0;
 /// First unit id; processor `u` (0-based) answers to unit id `FIRST_UNIT + u`.
@@ -55,8 +60,14 @@ pub mod input {
     pub const AXIS_STATUS_BASE: u16 = 0x0014;
     /// Registers per axis status.
     pub const AXIS_STATUS_STRIDE: u16 = 10;
-    /// Registers in the whole status block (header + both axes).
-    pub const STATUS_LEN: u16 = 4 + 2 * AXIS_STATUS_STRIDE;
+    /// Time since the last release started this processor's axes, in
+    /// [`super::RELEASE_AGE_UNIT_S`] of the processor's own clock, at the moment the
+    /// block is read (saturates; [`super::RELEASE_AGE_NONE`] when none since boot). A
+    /// master's own clock says when it sent the release, not when the processor acted on
+    /// it: a line, adapter or processor that holds the frame up starts the axes later.
+    pub const RELEASE_AGE: u16 = AXIS_STATUS_BASE + 2 * AXIS_STATUS_STRIDE;
+    /// Registers in the whole status block (header, both axes, the release age).
+    pub const STATUS_LEN: u16 = 4 + 2 * AXIS_STATUS_STRIDE + 1;
 
     /// Offsets inside one axis status.
     pub mod axis {
@@ -450,6 +461,7 @@ pub struct UnitStatusRegs {
     pub proc_flags: u16,
     pub rx_errors: u16,
     pub axes: [AxisStatusRegs; AXES_PER_UNIT],
+    pub release_age: u16,
 }
 
 impl UnitStatusRegs {
@@ -468,7 +480,29 @@ impl UnitStatusRegs {
                 AxisStatusRegs::from_registers(&r[4..4 + s])?,
                 AxisStatusRegs::from_registers(&r[4 + s..4 + 2 * s])?,
             ],
+            release_age: r[4 + 2 * s],
         })
+    }
+
+    /// The release age in seconds of the processor's clock; `None` when it has none.
+    pub fn release_age_s(&self) -> Option<f64> {
+        (self.release_age != RELEASE_AGE_NONE)
+            .then(|| f64::from(self.release_age) * RELEASE_AGE_UNIT_S)
+    }
+}
+
+/// [`input::RELEASE_AGE`] for a release `age_s` seconds ago (`None`: no release).
+pub fn release_age_register(age_s: Option<f64>) -> u16 {
+    match age_s {
+        Some(a) if a.is_finite() && a >= 0.0 => {
+            let counts = (a / RELEASE_AGE_UNIT_S).round();
+            if counts < f64::from(RELEASE_AGE_NONE) {
+                counts as u16
+            } else {
+                RELEASE_AGE_NONE
+            }
+        }
+        _ => RELEASE_AGE_NONE,
     }
 }
 
@@ -605,7 +639,31 @@ mod tests {
             assert_eq!(Command::from_code(c.code()), Some(*c));
         }
         assert_eq!(StopCause::from_code(99), None);
-        assert_eq!(MAP_VERSION, 0x0101);
+        assert_eq!(MAP_VERSION, 0x0102);
+    }
+
+    #[test]
+    fn the_release_age_ends_the_status_block_and_saturates() {
+        assert_eq!(input::RELEASE_AGE, 0x0028);
+        assert_eq!(
+            input::STATUS_BASE + input::STATUS_LEN,
+            input::RELEASE_AGE + 1
+        );
+        assert_eq!(release_age_register(Some(0.0123)), 123);
+        assert_eq!(release_age_register(Some(6.5534)), 65534);
+        assert_eq!(release_age_register(Some(7.0)), RELEASE_AGE_NONE);
+        for bad in [None, Some(-1.0), Some(f64::NAN)] {
+            assert_eq!(release_age_register(bad), RELEASE_AGE_NONE);
+        }
+        let mut r = [0u16; input::STATUS_LEN as usize];
+        r[usize::from(input::RELEASE_AGE - input::STATUS_BASE)] = 250;
+        let st = UnitStatusRegs::from_registers(&r).unwrap();
+        assert_eq!(st.release_age_s(), Some(0.025));
+        r[usize::from(input::RELEASE_AGE - input::STATUS_BASE)] = RELEASE_AGE_NONE;
+        assert_eq!(
+            UnitStatusRegs::from_registers(&r).unwrap().release_age_s(),
+            None
+        );
     }
 
     #[test]

@@ -66,6 +66,10 @@ pub struct ControlProcessor {
     watchdog_ms: u16,
     configured: bool,
     release_seq: u16,
+    /// Emulator time of the last release that reached this processor.
+    released_at_s: Option<f64>,
+    /// Emulator time of the frame being handled.
+    now_s: f64,
     rx_errors: u16,
     watchdog_tripped: bool,
     blocks: [AxisCommandBlock; AXES_PER_UNIT],
@@ -85,6 +89,8 @@ impl ControlProcessor {
             watchdog_ms: default_watchdog_ms,
             configured: false,
             release_seq: 0,
+            released_at_s: None,
+            now_s: 0.0,
             rx_errors: 0,
             watchdog_tripped: false,
             blocks: [AxisCommandBlock::default(); AXES_PER_UNIT],
@@ -156,6 +162,7 @@ impl ControlProcessor {
     /// rmodbus). `now_s` is the emulator time the frame ended.
     pub fn handle(&mut self, frame: &[u8], now_s: f64, response: &mut FrameVec) -> Handled {
         self.last_effects = WriteEffects::default();
+        self.now_s = now_s;
         response.clear();
         if frame.is_empty() || !rtu::request_shape_ok(frame) || !rtu::crc_ok(frame) {
             return Handled::Rejected;
@@ -224,7 +231,10 @@ impl ControlProcessor {
                 Some(f)
             }
             input::RX_ERRORS => Some(self.rx_errors),
-            a if (input::AXIS_STATUS_BASE..input::STATUS_BASE + input::STATUS_LEN).contains(&a) => {
+            input::RELEASE_AGE => Some(bus_protocol::registers::release_age_register(
+                self.released_at_s.map(|t| self.now_s - t),
+            )),
+            a if (input::AXIS_STATUS_BASE..input::RELEASE_AGE).contains(&a) => {
                 let off = a - input::AXIS_STATUS_BASE;
                 let axis = usize::from(off / input::AXIS_STATUS_STRIDE);
                 let reg = usize::from(off % input::AXIS_STATUS_STRIDE);
@@ -368,6 +378,7 @@ impl ControlProcessor {
         let mut started = [false; AXES_PER_UNIT];
         if let Some(seq) = release {
             self.release_seq = seq;
+            self.released_at_s = Some(self.now_s);
             for (a, axis) in self.axes.iter_mut().enumerate() {
                 started[a] = axis.release(seq);
             }
@@ -395,12 +406,16 @@ mod tests {
     }
 
     fn status(p: &mut ControlProcessor) -> UnitStatusRegs {
+        status_at(p, 0.0)
+    }
+
+    fn status_at(p: &mut ControlProcessor, now_s: f64) -> UnitStatusRegs {
         let mut req = ModbusRequest::new(p.unit_id(), ModbusProto::Rtu);
         let mut q = FrameVec::new();
         req.generate_get_inputs(input::STATUS_BASE, input::STATUS_LEN, &mut q)
             .unwrap();
         let mut resp = FrameVec::new();
-        assert_eq!(p.handle(&q, 0.0, &mut resp), Handled::Reply);
+        assert_eq!(p.handle(&q, now_s, &mut resp), Handled::Reply);
         let data = req.parse_slice(&resp).unwrap();
         let regs: heapless::Vec<u16, 128> = data
             .chunks(2)
@@ -419,7 +434,7 @@ mod tests {
         let mut resp = FrameVec::new();
         assert_eq!(p.handle(&q, 0.0, &mut resp), Handled::Reply);
         let data = req.parse_slice(&resp).unwrap();
-        assert_eq!(&data[..4], &[0x20, 0x98, 0x01, 0x01]);
+        assert_eq!(&data[..4], &[0x20, 0x98, 0x01, 0x02]);
         // Another unit id is ignored.
         let mut other = ModbusRequest::new(3, ModbusProto::Rtu);
         other.generate_get_inputs(0, 5, &mut q).unwrap();
@@ -533,6 +548,7 @@ mod tests {
             bus_protocol::registers::step_table_frame(Some(4), 1, &units, &mut regs).unwrap();
         b.generate_set_holdings_bulk(addr, &regs[..n], &mut q)
             .unwrap();
+        assert_eq!(status_at(&mut procs[0], 0.05).release_age_s(), None);
         for p in &mut procs {
             assert_eq!(p.handle(&q, 0.1, &mut resp), Handled::Broadcast);
             assert_eq!(p.last_effects.release, Some(4));
@@ -540,6 +556,9 @@ mod tests {
         assert_eq!(procs[0].last_effects.started, [true, true]);
         assert_eq!(procs[1].last_effects.started, [true, false]);
         assert_eq!(procs[2].last_effects.started, [false, false]);
+        // Its own clock: how long ago the release reached it, whenever it is read.
+        let age = status_at(&mut procs[0], 0.35).release_age_s().unwrap();
+        assert!((age - 0.25).abs() < 1e-9, "{age}");
         for p in &mut procs {
             p.advance(5.0, 4.9);
         }

@@ -159,23 +159,36 @@ impl PtyBridge {
 
 /// A tap on the line between the proxy and the emulator: the proxy opens `path`, the tap
 /// copies both ways and can corrupt one byte of chosen request frames (line noise that
-/// every processor hears).
+/// every processor hears) or hold chosen requests up (an adapter that delivers late).
 pub struct LineTap {
     pub path: String,
     corrupter: Arc<Mutex<Corrupter>>,
     _copiers: Copiers,
 }
 
-/// Corrupts the next request frames that start with `header`.
+/// Corrupts the next request frames that start with `header`; holds up the next chunks of
+/// requests that start with `held_header`.
 #[derive(Default)]
 struct Corrupter {
     header: Vec<u8>,
     remaining: usize,
     matched: usize,
     corrupted: usize,
+    held_header: Vec<u8>,
+    held_remaining: usize,
+    hold: Duration,
 }
 
 impl Corrupter {
+    /// How long to hold `bytes` (the start of a read) up before passing them on.
+    fn hold_for(&mut self, bytes: &[u8]) -> Duration {
+        if self.held_remaining > 0 && bytes.starts_with(&self.held_header) {
+            self.held_remaining -= 1;
+            return self.hold;
+        }
+        Duration::ZERO
+    }
+
     fn filter(&mut self, bytes: &mut [u8]) {
         for b in bytes.iter_mut() {
             if self.remaining == 0 {
@@ -225,6 +238,15 @@ impl LineTap {
         c.matched = 0;
     }
 
+    /// Holds the next `count` requests whose first bytes are `header` up for `hold` (and
+    /// the line behind them).
+    pub fn hold_next(&self, header: &[u8], count: usize, hold: Duration) {
+        let mut c = self.corrupter.lock().unwrap();
+        c.held_header = header.to_vec();
+        c.held_remaining = count;
+        c.hold = hold;
+    }
+
     /// Requests corrupted so far.
     pub fn corrupted(&self) -> usize {
         self.corrupter.lock().unwrap().corrupted
@@ -257,6 +279,10 @@ impl Copiers {
                 while !stop.load(Ordering::SeqCst) {
                     if let Ok(n) = from.read(&mut buf) {
                         if let Some(f) = &filter {
+                            let hold = f.lock().unwrap().hold_for(&buf[..n]);
+                            if !hold.is_zero() {
+                                std::thread::sleep(hold);
+                            }
                             f.lock().unwrap().filter(&mut buf[..n]);
                         }
                         if n > 0 && to.write_all(&buf[..n]).is_err() {

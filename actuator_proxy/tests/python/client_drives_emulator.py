@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """A pymodbus RTU client that reads and drives the rig emulator through the register map of
-docs/bus.md only: identity of every processor (map 1.1), watchdog, a MOVE loaded on two axes
+docs/bus.md only: identity of every processor (map 1.2), watchdog, a MOVE loaded on two axes
 of two processors, one broadcast release, status polled until both axes are done; then one
 broadcast of the step table (map 1.1) that loads and starts a MOVE on two axes of two other
 processors in a single frame, polled until done.
@@ -17,9 +17,10 @@ from pymodbus import FramerType
 from pymodbus.client import ModbusSerialClient
 
 PROCESSOR_ID = 0x2098
-MAP_VERSION = 0x0101
+MAP_VERSION = 0x0102
 IR_STATUS_BASE = 0x0010
-IR_STATUS_LEN = 24
+IR_STATUS_LEN = 25
+RELEASE_AGE_NONE = 0xFFFF
 HR_WATCHDOG = 0x0000
 HR_RELEASE = 0x0001
 HR_AXIS_BASE = 0x0100
@@ -69,7 +70,13 @@ def status(c, unit):
                 "alarm": a[9],
             }
         )
-    return {"boot": regs[0], "release": regs[1], "proc_flags": regs[2], "axes": axes}
+    return {
+        "boot": regs[0],
+        "release": regs[1],
+        "proc_flags": regs[2],
+        "axes": axes,
+        "release_age": regs[24],
+    }
 
 
 def wait_done(c, moves, start, seq):
@@ -162,11 +169,19 @@ def main():
         if s["axes"][axis]["position"] != start[(unit, axis)] or s["axes"][axis]["flags"] & F_MOVING:
             fail(f"unit {unit} axis {axis}: moved before the release: {s}")
 
+    unit = moves[0][0]
+    if status(c, unit)["release_age"] != RELEASE_AGE_NONE:
+        fail(f"unit {unit}: a release age before any release")
     # One broadcast releases both.
     c.write_register(HR_RELEASE, seq, device_id=0, no_response_expected=True)
     time.sleep(0.05)
+    age = status(c, unit)["release_age"]
+    if age == RELEASE_AGE_NONE or age > 30000:
+        fail(f"unit {unit}: release age {age} (0.1 ms) just after the release")
 
     final = wait_done(c, moves, start, seq)
+    if not age < status(c, unit)["release_age"] < RELEASE_AGE_NONE:
+        fail(f"unit {unit}: the release age did not grow from {age}")
 
     # The step table: one broadcast frame, the release first, then one slice per unit
     # (both command blocks with their reserved words); units without a move get COMMAND 0.

@@ -28,7 +28,9 @@ IR_IDENTITY_LEN = 5
 IR_STATUS_BASE = 0x0010
 IR_AXIS_BASE = 0x0014
 IR_AXIS_STRIDE = 10
-IR_LEN = IR_AXIS_BASE + 2 * IR_AXIS_STRIDE  # 0x28
+IR_RELEASE_AGE = IR_AXIS_BASE + 2 * IR_AXIS_STRIDE  # 0x28, map 1.2
+IR_LEN = IR_RELEASE_AGE + 1
+RELEASE_AGE_NONE = 0xFFFF
 HR_WATCHDOG = 0x0000
 HR_RELEASE = 0x0001
 HR_AXIS_BASE = 0x0100
@@ -111,6 +113,7 @@ class Processor:
         self.watchdog_ms = 500
         self.configured = False
         self.release_seq = 0
+        self.released_at = None
         self.last_cmd = [time.monotonic()] * 2
         self.last_t = time.monotonic()
 
@@ -133,6 +136,11 @@ class Processor:
         regs += [1, self.release_seq, PF_CONFIGURED if self.configured else 0, 0]
         for a in self.axes:
             regs += a.status()
+        # The release age in 0.1 ms of this processor's clock.
+        if self.released_at is None:
+            regs.append(RELEASE_AGE_NONE)
+        else:
+            regs.append(min(round((time.monotonic() - self.released_at) * 1e4), RELEASE_AGE_NONE))
         return regs
 
     def command(self, k, block):
@@ -174,6 +182,7 @@ class Processor:
 
     def release(self, seq):
         self.release_seq = seq
+        self.released_at = time.monotonic()
         for a in self.axes:
             if a.loaded is None:
                 continue
@@ -299,7 +308,7 @@ def main():
     ap.add_argument("--parity", default="N", choices=["N", "E", "O"])
     ap.add_argument("--stopbits", type=int, default=2, choices=[1, 2])
     ap.add_argument("--units", type=int, default=6)
-    ap.add_argument("--map-version", type=lambda s: int(s, 0), default=0x0101)
+    ap.add_argument("--map-version", type=lambda s: int(s, 0), default=0x0102)
     ap.add_argument("--start-pulses", type=int, default=9167)
     args = ap.parse_args()
     logging.basicConfig(level=logging.ERROR)

@@ -262,17 +262,19 @@ impl Watch {
     /// release: normally a few milliseconds later, but a proxy that woke late under load
     /// releases late, the structure moves on meanwhile, and model and truth would be
     /// compared at different instants (0.1 mm apart for 30 ms at the docking scenario's
-    /// stage-1 speed). Until the release the drives ran the step before's command, so the
-    /// nodes go back along the motion between the last two releases' truths.
+    /// stage-1 speed). Between the last two releases' truths the drives ran the step
+    /// before's command, a MOVE that ends on its target one period after its release, and
+    /// then stood until the next one: the nodes go back along that motion, by the share of
+    /// it that came after the boundary.
     fn at_boundary(&mut self, t: &GroundTruth, lead_s: f64) -> f64 {
         let raw = self.nodes.clone();
         let mut at = t.time_s;
         if let Some((before_s, before)) = self.last_truth.as_ref() {
             let span = t.time_s - before_s;
             if lead_s > 0.0 && span > lead_s {
-                let f = lead_s / span;
+                let done = ((span - lead_s) / self.rig.control.period_s).min(1.0);
                 for (n, b) in self.nodes.iter_mut().zip(before) {
-                    *n -= f * (*n - b);
+                    *n = b + done * (*n - b);
                 }
                 at -= lead_s;
             }
@@ -476,16 +478,17 @@ mod tests {
         let scenario = Scenario::load("docking", &rig).unwrap();
         let mut w = Watch::new(&rig, &scenario, Duration::from_millis(70));
         let nodes = shared_types::nodes_for_bays(rig.bays) as u32;
-        // Boundaries every 0.25 s from 0.25 s, releases 0.01 s after them but step 2's
-        // 0.06 s after; the structure moving 1 m/s along x; all in before any state is.
-        for (i, (stamp, time_s)) in [(100u64, 0.26), (300, 0.51), (500, 0.81)]
+        // Boundaries every 0.25 s from 0.25 s, releases 0.01 s after them but step 3's
+        // 0.06 s after; each step moves the structure 1 m/s along x for one period from its
+        // release (then it stands: 0.76 until 0.81); all in before any state is.
+        for (i, (stamp, time_s, x)) in [(100u64, 0.26, 0.26), (300, 0.51, 0.51), (500, 0.81, 0.76)]
             .into_iter()
             .enumerate()
         {
             let mut t = GroundTruth::new(i as u64, stamp, nodes);
             t.time_s = time_s;
             for n in &mut t.nodes_m {
-                *n = [time_s, 0.0, 0.0];
+                *n = [x, 0.0, 0.0];
             }
             w.truth(&t);
         }
