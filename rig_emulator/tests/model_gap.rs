@@ -40,7 +40,15 @@ struct Replay {
     /// One step in this many lasts from 40 % to 200 % of the period (a loaded host
     /// releases it late or early); 0: every step lasts the period.
     jitter_every: u64,
+    /// One step in this many is released `HELD_RELEASE_S` after its boundary (a line that
+    /// held the broadcast up), its boundaries where they were; 0: none.
+    held_every: u64,
+    /// The simulator is told each step's lead (`ActuatorState.release_lead_s`).
+    lead_known: bool,
 }
+
+/// How late a held-up release comes, s of drive time (50 ms at the launcher's time scale).
+const HELD_RELEASE_S: f64 = 0.175;
 
 /// What a replay measured.
 #[derive(Debug, Default)]
@@ -184,9 +192,8 @@ fn replay(opts: Replay) -> Gaps {
             gaps.fastest_m_per_s = gaps.fastest_m_per_s.max(travel / period);
         }
         last_true = Some(real_lengths.clone());
-        if opts.drives {
-            drives.release(&rates);
-        }
+        let held = opts.held_every > 0 && k % opts.held_every == 5;
+        let lead = if held { HELD_RELEASE_S } else { 0.0 };
         // Motion until the read-back.
         let advance = |plant: &mut Plant, drives: &mut Drives, ideal: &mut Vec<f64>, dt: f64| {
             let mut left = dt;
@@ -207,6 +214,11 @@ fn replay(opts: Replay) -> Gaps {
                 left -= h;
             }
         };
+        // The step before's MOVEs run on until the release.
+        advance(&mut plant, &mut drives, &mut ideal, lead);
+        if opts.drives {
+            drives.release(&rates);
+        }
         advance(&mut plant, &mut drives, &mut ideal, opts.read_delay_s);
         // The proxy refers each reading back along the running command by the time since
         // the release (`actuator_proxy::trio`).
@@ -236,7 +248,8 @@ fn replay(opts: Replay) -> Gaps {
         // the step's start, or plainly: measured plus this step's rates).
         let executing = (k > 0).then_some(&rates[..]);
         let (start, predicted): (Vec<f64>, Vec<f64>) = if opts.referred {
-            let a = ahead.step(&measured, executing).unwrap();
+            let told = if opts.lead_known { lead } else { 0.0 };
+            let a = ahead.step(&measured, executing, told).unwrap();
             (a.start[..joints].to_vec(), a.next[..joints].to_vec())
         } else {
             let next = measured.iter().zip(&rates).map(|(m, r)| m + r * period);
@@ -261,7 +274,7 @@ fn replay(opts: Replay) -> Gaps {
             &mut plant,
             &mut drives,
             &mut ideal,
-            step_length(k, opts.jitter_every, period) - opts.read_delay_s,
+            step_length(k, opts.jitter_every, period) - opts.read_delay_s - lead,
         );
         rates.copy_from_slice(&cmd.rates[..joints]);
     }
@@ -322,6 +335,8 @@ fn gap_budget() {
         speed_margin: Some(0.0),
         referred: false,
         jitter_every: 0,
+        held_every: 0,
+        lead_known: true,
     };
     let quantized = Replay {
         quantized: true,
@@ -351,6 +366,14 @@ fn gap_budget() {
         jitter_every: 10,
         ..shipped
     };
+    let held = Replay {
+        held_every: 10,
+        ..shipped
+    };
+    let held_blind = Replay {
+        lead_known: false,
+        ..held
+    };
     let run = |name: &str, opts: Replay| {
         let g = replay(opts);
         show(name, &g);
@@ -368,6 +391,8 @@ fn gap_budget() {
         "  the same, 1 step in 10 from 0.4 to 2 periods long",
         loaded,
     );
+    let i = run("  the same, 1 release in 10 held up 0.175 s", held);
+    let j = run("  the same, the simulator not told the lead", held_blind);
     // The integrator is far below a micrometre; the encoder's rounding makes ~25 um at the
     // plane; the drives' lag behind the commanded lengths at a step's start puts the
     // prediction ~0.2 mm off; a late read-back adds its motion to the measured start.
@@ -376,7 +401,7 @@ fn gap_budget() {
     assert!(c.predicted_m > 0.1e-3, "{c:?}");
     assert!(d.measured_m > 1.5 * c.measured_m, "{d:?} vs {c:?}");
     // None of it accumulates: at rest at the end the model is within a few micrometres.
-    for x in [&a, &b, &c, &d, &e, &f, &g, &h] {
+    for x in [&a, &b, &c, &d, &e, &f, &g, &h, &i, &j] {
         assert!(x.final_m < 5e-6, "{x:?}");
     }
     // The margin and the referral close it: a few hundredths of a millimetre at every
@@ -386,7 +411,14 @@ fn gap_budget() {
         assert!(x.measured_m < 0.05e-3 && x.predicted_m < 0.05e-3, "{x:?}");
     }
     assert!(h.measured_m < 0.15e-3, "{h:?}");
-    for x in [&f, &g, &h] {
+    // A release the line held up: told its lead, the prediction stops short of the targets
+    // by the travel left at the next boundary, and the catch-up after it at the rated
+    // speed; not told, it is off by that travel. What stays is the catch-up's ramps (and
+    // the measured start of the step after, within the referral's lag allowance of a
+    // target it has not quite reached): as when a step is cut short.
+    assert!(i.predicted_m < 0.1e-3 && i.measured_m < 0.15e-3, "{i:?}");
+    assert!(j.predicted_m > 4.0 * i.predicted_m, "{j:?} vs {i:?}");
+    for x in [&f, &g, &h, &i] {
         assert!(
             x.truth_m <= 0.5e-3 && x.truth_rad <= 0.05f64.to_radians(),
             "{x:?}"

@@ -166,7 +166,7 @@ impl SimulatorCore {
         let executing = (state.executed_verdict != 0).then(|| &state.executed_rates()[..n]);
         let ahead = self
             .ahead
-            .step(measured, executing)
+            .step(measured, executing, state.release_lead_s)
             .ok_or(SimulatorError::AxisCount {
                 expected: n,
                 got: measured.len(),

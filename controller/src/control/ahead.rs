@@ -22,11 +22,19 @@
 //! [`StepAhead`] refers each read-back to the step's start: an axis read between its
 //! previous target and its new one (a pulse of slack either way, and that bound on the
 //! side it comes from) is taken to have started on its previous target, exactly; the next
-//! step then starts on its new target. Farther behind, the axis did not finish its last
-//! step (a step cut short by a late host, a drive that fell behind).
+//! step then starts on its new target. Farther behind, between where its last step started
+//! and that step's target, the axis did not finish its last step (a step cut short by a
+//! late host, a release the line held up): it starts where it was read, and the proxy's
+//! MOVE (fast enough to cover target minus reading in a period) takes it to the new target.
 //! An axis read anywhere else is off its targets (stuck, or a command the model did not see
 //! executed): it starts where it was read, and the next step after this one's rates, as
-//! the plain prediction has it. Nothing here allocates.
+//! the plain prediction has it.
+//!
+//! A MOVE ends one period after its release, so a step whose release came later than the
+//! steps' usual lead (`ActuatorState.release_lead_s` above the floor of the last few) has
+//! that share of its travel still to go at the next boundary: the prediction stops short by
+//! it; and no MOVE goes faster than the drives' rated speed, so an axis catching up gets
+//! at most a period of it. Nothing here allocates.
 
 use crate::rig::Rig;
 use crate::MAX_JOINTS;
@@ -35,6 +43,9 @@ use crate::MAX_JOINTS;
 /// no longer knows (a command it did not see executed): they are taken again from the
 /// read-back.
 const RESYNC_STEPS: u8 = 2;
+
+/// Steps whose leads make the floor a late release is measured against.
+const LEAD_STEPS: usize = 8;
 
 /// Where a step runs from and where the next one starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,12 +72,19 @@ pub struct StepAhead {
     /// The drives' servo lag, s, and acceleration, m/s².
     lag_s: f64,
     accel_m_per_s2: f64,
+    /// The drives' rated speed, m/s.
+    rated_m_per_s: f64,
     /// The drives' commanded lengths (unrounded), the approved rates integrated.
     commanded: [f64; MAX_JOINTS],
     /// Their targets of the step before, on the grid.
     target: [f64; MAX_JOINTS],
     /// Steps in a row each axis was read off its targets.
     off: [u8; MAX_JOINTS],
+    /// Where each axis's running step started, m.
+    last_start: [f64; MAX_JOINTS],
+    /// The last released steps' leads, s (a ring; NaN: none yet).
+    leads: [f64; LEAD_STEPS],
+    next_lead: usize,
     started: bool,
 }
 
@@ -80,11 +98,27 @@ impl StepAhead {
             pulse_m: rig.metres_per_pulse(),
             lag_s: rig.drive.servo_lag_s,
             accel_m_per_s2: rig.drive.acceleration_m_per_s2,
+            rated_m_per_s: rig.rated_actuator_speed_m_per_s(),
             commanded: [0.0; MAX_JOINTS],
             target: [0.0; MAX_JOINTS],
             off: [0; MAX_JOINTS],
+            last_start: [0.0; MAX_JOINTS],
+            leads: [f64::NAN; LEAD_STEPS],
+            next_lead: 0,
             started: false,
         }
+    }
+
+    /// The share of a released step's travel left at the next boundary because its release
+    /// came `lead_s` after its boundary, later than the recent steps' floor.
+    fn late_share(&mut self, lead_s: f64) -> f64 {
+        if !lead_s.is_finite() || lead_s < 0.0 {
+            return 0.0;
+        }
+        self.leads[self.next_lead] = lead_s;
+        self.next_lead = (self.next_lead + 1) % LEAD_STEPS;
+        let floor = self.leads.iter().copied().fold(f64::INFINITY, f64::min);
+        ((lead_s - floor) / self.period_s).clamp(0.0, 1.0)
     }
 
     /// The length on the encoder grid nearest `length_m` (what a drive is sent to).
@@ -92,15 +126,26 @@ impl StepAhead {
         on_grid(self.origin_m, self.pulse_m, length_m)
     }
 
-    /// Step k: `measured` read back after its motion was released, `executing` the rates
-    /// it runs (`None`: held, the drives stop where they stand). `None` for a wrong number
-    /// of lengths.
-    pub fn step(&mut self, measured: &[f64], executing: Option<&[f64]>) -> Option<Ahead> {
+    /// Step k: `measured` read back after its motion was released `lead_s` after the
+    /// step's boundary (drive time), `executing` the rates it runs (`None`: held, the
+    /// drives stop where they stand). `None` for a wrong number of lengths.
+    pub fn step(
+        &mut self,
+        measured: &[f64],
+        executing: Option<&[f64]>,
+        lead_s: f64,
+    ) -> Option<Ahead> {
         let n = self.joints;
         if measured.len() != n || executing.is_some_and(|r| r.len() != n) {
             return None;
         }
+        let late = if executing.is_some() {
+            self.late_share(lead_s)
+        } else {
+            0.0
+        };
         if !self.started {
+            self.last_start[..n].copy_from_slice(measured);
             self.commanded[..n].copy_from_slice(measured);
             let (origin, pulse) = (self.origin_m, self.pulse_m);
             for (t, m) in self.target.iter_mut().zip(measured) {
@@ -133,9 +178,15 @@ impl StepAhead {
             };
             let on_the_way =
                 m >= before.min(after) - slack - behind && m <= before.max(after) + slack + ahead;
-            if on_the_way {
-                out.start[i] = before;
-                out.next[i] = after;
+            let from = self.last_start[i];
+            let finishing = executing.is_some()
+                && m >= from.min(before) - slack
+                && m <= from.max(before) + slack;
+            if on_the_way || finishing {
+                out.start[i] = if on_the_way { before } else { m };
+                let want = after - out.start[i];
+                let travel = want.abs().min(self.rated_m_per_s * self.period_s) * (1.0 - late);
+                out.next[i] = out.start[i] + travel.copysign(want);
                 out.referred += 1;
                 self.off[i] = 0;
                 self.commanded[i] = commanded;
@@ -150,6 +201,7 @@ impl StepAhead {
                 };
             }
             self.target[i] = self.on_grid(self.commanded[i]);
+            self.last_start[i] = out.start[i];
         }
         Some(out)
     }

@@ -264,15 +264,16 @@ impl Watch {
     /// compared at different instants (0.1 mm apart for 30 ms at the docking scenario's
     /// stage-1 speed). Between the last two releases' truths the drives ran the step
     /// before's command, a MOVE that ends on its target one period after its release, and
-    /// then stood until the next one: the nodes go back along that motion, by the share of
-    /// it that came after the boundary.
+    /// then stood until the next one (or were still on it, after a late release): the
+    /// nodes go back along that motion, by the share of it that came after the boundary.
     fn at_boundary(&mut self, t: &GroundTruth, lead_s: f64) -> f64 {
         let raw = self.nodes.clone();
         let mut at = t.time_s;
         if let Some((before_s, before)) = self.last_truth.as_ref() {
             let span = t.time_s - before_s;
             if lead_s > 0.0 && span > lead_s {
-                let done = ((span - lead_s) / self.rig.control.period_s).min(1.0);
+                let period = self.rig.control.period_s;
+                let done = (span - lead_s).min(period) / span.min(period);
                 for (n, b) in self.nodes.iter_mut().zip(before) {
                     *n = b + done * (*n - b);
                 }
@@ -480,10 +481,16 @@ mod tests {
         let nodes = shared_types::nodes_for_bays(rig.bays) as u32;
         // Boundaries every 0.25 s from 0.25 s, releases 0.01 s after them but step 3's
         // 0.06 s after; each step moves the structure 1 m/s along x for one period from its
-        // release (then it stands: 0.76 until 0.81); all in before any state is.
-        for (i, (stamp, time_s, x)) in [(100u64, 0.26, 0.26), (300, 0.51, 0.51), (500, 0.81, 0.76)]
-            .into_iter()
-            .enumerate()
+        // release (then it stands: 0.76 until 0.81), and step 3's motion is still on at step
+        // 4's release (0.96 at 1.01); all in before any state is.
+        for (i, (stamp, time_s, x)) in [
+            (100u64, 0.26, 0.26),
+            (300, 0.51, 0.51),
+            (500, 0.81, 0.76),
+            (700, 1.01, 0.96),
+        ]
+        .into_iter()
+        .enumerate()
         {
             let mut t = GroundTruth::new(i as u64, stamp, nodes);
             t.time_s = time_s;
@@ -492,17 +499,20 @@ mod tests {
             }
             w.truth(&t);
         }
+        let mut rows = Vec::new();
         for (k, stamp, lead) in [
             (1u64, 200u64, 0.01),
             (2, 400, 0.01),
             (3, 600, 0.06),
-            (4, 800, 0.0),
+            (4, 800, 0.01),
+            (5, 1000, 0.0),
         ] {
             let mut s = ActuatorState::new(k, stamp, 12);
             s.release_lead_s = lead;
-            w.state(&s);
+            // A row waits for its estimate; the oldest are given up as later states come.
+            rows.extend(w.state(&s));
         }
-        let rows = w.flush();
+        rows.extend(w.flush());
         let truths: Vec<Option<f64>> = rows.iter().map(|r| r.truth_t_s).collect();
         let near = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() < 1e-12);
         // The first has no truth before it to go back along.
@@ -510,12 +520,15 @@ mod tests {
             near(truths[0], 0.26) && near(truths[1], 0.50) && near(truths[2], 0.75),
             "{truths:?}"
         );
-        assert_eq!(truths[3], None);
+        assert!(near(truths[3], 1.00), "{truths:?}");
+        assert_eq!(truths[4], None);
         let x: Vec<f64> = rows.iter().map(|r| r.nodes[0].x).collect();
         assert!(
-            (x[1] - 0.50).abs() < 1e-12 && (x[2] - 0.75).abs() < 1e-12,
+            (x[1] - 0.50).abs() < 1e-12
+                && (x[2] - 0.75).abs() < 1e-12
+                && (x[3] - 0.95).abs() < 1e-12,
             "{x:?}"
         );
-        assert!(x[3].is_nan());
+        assert!(x[4].is_nan());
     }
 }
