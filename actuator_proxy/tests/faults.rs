@@ -5,7 +5,7 @@
 mod common;
 
 use actuator_proxy::master::BusMaster;
-use actuator_proxy::proxy::{ActuatorProxy, Fault, StepReport};
+use actuator_proxy::proxy::{Fault, StepReport};
 use bus_protocol::line;
 use bus_protocol::registers::{
     axis_flags, unit_id, AlarmCode, AxisCommandBlock, Command, StopCause, AXES_PER_UNIT,
@@ -491,9 +491,7 @@ fn mechanical_limit_stops_the_member_and_is_reported() {
 fn a_broadcast_hit_by_noise_is_repeated_to_every_processor() {
     let emu = spawn(&emu_config(115_200));
     let pcfg = proxy_config(115_200);
-    let tap = LineTap::new(&emu.slave_path, &pcfg.bus);
-    let port = line::open(&tap.path, &pcfg.bus).unwrap();
-    let mut proxy = ActuatorProxy::connect(port, &rig(), &pcfg).expect("connects through the tap");
+    let (tap, mut proxy) = LineTap::connected(&emu, &pcfg);
     let target: Vec<f64> = proxy
         .report()
         .axes()
@@ -576,9 +574,7 @@ fn a_release_the_line_holds_up_is_counted_from_when_the_processors_started_it() 
 
     let emu = spawn(&emu_config(115_200));
     let pcfg = proxy_config(115_200);
-    let tap = LineTap::new(&emu.slave_path, &pcfg.bus);
-    let port = line::open(&tap.path, &pcfg.bus).unwrap();
-    let mut proxy = ActuatorProxy::connect(port, &rig(), &pcfg).expect("connects through the tap");
+    let (tap, mut proxy) = LineTap::connected(&emu, &pcfg);
     let mut trio = Trio::new(&proxy, proxy.period_s());
     let mut approved = Verdict::new(0, 1, 12, VerdictKind::Approved, Reasons::EMPTY);
     for (i, r) in approved.rates_mps[..12].iter_mut().enumerate() {

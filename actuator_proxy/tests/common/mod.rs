@@ -230,6 +230,14 @@ impl LineTap {
         }
     }
 
+    /// A tap on `emu`'s line and a proxy connected through it.
+    pub fn connected(emu: &PtyEmulator, cfg: &ProxyConfig) -> (LineTap, Proxy) {
+        let tap = LineTap::new(&emu.slave_path, &cfg.bus);
+        let port = line::open(&tap.path, &cfg.bus).expect("open the tap's pty");
+        let proxy = ActuatorProxy::connect(port, &rig(), cfg).expect("connects through the tap");
+        (tap, proxy)
+    }
+
     /// Corrupts the next `count` requests whose first bytes are `header`.
     pub fn corrupt_next(&self, header: &[u8], count: usize) {
         let mut c = self.corrupter.lock().unwrap();

@@ -40,7 +40,6 @@ pub struct Watch {
     rig: Rig,
     scenario: Scenario,
     auditor: Auditor,
-    truth: Option<GroundTruth>,
     /// The newest truth samples, oldest first: a step's row takes the one its release
     /// sampled, however many came since.
     recent_truths: VecDeque<GroundTruth>,
@@ -144,7 +143,6 @@ impl Watch {
             rig: rig.clone(),
             scenario: scenario.clone(),
             auditor: Auditor::new(&rig.model().mass),
-            truth: None,
             recent_truths: VecDeque::with_capacity(RECENT_TRUTHS),
             last_state_stamp_ns: None,
             last_truth: None,
@@ -249,7 +247,6 @@ impl Watch {
             *n = Vector3::new(p[0], p[1], p[2]);
         }
         self.auditor.push(t.time_s, &self.nodes);
-        self.truth = Some(*t);
         if self.recent_truths.len() == RECENT_TRUTHS {
             self.recent_truths.pop_front();
         }
@@ -413,7 +410,7 @@ impl Watch {
     /// until the scenario ended).
     pub fn summary(&mut self) -> Summary {
         let a = self.auditor.result();
-        self.summary.momentum_residual = if self.truth.is_some() {
+        self.summary.momentum_residual = if !self.recent_truths.is_empty() {
             a.p_residual.max(a.l_residual)
         } else {
             f64::NAN
