@@ -13,7 +13,7 @@ use rt_tests::trio::TrioOptions;
 use rt_tests::workspace::binary;
 use shared_types::transport::iceoryx2::prelude::{CallbackProgression, PortFactory};
 use shared_types::transport::{monotonic_ns, IpcConfig, IpcNode};
-use shared_types::{ActuatorState, Control, ControlCommand, Verdict, VerdictKind};
+use shared_types::{ActuatorState, Control, ControlCommand, JointRates, Verdict, VerdictKind};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -72,12 +72,32 @@ fn with_the_spin_option_both_peers_answer_every_step_within_the_bound() {
     let mut control = node.publisher::<Control>().unwrap();
     let waitset = node.waitset().unwrap();
     let _guard = verdicts.attach_to(&waitset).unwrap();
-    // Both peers listen to the states before the first one goes out.
+    // Every port the first step crosses exists before its state goes out: both peers listen
+    // to the states, the simulator publishes commands, and the supervisor takes them and
+    // publishes verdicts. Each peer opens its publishers after its subscribers, so counting
+    // subscribers alone races a peer preempted between the two (the simulator's first
+    // command then reaches no supervisor, and this lock-step test waits for a verdict that
+    // never comes).
     let until = Instant::now() + Duration::from_secs(60);
     let listening = || {
-        node.pubsub::<ActuatorState>()
-            .map(|f| f.dynamic_config().number_of_subscribers() >= 2)
-            .unwrap_or(false)
+        let at_least = |n: Option<usize>, min: usize| n.is_some_and(|n| n >= min);
+        at_least(
+            node.pubsub::<ActuatorState>()
+                .ok()
+                .map(|f| f.dynamic_config().number_of_subscribers()),
+            2,
+        ) && at_least(
+            node.pubsub::<JointRates>().ok().map(|f| {
+                let c = f.dynamic_config();
+                c.number_of_subscribers().min(c.number_of_publishers())
+            }),
+            1,
+        ) && at_least(
+            node.pubsub::<Verdict>()
+                .ok()
+                .map(|f| f.dynamic_config().number_of_publishers()),
+            1,
+        )
     };
     while !listening() {
         assert!(
