@@ -31,7 +31,7 @@ use bus_protocol::registers::{
     UnitStatusRegs, AXES_PER_UNIT, BROADCAST_UNIT, MAP_VERSION_MAJOR, MAP_VERSION_MINOR,
     PROCESSOR_ID, SPEED_SCALE,
 };
-use controller::rig::Rig;
+use controller::rig::{Rig, SpeedRule};
 use serialport::SerialPort;
 use std::os::fd::AsRawFd;
 use std::time::Instant;
@@ -67,6 +67,10 @@ pub struct ActuatorProxy<P: SerialPort + AsRawFd> {
     max_speed_pps: f64,
     ramp_pps2: u16,
     period_s: f64,
+    /// How fast a step's MOVE runs for its travel (it makes up the ramps of a speed-up).
+    speed_rule: SpeedRule,
+    /// Each axis's last released MOVE speed, pulses/s; 0 once a stop left it standing.
+    move_speed_pps: [f64; MAX_AXES],
     watchdog_ms: u16,
     checks: CheckSettings,
     seq: u16,
@@ -121,6 +125,8 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 .round()
                 .clamp(1.0, 65_535.0) as u16,
             period_s: rig.control.period_s,
+            speed_rule: rig.speed_rule(),
+            move_speed_pps: [0.0; MAX_AXES],
             watchdog_ms: (watchdog_s * 1000.0).round().clamp(0.0, 65_535.0) as u16,
             checks: cfg.checks,
             seq: 0,
@@ -372,26 +378,37 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         }
     }
 
-    fn speed_for(&self, i: usize, target: i32) -> u16 {
+    /// The MOVE speed for axis `i` to `target` (register value, pulses/s): the step's
+    /// travel, or the axis's distance from the target when it is farther behind, in one
+    /// period, as [`SpeedRule`] has it for an axis whose last MOVE ran as fast as it did.
+    fn speed_for(&self, i: usize, target: i32) -> (u16, f64) {
         let step = f64::from(target - self.target_pulses[i]).abs();
         let behind = f64::from(target - self.last_pos[i]).abs();
-        let pps = (step.max(behind) / self.period_s).clamp(1.0, self.max_speed_pps);
-        (pps * SPEED_SCALE).floor().clamp(1.0, 65_535.0) as u16
+        let mpp = self.metres_per_pulse;
+        let pps = (self
+            .speed_rule
+            .speed_m_per_s(step.max(behind) * mpp, self.move_speed_pps[i] * mpp)
+            / mpp)
+            .clamp(1.0, self.max_speed_pps);
+        ((pps * SPEED_SCALE).floor().clamp(1.0, 65_535.0) as u16, pps)
     }
 
     fn run_step(&mut self, targets: &[i32; MAX_AXES]) -> Result<&StepReport, StepError> {
         let seq = self.next_seq();
         let start = self.begin_report(seq);
         // 1. One broadcast loads and releases every axis (the step table).
+        let mut speeds = [0.0; MAX_AXES];
         for u in 0..self.n_units {
             for k in 0..AXES_PER_UNIT {
                 let i = u * AXES_PER_UNIT + k;
                 self.step_blocks[u][k] = if i < self.n_axes {
+                    let (speed, pps) = self.speed_for(i, targets[i]);
+                    speeds[i] = pps;
                     AxisCommandBlock {
                         command: Command::Move.code(),
                         seq,
                         target_pulses: targets[i],
-                        speed: self.speed_for(i, targets[i]),
+                        speed,
                         accel: self.ramp_pps2,
                         decel: self.ramp_pps2,
                     }
@@ -410,6 +427,7 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
                 self.report.released_at = Some(self.master.last_frame_acted_at());
                 self.released_at_s = Some(self.acted_s());
                 self.target_pulses[..self.n_axes].copy_from_slice(&targets[..self.n_axes]);
+                self.move_speed_pps = speeds;
             }
             Err(e) => self.fault(Fault::UnitUnreachable {
                 unit: BROADCAST_UNIT,
@@ -671,7 +689,10 @@ impl<P: SerialPort + AsRawFd> ActuatorProxy<P> {
         }
     }
 
+    /// Every stop (and an alarm reset) leaves the axes standing: the next MOVE starts
+    /// from rest.
     fn stop_blocks(&mut self, command: Command) -> [AxisCommandBlock; AXES_PER_UNIT] {
+        self.move_speed_pps = [0.0; MAX_AXES];
         let seq = self.next_seq();
         [self.stop_block(command, seq); AXES_PER_UNIT]
     }

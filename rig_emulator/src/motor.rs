@@ -593,6 +593,38 @@ mod tests {
         assert!(s.flag(axis_flags::IN_POSITION));
     }
 
+    /// The proxy's speed rule (controller::rig::SpeedRule) against these drives: a step's
+    /// MOVE from rest at the speed the step needs on average ends short of its target at the
+    /// next boundary; at the rule's speed it ends on it.
+    #[test]
+    fn a_move_from_rest_at_the_speed_rules_speed_ends_its_step_on_target() {
+        let rig = Rig::paper_default();
+        let period = rig.control.period_s;
+        let travel = rig.commanded_speed_limit_m_per_s() * period;
+        let short_by = |speed_m_per_s: f64| {
+            let mut a = axis(0.5);
+            let p = *a.params();
+            let target = a.encoder() + p.pulses_of(0.5 + travel).round() as i32
+                - p.pulses_of(0.5).round() as i32;
+            a.command(&AxisCommandBlock {
+                command: Command::Move.code(),
+                seq: 1,
+                target_pulses: target,
+                speed: (speed_m_per_s / p.metres_per_pulse * SPEED_SCALE) as u16,
+                accel: (rig.drive.acceleration_m_per_s2 / p.metres_per_pulse).round() as u16,
+                decel: (rig.drive.acceleration_m_per_s2 / p.metres_per_pulse).round() as u16,
+            });
+            assert!(a.release(1));
+            a.advance(period);
+            p.length_of(f64::from(target)) - a.true_length_m()
+        };
+        // 27.6 µm short at the average speed; 4.7 µm at the rule's, within half a pulse.
+        let average = short_by(travel / period);
+        let ruled = short_by(rig.speed_rule().speed_m_per_s(travel, 0.0));
+        assert!(average > 20e-6, "{average}");
+        assert!(ruled.abs() < rig.metres_per_pulse() / 2.0, "{ruled}");
+    }
+
     #[test]
     fn speed_limited_to_rated() {
         let mut a = axis(0.5);

@@ -14,7 +14,7 @@ use controller::control::ahead::StepAhead;
 use controller::control::Controller;
 use controller::judge::{actuator_lengths, PlanePose};
 use controller::model::plant::Plant;
-use controller::rig::Rig;
+use controller::rig::{Rig, SpeedRule};
 use controller::scenario::Scenario;
 use nalgebra::Vector3;
 use rig_emulator::motor::{Axis, AxisParams};
@@ -45,6 +45,9 @@ struct Replay {
     held_every: u64,
     /// The simulator is told each step's lead (`ActuatorState.release_lead_s`).
     lead_known: bool,
+    /// One step in this many is held by the proxy (its command came too late: no release,
+    /// the drives stand, the proxy's commands restart from the read-back); 0: none.
+    stood_every: u64,
 }
 
 /// How late a held-up release comes, s of drive time (50 ms at the launcher's time scale).
@@ -79,6 +82,9 @@ struct Drives {
     commanded_m: Vec<f64>,
     target: Vec<i32>,
     last_read: Vec<i32>,
+    /// Each axis's last MOVE speed, pulses/s (0: it stood).
+    last_pps: Vec<f64>,
+    rule: SpeedRule,
     ramp: u16,
     max_pps: f64,
     period_s: f64,
@@ -95,6 +101,8 @@ impl Drives {
             commanded_m: counts.iter().map(|c| p.length_of(f64::from(*c))).collect(),
             target: counts.clone(),
             last_read: counts,
+            last_pps: vec![0.0; n],
+            rule: rig.speed_rule(),
             axes,
             ramp: (rig.drive.acceleration_m_per_s2 / p.metres_per_pulse).round() as u16,
             max_pps: p.max_speed_pulses_per_s,
@@ -103,9 +111,9 @@ impl Drives {
         }
     }
 
-    /// The proxy's step: targets integrate the rates, each MOVE's speed is the larger of
-    /// the target's step and its distance from the last read-back over a period
-    /// (`actuator_proxy`'s `speed_for`), the ramps the rig's; then one release.
+    /// The proxy's step: targets integrate the rates, each MOVE's speed is the rig's
+    /// [`SpeedRule`] for the larger of the target's step and its distance from the last
+    /// read-back (`actuator_proxy`'s `speed_for`), the ramps the rig's; then one release.
     fn release(&mut self, rates: &[f64]) {
         self.seq = self.seq.wrapping_add(1).max(1);
         for (i, a) in self.axes.iter_mut().enumerate() {
@@ -113,7 +121,13 @@ impl Drives {
             let t = a.params().pulses_of(self.commanded_m[i]).round() as i32;
             let step = f64::from(t - self.target[i]).abs();
             let behind = f64::from(t - self.last_read[i]).abs();
-            let pps = (step.max(behind) / self.period_s).clamp(1.0, self.max_pps);
+            let mpp = a.params().metres_per_pulse;
+            let pps = (self
+                .rule
+                .speed_m_per_s(step.max(behind) * mpp, self.last_pps[i] * mpp)
+                / mpp)
+                .clamp(1.0, self.max_pps);
+            self.last_pps[i] = pps;
             a.command(&AxisCommandBlock {
                 command: Command::Move.code(),
                 seq: self.seq,
@@ -124,6 +138,17 @@ impl Drives {
             });
             a.release(self.seq);
             self.target[i] = t;
+        }
+    }
+
+    /// The proxy's held step: nothing released, its commands restart from where the axes
+    /// stand (`actuator_proxy`'s `hold_step`).
+    fn hold(&mut self) {
+        let counts = self.read();
+        for (i, c) in counts.iter().enumerate() {
+            self.target[i] = *c;
+            self.last_pps[i] = 0.0;
+            self.commanded_m[i] = self.axes[i].params().length_of(f64::from(*c));
         }
     }
 
@@ -194,6 +219,10 @@ fn replay(opts: Replay) -> Gaps {
         last_true = Some(real_lengths.clone());
         let held = opts.held_every > 0 && k % opts.held_every == 5;
         let lead = if held { HELD_RELEASE_S } else { 0.0 };
+        let stood = opts.stood_every > 0 && k % opts.stood_every == 7;
+        if stood {
+            rates.fill(0.0);
+        }
         // Motion until the read-back.
         let advance = |plant: &mut Plant, drives: &mut Drives, ideal: &mut Vec<f64>, dt: f64| {
             let mut left = dt;
@@ -216,7 +245,9 @@ fn replay(opts: Replay) -> Gaps {
         };
         // The step before's MOVEs run on until the release.
         advance(&mut plant, &mut drives, &mut ideal, lead);
-        if opts.drives {
+        if opts.drives && stood {
+            drives.hold();
+        } else if opts.drives {
             drives.release(&rates);
         }
         advance(&mut plant, &mut drives, &mut ideal, opts.read_delay_s);
@@ -246,7 +277,7 @@ fn replay(opts: Replay) -> Gaps {
         }
         // The simulator: the next step's start predicted from the read-back (referred to
         // the step's start, or plainly: measured plus this step's rates).
-        let executing = (k > 0).then_some(&rates[..]);
+        let executing = (k > 0 && !stood).then_some(&rates[..]);
         let (start, predicted): (Vec<f64>, Vec<f64>) = if opts.referred {
             let told = if opts.lead_known { lead } else { 0.0 };
             let a = ahead.step(&measured, executing, told).unwrap();
@@ -337,6 +368,7 @@ fn gap_budget() {
         jitter_every: 0,
         held_every: 0,
         lead_known: true,
+        stood_every: 0,
     };
     let quantized = Replay {
         quantized: true,
@@ -370,6 +402,10 @@ fn gap_budget() {
         held_every: 10,
         ..shipped
     };
+    let stood = Replay {
+        stood_every: 40,
+        ..shipped
+    };
     let held_blind = Replay {
         lead_known: false,
         ..held
@@ -393,6 +429,7 @@ fn gap_budget() {
     );
     let i = run("  the same, 1 release in 10 held up 0.175 s", held);
     let j = run("  the same, the simulator not told the lead", held_blind);
+    let k = run("  the same, 1 step in 40 held by the proxy", stood);
     // The integrator is far below a micrometre; the encoder's rounding makes ~25 um at the
     // plane; the drives' lag behind the commanded lengths at a step's start puts the
     // prediction ~0.2 mm off; a late read-back adds its motion to the measured start.
@@ -401,7 +438,7 @@ fn gap_budget() {
     assert!(c.predicted_m > 0.1e-3, "{c:?}");
     assert!(d.measured_m > 1.5 * c.measured_m, "{d:?} vs {c:?}");
     // None of it accumulates: at rest at the end the model is within a few micrometres.
-    for x in [&a, &b, &c, &d, &e, &f, &g, &h, &i, &j] {
+    for x in [&a, &b, &c, &d, &e, &f, &g, &h, &i, &j, &k] {
         assert!(x.final_m < 5e-6, "{x:?}");
     }
     // The margin and the referral close it: a few hundredths of a millimetre at every
@@ -418,14 +455,18 @@ fn gap_budget() {
     // target it has not quite reached): as when a step is cut short.
     assert!(i.predicted_m < 0.1e-3 && i.measured_m < 0.15e-3, "{i:?}");
     assert!(j.predicted_m > 4.0 * i.predicted_m, "{j:?} vs {i:?}");
-    for x in [&f, &g, &h, &i] {
+    // A step the proxy held: the drives stood, and the first step after it starts from
+    // rest; its MOVE makes up the ramps (the speed rule), so it ends on its targets as any
+    // step does (at the average speed it ended 27 µm short: 0.11 mm at the plane).
+    assert!(k.measured_m < 0.05e-3 && k.predicted_m < 0.05e-3, "{k:?}");
+    for x in [&f, &g, &h, &i, &k] {
         assert!(
             x.truth_m <= 0.5e-3 && x.truth_rad <= 0.05f64.to_radians(),
             "{x:?}"
         );
     }
     let rated = Rig::paper_default().rated_actuator_speed_m_per_s();
-    for x in [&a, &b, &c, &d, &e, &f, &g, &h] {
+    for x in [&a, &b, &c, &d, &e, &f, &g, &h, &k] {
         assert!(x.fastest_m_per_s <= rated * 1.01, "{x:?}");
     }
 }

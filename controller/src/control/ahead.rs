@@ -47,6 +47,39 @@ const RESYNC_STEPS: u8 = 2;
 /// Steps whose leads make the floor a late release is measured against.
 const LEAD_STEPS: usize = 8;
 
+/// The usual lead of the releases: the least of the last few released steps'
+/// (`ActuatorState.release_lead_s`), which a late release is measured against.
+///
+/// The model's start of a step is where the drives stand when the step before's MOVE has
+/// run its period, that is one usual lead after the step's boundary: what the truth is
+/// compared with (the launcher refers each truth to that instant with the same floor).
+#[derive(Clone, Debug)]
+pub struct LeadFloor {
+    leads: [f64; LEAD_STEPS],
+    next: usize,
+}
+
+impl Default for LeadFloor {
+    fn default() -> Self {
+        Self {
+            leads: [f64::NAN; LEAD_STEPS],
+            next: 0,
+        }
+    }
+}
+
+impl LeadFloor {
+    /// Takes a released step's lead, s (ignored unless finite and ≥ 0); returns the floor
+    /// with it (NaN before any).
+    pub fn push(&mut self, lead_s: f64) -> f64 {
+        if lead_s.is_finite() && lead_s >= 0.0 {
+            self.leads[self.next] = lead_s;
+            self.next = (self.next + 1) % LEAD_STEPS;
+        }
+        self.leads.iter().copied().fold(f64::NAN, f64::min)
+    }
+}
+
 /// Where a step runs from and where the next one starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ahead {
@@ -82,9 +115,8 @@ pub struct StepAhead {
     off: [u8; MAX_JOINTS],
     /// Where each axis's running step started, m.
     last_start: [f64; MAX_JOINTS],
-    /// The last released steps' leads, s (a ring; NaN: none yet).
-    leads: [f64; LEAD_STEPS],
-    next_lead: usize,
+    /// The usual lead of the releases.
+    leads: LeadFloor,
     started: bool,
 }
 
@@ -103,8 +135,7 @@ impl StepAhead {
             target: [0.0; MAX_JOINTS],
             off: [0; MAX_JOINTS],
             last_start: [0.0; MAX_JOINTS],
-            leads: [f64::NAN; LEAD_STEPS],
-            next_lead: 0,
+            leads: LeadFloor::default(),
             started: false,
         }
     }
@@ -115,9 +146,7 @@ impl StepAhead {
         if !lead_s.is_finite() || lead_s < 0.0 {
             return 0.0;
         }
-        self.leads[self.next_lead] = lead_s;
-        self.next_lead = (self.next_lead + 1) % LEAD_STEPS;
-        let floor = self.leads.iter().copied().fold(f64::INFINITY, f64::min);
+        let floor = self.leads.push(lead_s);
         ((lead_s - floor) / self.period_s).clamp(0.0, 1.0)
     }
 

@@ -248,6 +248,16 @@ impl Rig {
         self.rated_actuator_speed_m_per_s() * (1.0 - self.drive.speed_margin)
     }
 
+    /// How fast a step's MOVE runs ([`SpeedRule`]), for these drives and this period.
+    pub fn speed_rule(&self) -> SpeedRule {
+        SpeedRule {
+            period_s: self.control.period_s,
+            acceleration_m_per_s2: self.drive.acceleration_m_per_s2,
+            servo_lag_s: self.drive.servo_lag_s,
+            rated_m_per_s: self.rated_actuator_speed_m_per_s(),
+        }
+    }
+
     /// The smallest `drive.speed_margin` that lets a step's travel finish inside the step:
     /// a move at the rated speed v spends v/a more than its travel time on its two ramps,
     /// and the servo needs [`SERVO_SETTLING_LAGS`] of its lags after the generator stops
@@ -256,6 +266,37 @@ impl Rig {
         (self.rated_actuator_speed_m_per_s() / self.drive.acceleration_m_per_s2
             + SERVO_SETTLING_LAGS * self.drive.servo_lag_s)
             / self.control.period_s
+    }
+}
+
+/// The speed of a step's MOVE: the actuator proxy's rule, which the model's one step ahead
+/// ([`crate::control::ahead`]) relies on: a step's travel is done by the next boundary.
+///
+/// Travel over a period is the speed the step needs on average; but a drive that must go
+/// faster than its last MOVE loses ground while it speeds up: `Δv²/2a` on the ramp up, as
+/// much again on the ramp down to its target, and `Δv` times the servo's settling lags
+/// (the allowance the rig's speed margin is sized for, [`Rig::minimum_speed_margin`]; from
+/// rest `Δv = v`). The MOVE runs fast enough to make up that loss at the average speed: to
+/// first order, as the next step's MOVE takes over from this one's ramp down. Without it, the first step after the drives stood (a held step) ended 27 µm short
+/// of its targets, and the model's docking plane 0.08–0.14 mm ahead of the truth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpeedRule {
+    period_s: f64,
+    acceleration_m_per_s2: f64,
+    servo_lag_s: f64,
+    rated_m_per_s: f64,
+}
+
+impl SpeedRule {
+    /// The speed, m/s, that covers `travel_m` (the larger of the step's and the axis's
+    /// distance from its target) in one period, for an axis whose last MOVE ran at
+    /// `previous_m_per_s` (0: it stood); at most the rated speed.
+    pub fn speed_m_per_s(&self, travel_m: f64, previous_m_per_s: f64) -> f64 {
+        let travel = travel_m.abs();
+        let gain = (travel / self.period_s - previous_m_per_s.abs()).max(0.0);
+        let lost =
+            gain * (gain / self.acceleration_m_per_s2 + SERVO_SETTLING_LAGS * self.servo_lag_s);
+        ((travel + lost) / self.period_s).min(self.rated_m_per_s)
     }
 }
 
@@ -270,5 +311,24 @@ mod tests {
         assert_eq!(rig.actuator_count(), 12);
         assert!((rig.metres_per_pulse() - 1.2e-5).abs() < 1e-15);
         assert!((rig.rated_actuator_speed_m_per_s() - 1.1e-3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_move_that_speeds_up_makes_up_its_ramps_and_lag() {
+        let rig = Rig::paper_default();
+        let rule = rig.speed_rule();
+        let (t, a, lag) = (0.25, 0.02, 0.02);
+        let travel = 0.65 * 1.1e-3 * t;
+        // Running on at the same speed: the travel over the period.
+        let same = rule.speed_m_per_s(travel, travel / t);
+        assert!((same - travel / t).abs() < 1e-15, "{same}");
+        // From rest: the ramps and the settling at the average speed, made up over the
+        // period (rig_emulator/tests/motor.rs drives it).
+        let v = rule.speed_m_per_s(travel, 0.0);
+        let gain = travel / t;
+        assert!((v - (travel + gain * (gain / a + SERVO_SETTLING_LAGS * lag)) / t).abs() < 1e-15);
+        // Slowing down needs nothing extra; nothing goes past the rated speed.
+        assert_eq!(rule.speed_m_per_s(travel, 2.0 * travel / t), travel / t);
+        assert_eq!(rule.speed_m_per_s(1.0, 0.0), 1.1e-3);
     }
 }

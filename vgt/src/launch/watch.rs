@@ -5,6 +5,7 @@
 //! what the progress line shows.
 
 use controller::audit::Auditor;
+use controller::control::ahead::LeadFloor;
 use controller::control::Outcome;
 use controller::judge::{Errors, Estimate, Judge, PlanePose, Truth};
 use controller::offline::Summary;
@@ -47,6 +48,8 @@ pub struct Watch {
     last_state_stamp_ns: Option<u64>,
     /// The last truth paired with a state: its emulated time and nodes, as sampled.
     last_truth: Option<(f64, Vec<Vector3<f64>>)>,
+    /// The usual lead of the releases, as the simulator's one step ahead keeps it.
+    leads: LeadFloor,
     rates: [Option<JointRates>; SLOTS],
     verdicts: [Option<Verdict>; SLOTS],
     last_rates: Option<JointRates>,
@@ -145,6 +148,7 @@ impl Watch {
             auditor: Auditor::new(&rig.model().mass),
             recent_truths: VecDeque::with_capacity(RECENT_TRUTHS),
             last_state_stamp_ns: None,
+            leads: LeadFloor::default(),
             last_truth: None,
             rates: [None; SLOTS],
             verdicts: [None; SLOTS],
@@ -253,28 +257,31 @@ impl Watch {
         self.recent_truths.push_back(*t);
     }
 
-    /// Refers the truth `t` (in `self.nodes`), sampled at a release `lead_s` of drive time
-    /// after its step's boundary, back to the boundary, and returns that instant (emulated
-    /// time). The model's estimate is of the boundary; the emulator samples its truth at the
-    /// release: normally a few milliseconds later, but a proxy that woke late under load
-    /// releases late, the structure moves on meanwhile, and model and truth would be
-    /// compared at different instants (0.1 mm apart for 30 ms at the docking scenario's
-    /// stage-1 speed). Between the last two releases' truths the drives ran the step
-    /// before's command, a MOVE that ends on its target one period after its release, and
-    /// then stood until the next one (or were still on it, after a late release): the
-    /// nodes go back along that motion, by the share of it that came after the boundary.
-    fn at_boundary(&mut self, t: &GroundTruth, lead_s: f64) -> f64 {
+    /// Refers the truth `t` (in `self.nodes`), sampled at its step's release `late_s` of
+    /// drive time later than the usual lead ([`LeadFloor`]), back to the instant the
+    /// model's start of the step is for, and returns that instant (emulated time). The
+    /// model's start is where the step before's MOVE, released one usual lead after its
+    /// boundary, ends a period later (its targets): one usual lead after this step's
+    /// boundary. The emulator samples the truth at the release, so normally that instant;
+    /// but a proxy that woke late under load releases late, and model and truth would be
+    /// compared at different instants. Between the last two releases' truths the drives ran
+    /// the step before's command, a MOVE that ends on its target one period after its
+    /// release, and then stood until the next one (or were still on it, after a late
+    /// release): the nodes go back along that motion, by the share of it that came after
+    /// that instant. (Referred to the boundary itself, the truth trailed the model by the
+    /// usual lead's motion: 0.035 mm at the docking scenario's stage-1 speed.)
+    fn at_model_start(&mut self, t: &GroundTruth, late_s: f64) -> f64 {
         let raw = self.nodes.clone();
         let mut at = t.time_s;
         if let Some((before_s, before)) = self.last_truth.as_ref() {
             let span = t.time_s - before_s;
-            if lead_s > 0.0 && span > lead_s {
+            if late_s > 0.0 && span > late_s {
                 let period = self.rig.control.period_s;
-                let done = (span - lead_s).min(period) / span.min(period);
+                let done = (span - late_s).min(period) / span.min(period);
                 for (n, b) in self.nodes.iter_mut().zip(before) {
                     *n = b + done * (*n - b);
                 }
-                at -= lead_s;
+                at -= late_s;
             }
         }
         self.last_truth = Some((t.time_s, raw));
@@ -317,11 +324,17 @@ impl Watch {
         }
         self.last_step = Some(k);
         let t_s = (k + self.step_offset) as f64 * self.rig.control.period_s;
+        // Released steps' leads make the usual one, as in the simulator's one step ahead.
+        let late_s = if s.executed_verdict != 0 {
+            s.release_lead_s - self.leads.push(s.release_lead_s)
+        } else {
+            0.0
+        };
         let truth_t_s = self.truth_of_state(s.header.stamp_ns).copied().map(|t| {
             for (n, p) in self.nodes.iter_mut().zip(t.nodes()) {
                 *n = Vector3::new(p[0], p[1], p[2]);
             }
-            self.at_boundary(&t, s.release_lead_s)
+            self.at_model_start(&t, late_s)
         });
         if truth_t_s.is_none() {
             self.nodes.fill(Vector3::repeat(f64::NAN));
@@ -468,10 +481,11 @@ mod tests {
 
     /// However late the launcher takes them, a step's row has the truth sampled at its
     /// release (the newest stamped before its state and after the state before), not the
-    /// newest there is, referred back to its boundary by the state's release lead; a step
-    /// with no truth of its own has none.
+    /// newest there is, referred to the instant the model's start is for (one usual lead
+    /// after the boundary) when its release came later; a step with no truth of its own has
+    /// none.
     #[test]
-    fn a_row_takes_the_truth_of_its_own_release_at_its_boundary() {
+    fn a_row_takes_the_truth_of_its_own_release_at_the_models_start() {
         let rig = Rig::paper_default();
         let scenario = Scenario::load("docking", &rig).unwrap();
         let mut w = Watch::new(&rig, &scenario, Duration::from_millis(70));
@@ -506,24 +520,26 @@ mod tests {
         ] {
             let mut s = ActuatorState::new(k, stamp, 12);
             s.release_lead_s = lead;
+            s.executed_verdict = k;
             // A row waits for its estimate; the oldest are given up as later states come.
             rows.extend(w.state(&s));
         }
         rows.extend(w.flush());
         let truths: Vec<Option<f64>> = rows.iter().map(|r| r.truth_t_s).collect();
         let near = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() < 1e-12);
-        // The first has no truth before it to go back along.
+        // The usual lead is 0.01 s: only step 3's truth goes back, by 0.05 s, to where the
+        // structure stood since 0.76; step 4's is where step 3's late MOVE had come by 1.01.
         assert!(
-            near(truths[0], 0.26) && near(truths[1], 0.50) && near(truths[2], 0.75),
+            near(truths[0], 0.26) && near(truths[1], 0.51) && near(truths[2], 0.76),
             "{truths:?}"
         );
-        assert!(near(truths[3], 1.00), "{truths:?}");
+        assert!(near(truths[3], 1.01), "{truths:?}");
         assert_eq!(truths[4], None);
         let x: Vec<f64> = rows.iter().map(|r| r.nodes[0].x).collect();
         assert!(
-            (x[1] - 0.50).abs() < 1e-12
-                && (x[2] - 0.75).abs() < 1e-12
-                && (x[3] - 0.95).abs() < 1e-12,
+            (x[1] - 0.51).abs() < 1e-12
+                && (x[2] - 0.76).abs() < 1e-12
+                && (x[3] - 0.96).abs() < 1e-12,
             "{x:?}"
         );
         assert!(x[4].is_nan());
