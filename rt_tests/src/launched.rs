@@ -30,6 +30,17 @@ pub struct Launched {
 /// Launches `scenario` (with `extra` arguments) in a run of its own (one at a time in the
 /// test binary under `cargo test`), waits for the launcher to end and reads its log.
 pub fn launch(test: &str, scenario: &str, extra: &[&str]) -> Launched {
+    launch_with(test, scenario, extra, |_| {})
+}
+
+/// [`launch`], with `during` run against the live run (its processes up) before the
+/// launcher is waited for: e.g. a fault to inject.
+pub fn launch_with(
+    test: &str,
+    scenario: &str,
+    extra: &[&str],
+    during: impl FnOnce(&operate::Launched),
+) -> Launched {
     let dir = tempfile::tempdir().expect("a temporary directory");
     let record = dir.path().join(format!("{test}.csv"));
     let mut args = vec![
@@ -43,6 +54,7 @@ pub fn launch(test: &str, scenario: &str, extra: &[&str]) -> Launched {
     // checks are tight, and a run starved by its neighbours is not the one under test.
     let _turn = operate::one_at_a_time();
     let mut run = operate::Launched::start(test, &args, &[]);
+    during(&run);
     let (code, stdout) = run.finish(LAUNCH_LIMIT);
     let stderr = run.launcher.stderr();
     let text = std::fs::read_to_string(&record)
