@@ -1,9 +1,11 @@
 //! The spin option (`--spin-us`) of the real simulator and supervisor: with it on, this test
 //! plays the actuator proxy (a state every period on a fixed grid) and both peers still
 //! answer every step with an approved verdict for the next one, catch inputs while spinning,
-//! keep each window's spinning inside its bound (a window is twice the option; a bug that
-//! spun the whole period would burn ten times that), and stop cleanly. A missed deadline of
-//! either peer would make the supervisor hold, which the approved count would show. A window too wide for the period is refused before anything starts.
+//! keep the CPU each window spins inside its bound (a window is twice the option; a bug that
+//! spun the whole period would burn ten times that, five times on a core shared with a
+//! load), and stop cleanly. A missed deadline of either peer would make the supervisor
+//! hold, which the approved count would show. A window too wide for the period is refused
+//! before anything starts.
 
 use controller::rig::Rig;
 use controller::scenario::Scenario;
@@ -18,8 +20,11 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 const TIME_SCALE: f64 = 10.0;
-const SPIN_US: u64 = 300;
-const STEPS: u64 = 60;
+/// Wide enough that a loaded host's jitter of the inputs mostly stays inside the window.
+const SPIN_US: u64 = 1000;
+/// Enough steps that some input comes inside a window even on a host with no core to
+/// spare (there, one window in twenty or so catches its input).
+const STEPS: u64 = 150;
 
 /// The numbers of a stop line's "spin ±N µs: W windows, C inputs caught spinning, M windows
 /// missed, spun S ms" part.
@@ -196,7 +201,7 @@ fn with_the_spin_option_both_peers_answer_every_step_within_the_bound() {
             "{} caught no input spinning:\n{err}",
             child.name()
         );
-        // Twice the option a window, and room for the host's preemptions.
+        // Twice the option a window of CPU, and room for the spin's system calls.
         let bound_ms = windows as f64 * (2.0 * SPIN_US as f64 / 1e3 + 2.0);
         assert!(
             spun_ms <= bound_ms,
@@ -250,9 +255,10 @@ fn vgt_launch_passes_the_spin_option_on_and_refuses_a_bad_one_before_anything_st
     );
 
     // A short run (its time limit ends it): both peers spin and say so when they stop.
+    // Long enough for a few hundred windows: see STEPS.
     let mut run = ChildGuard::spawn(
         "vgt launch",
-        &mut launch(&["--spin-us", &SPIN_US.to_string(), "--timeout-s", "8"]),
+        &mut launch(&["--spin-us", &SPIN_US.to_string(), "--timeout-s", "20"]),
     )
     .unwrap();
     let status = run

@@ -16,8 +16,10 @@
 //!
 //! Between polls the spinner yields the core (`sched_yield`): a process of the same
 //! priority that shares the core still runs at once. It burns up to `2 N` µs of CPU per
-//! period; [`SpinStats`] counts the windows, the inputs caught spinning and the time spun,
-//! and [`cpu_time`] gives the process's own CPU time, both logged when a process stops.
+//! period; [`SpinStats`] counts the windows, the inputs caught spinning and the CPU time
+//! spun (the thread's own: on a loaded host a window's wall time also holds the slices
+//! its yields gave away, several milliseconds under `stress-ng`), and [`cpu_time`] gives
+//! the process's own CPU time, both logged when a process stops.
 
 use shared_types::transport::iceoryx2::prelude::{
     CallbackProgression, WaitSet, WaitSetAttachmentId,
@@ -77,7 +79,7 @@ pub struct SpinStats {
     pub caught: u64,
     /// Windows that ended without the input (it came late, and was waited for blocking).
     pub missed: u64,
-    /// Time spent spinning.
+    /// CPU time this thread spent spinning.
     pub spun: Duration,
 }
 
@@ -90,7 +92,7 @@ impl std::fmt::Display for SpinStats {
         };
         write!(
             f,
-            "{} windows, {} inputs caught spinning, {} windows missed, spun {:.1} ms ({per:.0} µs a window)",
+            "{} windows, {} inputs caught spinning, {} windows missed, spun {:.1} ms of CPU ({per:.0} µs a window)",
             self.windows,
             self.caught,
             self.missed,
@@ -208,6 +210,7 @@ impl Spinner {
             self.counted.set(self.due.get());
             stats.windows += 1;
         }
+        let cpu_before = thread_cpu_time();
         let mut t = now;
         let got = loop {
             if t >= end {
@@ -225,7 +228,7 @@ impl Spinner {
             std::thread::yield_now();
             t = Instant::now();
         };
-        stats.spun += Instant::now().saturating_duration_since(now);
+        stats.spun += thread_cpu_time().saturating_sub(cpu_before);
         if got {
             stats.caught += 1;
         } else {
@@ -283,6 +286,24 @@ pub fn run<F: FnMut(Wake) -> CallbackProgression>(
             other => return Ok(other),
         }
     }
+}
+
+/// The calling thread's CPU time so far (`CLOCK_THREAD_CPUTIME_ID`; zero where the clock
+/// fails). One system call, no allocation: it brackets every spin window.
+fn thread_cpu_time() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a pointer to a local that outlives
+    // the call.
+    if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } != 0 {
+        return Duration::ZERO;
+    }
+    Duration::new(
+        u64::try_from(ts.tv_sec).unwrap_or(0),
+        u32::try_from(ts.tv_nsec).unwrap_or(0),
+    )
 }
 
 /// This process's CPU time so far (user + system, all threads; `/proc/self/schedstat`,
@@ -363,7 +384,11 @@ mod tests {
         assert_eq!(s.until_window(Instant::now()), None);
         let stats = s.stats();
         assert_eq!((stats.windows, stats.caught, stats.missed), (2, 1, 1));
-        assert!(stats.spun >= half);
+        // CPU time: at most the wall time spun (less where the yields gave the core away).
+        assert!(
+            !stats.spun.is_zero() && stats.spun <= spun + Duration::from_millis(1),
+            "{stats:?}"
+        );
     }
 
     #[test]

@@ -4,8 +4,9 @@
 //! The drives are position-commanded: each step the actuator proxy integrates the approved
 //! rates into commanded lengths and sends every axis to its commanded length on the
 //! encoder's grid (its target). With the rig's speed margin
-//! (`drive.speed_margin`) a step's travel is done inside the step, so a step starts with
-//! every drive at rest on the target of the step before. The read-back, though, comes
+//! (`drive.speed_margin`), which the proxy's MOVE speeds use to make up a speed-up's ramps
+//! ([`crate::rig::SpeedRule`]), a step's travel is done inside the step, so a step starts
+//! with every drive at rest on the target of the step before. The read-back, though, comes
 //! after the step's motion is released: the axes have already left their targets by a
 //! few pulses, toward the new ones. Taking it as the step's start (the referral error) puts
 //! the model a few micrometres off the truth on every step, and rounding to the encoder

@@ -277,8 +277,9 @@ impl Rig {
 /// much again on the ramp down to its target, and `Δv` times the servo's settling lags
 /// (the allowance the rig's speed margin is sized for, [`Rig::minimum_speed_margin`]; from
 /// rest `Δv = v`). The MOVE runs fast enough to make up that loss at the average speed: to
-/// first order, as the next step's MOVE takes over from this one's ramp down. Without it, the first step after the drives stood (a held step) ended 27 µm short
-/// of its targets, and the model's docking plane 0.08–0.14 mm ahead of the truth.
+/// first order, as the next step's MOVE takes over from this one's ramp down. Without it,
+/// the first step after the drives stood (a held step) ended 27 µm short of its targets,
+/// and the model's docking plane 0.08–0.14 mm ahead of the truth.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpeedRule {
     period_s: f64,
@@ -317,8 +318,12 @@ mod tests {
     fn a_move_that_speeds_up_makes_up_its_ramps_and_lag() {
         let rig = Rig::paper_default();
         let rule = rig.speed_rule();
-        let (t, a, lag) = (0.25, 0.02, 0.02);
-        let travel = 0.65 * 1.1e-3 * t;
+        let (t, a, lag) = (
+            rig.control.period_s,
+            rig.drive.acceleration_m_per_s2,
+            rig.drive.servo_lag_s,
+        );
+        let travel = rig.commanded_speed_limit_m_per_s() * t;
         // Running on at the same speed: the travel over the period.
         let same = rule.speed_m_per_s(travel, travel / t);
         assert!((same - travel / t).abs() < 1e-15, "{same}");
@@ -329,6 +334,9 @@ mod tests {
         assert!((v - (travel + gain * (gain / a + SERVO_SETTLING_LAGS * lag)) / t).abs() < 1e-15);
         // Slowing down needs nothing extra; nothing goes past the rated speed.
         assert_eq!(rule.speed_m_per_s(travel, 2.0 * travel / t), travel / t);
-        assert_eq!(rule.speed_m_per_s(1.0, 0.0), 1.1e-3);
+        assert_eq!(
+            rule.speed_m_per_s(1.0, 0.0),
+            rig.rated_actuator_speed_m_per_s()
+        );
     }
 }
