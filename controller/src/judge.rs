@@ -221,16 +221,25 @@ impl Judge {
             self.step_gap = Some(now);
         }
         // The travel over one step: between the truths of two consecutive steps, each
-        // sampled anew (a step whose truth did not come spans more than one step).
+        // sampled anew (a step whose truth did not come spans more than one step), over the
+        // time between them, a period at least. (A launched run's truths are of the model's
+        // start, one usual release lead after each boundary: when that lead grows, two of
+        // them are more than a period apart.)
         let lengths = actuator_lengths(t.nodes, n);
-        if let Some((last_step, _, last)) = &self.last {
+        if let Some((last_step, last_t_s, last)) = &self.last {
             if *last_step + 1 == step {
                 let travel = lengths
                     .iter()
                     .zip(last)
                     .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                let span = (t.t_s - last_t_s).max(self.period_s);
+                let span = if span.is_finite() {
+                    span
+                } else {
+                    self.period_s
+                };
                 let f = self.fastest_true_m_per_s.get_or_insert(0.0);
-                *f = f.max(travel / self.period_s);
+                *f = f.max(travel / span);
             }
         }
         self.last = Some((step, t.t_s, lengths));

@@ -105,9 +105,10 @@ impl Launched {
         worst
     }
 
-    /// The largest true travel of an actuator over one control step per period, m/s: the
-    /// actuator lengths from the node columns of consecutive steps whose truth was sampled
-    /// anew (`truth_t_s` rising), and the steps judged.
+    /// The largest true travel of an actuator over one control step, m/s, per the time
+    /// between its two truths (a period at least): the actuator lengths from the node
+    /// columns of consecutive steps whose truth was sampled anew (`truth_t_s` rising), and
+    /// the steps judged.
     pub fn fastest_true_step(&self, rig: &Rig) -> (f64, usize) {
         let period = rig.control.period_s;
         let t = self.log.values("t_s").unwrap();
@@ -127,7 +128,8 @@ impl Launched {
                 .iter()
                 .zip(&lengths[i - 1])
                 .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-            fastest = fastest.max(travel / period);
+            // Over the time between the two truths, a period at least (as the run's judge).
+            fastest = fastest.max(travel / (truth_t[i] - truth_t[i - 1]).max(period));
             judged += 1;
         }
         (fastest, judged)
