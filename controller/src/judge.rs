@@ -232,12 +232,8 @@ impl Judge {
                     .iter()
                     .zip(last)
                     .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                // f64::max takes the period when a time is NaN.
                 let span = (t.t_s - last_t_s).max(self.period_s);
-                let span = if span.is_finite() {
-                    span
-                } else {
-                    self.period_s
-                };
                 let f = self.fastest_true_m_per_s.get_or_insert(0.0);
                 *f = f.max(travel / span);
             }
